@@ -1,0 +1,30 @@
+"""resolver: closed-form redundancy resolution for 7-DoF SRS arms (KUKA LBR iiwa and similar).
+
+For a fixed end-effector pose the elbow of a spherical-shoulder, spherical-wrist arm can only
+move on a circle about the shoulder-wrist axis; its angle α (the redundancy or arm angle) is the
+one remaining degree of freedom. resolver computes exact IK at any α, the α that joint limits
+and obstacles allow, and smooth α trajectories along Cartesian paths.
+"""
+
+from .arm import Arm
+from .circle import Circle, transport_reference
+from .config import Config
+from .errors import Infeasible, InvalidInput, ResolverError, Unreachable
+from .ik import IKBatch, IKStatus
+from .pose import pose_from_quaternion
+
+__all__ = [
+    "Arm",
+    "Circle",
+    "Config",
+    "IKBatch",
+    "IKStatus",
+    "Infeasible",
+    "InvalidInput",
+    "ResolverError",
+    "Unreachable",
+    "pose_from_quaternion",
+    "transport_reference",
+]
+
+__version__ = "0.1.0"

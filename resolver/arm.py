@@ -1,0 +1,393 @@
+"""The SRS arm model: geometry, joint conventions, limits, presets, tool, FK and Jacobian.
+
+The chain (design document, "Geometry") is
+
+    T(q) = Tz(d_bs) Rz(s1 q1) Ry(s2 q2) Rz(s3 q3) Tz(d_se) Ry(s4 q4) Rz(s5 q5) Tz(d_ew)
+           Ry(s6 q6) Rz(s7 q7) Tz(d_wf) · T_tool
+
+with lengths in m and angles in rad; in the zero pose the arm points straight up along base z.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from . import ik as _ik
+from .config import Config
+from .errors import InvalidInput
+from .kinematics import ARRAY_OPS, FLOAT_OPS, chain
+from .pose import compose_rows, pose_rows
+
+if TYPE_CHECKING:
+    from .circle import Circle
+    from .ik import IKBatch
+
+IIWA_LIMITS_DEG = (170.0, 120.0, 170.0, 120.0, 170.0, 120.0, 175.0)
+IIWA_SIGNS = (1, 1, 1, -1, 1, 1, 1)
+
+
+@dataclass(frozen=True, eq=False)
+class Arm:
+    """A 7-DoF arm with spherical shoulder, revolute elbow and spherical wrist.
+
+    Args:
+        d_bs: base to shoulder, m.
+        d_se: shoulder to elbow, m.
+        d_ew: elbow to wrist, m.
+        d_wf: wrist to flange, m.
+        signs: (7,) ±1; joint i turns by ``signs[i] * q[i]`` about its axis in the chain above.
+        lower, upper: (7,) joint position limits, rad; lower < upper. Limits wider than ±π are
+            allowed (multi-turn joints).
+        velocity: (7,) joint speed limits, rad/s, positive.
+        acceleration: optional (7,) joint acceleration limits, rad/s², positive.
+        tool: optional 4×4 transform from the flange to the tool centre point (TCP). IK takes
+            and FK returns TCP poses.
+        reference: the vector v (base frame) that fixes α = 0: the elbow on the side of the
+            redundancy circle towards v. Default base +z: α = 0 is the highest elbow.
+        name: a label for messages and reports.
+
+    Raises:
+        InvalidInput: a non-positive length, a sign other than ±1, lower ≥ upper, a wrong shape,
+            a non-finite value or an invalid tool transform; the message names the field.
+    """
+
+    d_bs: float
+    d_se: float
+    d_ew: float
+    d_wf: float
+    signs: np.ndarray = field(default_factory=lambda: np.array(IIWA_SIGNS, dtype=float))
+    lower: np.ndarray = field(default_factory=lambda: -np.radians(IIWA_LIMITS_DEG))
+    upper: np.ndarray = field(default_factory=lambda: np.radians(IIWA_LIMITS_DEG))
+    velocity: np.ndarray = field(default_factory=lambda: np.full(7, math.pi))
+    acceleration: np.ndarray | None = None
+    tool: np.ndarray | None = None
+    reference: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    name: str = "custom"
+
+    def __post_init__(self) -> None:
+        for length_name in ("d_bs", "d_se", "d_ew", "d_wf"):
+            value = getattr(self, length_name)
+            ok = isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(
+                value, bool
+            )
+            if not ok or not math.isfinite(value) or value <= 0.0:
+                raise InvalidInput(
+                    f"Arm.{length_name}: expected a positive finite length in m, got {value!r}"
+                )
+            object.__setattr__(self, length_name, float(value))
+        signs = _vector7(self.signs, "signs")
+        if not np.all(np.isin(signs, (-1.0, 1.0))):
+            raise InvalidInput(
+                f"Arm.signs: expected seven values of +1 or -1, got {signs.tolist()}"
+            )
+        lower = _vector7(self.lower, "lower")
+        upper = _vector7(self.upper, "upper")
+        bad = np.flatnonzero(lower >= upper)
+        if bad.size:
+            i = int(bad[0])
+            raise InvalidInput(
+                f"Arm.lower/upper: joint {i + 1} needs lower < upper, got lower={lower[i]:.6g} "
+                f"rad, upper={upper[i]:.6g} rad"
+            )
+        velocity = _positive7(self.velocity, "velocity", "rad/s")
+        acceleration = (
+            None
+            if self.acceleration is None
+            else _positive7(self.acceleration, "acceleration", "rad/s²")
+        )
+        tool = None
+        if self.tool is not None:
+            rows = pose_rows(self.tool, "Arm.tool")
+            tool = np.array([*rows, 0.0, 0.0, 0.0, 1.0]).reshape(4, 4)
+        reference = np.asarray(self.reference, dtype=float)
+        if reference.shape != (3,) or not np.isfinite(reference).all():
+            raise InvalidInput(
+                f"Arm.reference: expected a finite 3-vector, got {np.asarray(self.reference)!r}"
+            )
+        ref_norm = float(np.linalg.norm(reference))
+        if ref_norm < 1e-9:
+            raise InvalidInput(f"Arm.reference: expected a non-zero vector, got {reference}")
+        reference = reference / ref_norm
+        if not isinstance(self.name, str):
+            raise InvalidInput(f"Arm.name: expected a string, got {self.name!r}")
+        for attr, value in (
+            ("signs", signs),
+            ("lower", lower),
+            ("upper", upper),
+            ("velocity", velocity),
+            ("acceleration", acceleration),
+            ("tool", tool),
+            ("reference", reference),
+        ):
+            if value is not None:
+                value.setflags(write=False)
+            object.__setattr__(self, attr, value)
+        # Plain-float copies for the single-pose fast path.
+        fallback = np.eye(3)[int(np.argmin(np.abs(reference)))]
+        fallback = fallback - (fallback @ reference) * reference
+        fallback /= np.linalg.norm(fallback)
+        object.__setattr__(self, "_lengths", (self.d_bs, self.d_se, self.d_ew, self.d_wf))
+        # Signs of the geometric θ2, θ4, θ6 per configuration, keyed by Config and by index.
+        branches = {}
+        for cfg in Config.all():
+            branch = (signs[1] * cfg.shoulder, signs[3] * cfg.elbow, signs[5] * cfg.wrist)
+            branches[cfg] = branches[cfg.index] = tuple(float(b) for b in branch)
+        object.__setattr__(self, "_branches", branches)
+        object.__setattr__(self, "_signs", tuple(float(s) for s in signs))
+        object.__setattr__(self, "_reference", tuple(float(v) for v in reference))
+        object.__setattr__(self, "_fallback", tuple(float(v) for v in fallback))
+        object.__setattr__(self, "_tool_rows", None if tool is None else tool[:3].ravel().tolist())
+        object.__setattr__(
+            self,
+            "_tool_inv_rows",
+            None if tool is None else np.linalg.inv(tool)[:3].ravel().tolist(),
+        )
+
+    # ------------------------------------------------------------------ presets
+
+    @classmethod
+    def iiwa14(cls, tool: np.ndarray | None = None) -> Arm:
+        """KUKA LBR iiwa 14 R820 with the media flange (d_wf = 0.126 m)."""
+        return cls(
+            d_bs=0.360,
+            d_se=0.420,
+            d_ew=0.400,
+            d_wf=0.126,
+            signs=np.array(IIWA_SIGNS, dtype=float),
+            lower=-np.radians(IIWA_LIMITS_DEG),
+            upper=np.radians(IIWA_LIMITS_DEG),
+            velocity=np.radians([85.0, 85.0, 100.0, 75.0, 130.0, 135.0, 135.0]),
+            tool=tool,
+            name="iiwa14",
+        )
+
+    @classmethod
+    def iiwa7(cls, tool: np.ndarray | None = None) -> Arm:
+        """KUKA LBR iiwa 7 R800 with the media flange (d_wf = 0.126 m)."""
+        return cls(
+            d_bs=0.340,
+            d_se=0.400,
+            d_ew=0.400,
+            d_wf=0.126,
+            signs=np.array(IIWA_SIGNS, dtype=float),
+            lower=-np.radians(IIWA_LIMITS_DEG),
+            upper=np.radians(IIWA_LIMITS_DEG),
+            velocity=np.radians([98.0, 98.0, 100.0, 130.0, 140.0, 180.0, 180.0]),
+            tool=tool,
+            name="iiwa7",
+        )
+
+    # ------------------------------------------------------------------ geometry
+
+    @property
+    def reach(self) -> tuple[float, float]:
+        """The (min, max) shoulder-to-wrist distance in m: |d_se − d_ew| and d_se + d_ew."""
+        return abs(self.d_se - self.d_ew), self.d_se + self.d_ew
+
+    @property
+    def shoulder(self) -> np.ndarray:
+        """Shoulder centre S = (0, 0, d_bs) in the base frame, m."""
+        return np.array([0.0, 0.0, self.d_bs])
+
+    def within_limits(self, q: np.ndarray, margin: float = 0.0) -> np.ndarray | bool:
+        """Whether q (7,) or (N,7) lies in [lower + margin, upper − margin] for every joint."""
+        q = np.asarray(q, dtype=float)
+        ok = (q >= self.lower + margin) & (q <= self.upper - margin)
+        return bool(ok.all()) if q.ndim == 1 else ok.all(axis=-1)
+
+    # ------------------------------------------------------------------ forward kinematics
+
+    def fk(self, q: np.ndarray) -> np.ndarray:
+        """TCP pose for joint values q.
+
+        Args:
+            q: (7,) or (N, 7) joint values in rad.
+
+        Returns:
+            (4, 4) or (N, 4, 4) homogeneous transform(s) in the base frame, m.
+        """
+        if _is_single(q):
+            values = _q_floats(q)
+            s = self._signs
+            th = [s[i] * values[i] for i in range(7)]
+            R, _, _, F = chain(FLOAT_OPS, self._lengths, th)
+            rows = [R[0], R[1], R[2], F[0], R[3], R[4], R[5], F[1], R[6], R[7], R[8], F[2]]
+            if self._tool_rows is not None:
+                rows = compose_rows(rows, self._tool_rows)
+            rows.extend((0.0, 0.0, 0.0, 1.0))
+            return np.array(rows).reshape(4, 4)
+        Q = _q_array(q)
+        th = (Q * np.asarray(self.signs)).T
+        R, _, _, F = chain(ARRAY_OPS, self._lengths, th)
+        T = np.zeros((Q.shape[0], 4, 4))
+        T[:, :3, :3] = np.stack(R, axis=-1).reshape(-1, 3, 3)
+        T[:, :3, 3] = np.stack(F, axis=-1)
+        T[:, 3, 3] = 1.0
+        if self.tool is not None:
+            T = T @ self.tool
+        return T
+
+    def joint_points(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Shoulder, elbow, wrist centres S, E, W in m: (3,) each for q (7,), (N, 3) for (N, 7)."""
+        Q = _q_array(q)
+        th = (Q * np.asarray(self.signs)).T
+        _, E, W, _ = chain(ARRAY_OPS, self._lengths, th)
+        E = np.stack(E, axis=-1)
+        W = np.stack(W, axis=-1)
+        S = np.broadcast_to(self.shoulder, E.shape).copy()
+        if np.ndim(q) == 1:
+            return S[0], E[0], W[0]
+        return S, E, W
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """Geometric Jacobian (6, 7) at the TCP, base frame: rows (v; ω) per unit joint rate."""
+        values = np.array(_q_floats(q))
+        th = values * self.signs
+        frame = np.eye(3)
+        origin = np.array([0.0, 0.0, self.d_bs])
+        axes, points = [], []
+        offsets = (0.0, 0.0, self.d_se, 0.0, self.d_ew, 0.0, 0.0)
+        for i in range(7):
+            origin = origin + offsets[i] * frame[:, 2]
+            axis_index = 2 if i % 2 == 0 else 1
+            axes.append(frame[:, axis_index] * self.signs[i])
+            points.append(origin)
+            frame = frame @ (_rz(th[i]) if axis_index == 2 else _ry(th[i]))
+        tcp = self.fk(values)[:3, 3]
+        J = np.zeros((6, 7))
+        for i in range(7):
+            J[:3, i] = np.cross(axes[i], tcp - points[i])
+            J[3:, i] = axes[i]
+        return J
+
+    # ------------------------------------------------------------------ redundancy
+
+    def circle(self, T: np.ndarray) -> Circle:
+        """The elbow's redundancy circle for TCP pose T (4, 4); see :class:`resolver.Circle`."""
+        from .circle import redundancy_circle
+
+        return redundancy_circle(self, T)
+
+    def ik(
+        self, T: np.ndarray, alpha: float, cfg: Config | int = 0, q_hint: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Closed-form IK: the joint values reaching TCP pose T with redundancy angle α.
+
+        Args:
+            T: (4, 4) TCP pose in the base frame.
+            alpha: redundancy angle α in rad.
+            cfg: the configuration (a :class:`Config` or its index 0..7).
+            q_hint: optional (7,) joint values; at a shoulder singularity (upper arm along base
+                z) q1 keeps ``q_hint[0]``, and at a wrist singularity (q6 = 0) q5 keeps
+                ``q_hint[4]``. Without a hint those joints are 0.
+
+        Returns:
+            (7,) joint values in (−π, π], rad.
+
+        Raises:
+            Unreachable: the wrist is too far from or too close to the shoulder.
+            InvalidInput: a malformed pose, α or configuration.
+        """
+        return _ik.ik(self, T, alpha, cfg, q_hint)
+
+    def ik_all(self, T: np.ndarray, alpha: float) -> np.ndarray:
+        """All 8 IK solutions at α, shape (8, 7); row i is ``Config.from_index(i)``."""
+        return _ik.ik_all(self, T, alpha)
+
+    def ik_batch(
+        self, Ts: np.ndarray, alphas: np.ndarray | float, cfg: Config | int = 0
+    ) -> IKBatch:
+        """Vectorised IK for N poses (N, 4, 4), one α each (N,) or one α for all.
+
+        Returns an :class:`resolver.IKBatch` with ``q`` (N, 7) (NaN rows where unreachable),
+        ``ok`` (N,) and a per-row ``reason``.
+        """
+        return _ik.ik_batch(self, Ts, alphas, cfg)
+
+    def arm_angle(self, q: np.ndarray) -> float | np.ndarray:
+        """Redundancy angle α (rad, in (−π, π]) of q (7,) or (N, 7); the inverse of :meth:`ik`."""
+        return _ik.arm_angle(self, q)
+
+    def config_of(self, q: np.ndarray) -> Config:
+        """The configuration of q (7,): the signs of q2, q4 and q6, with 0 counting as +."""
+        return _ik.config_of(q)
+
+    def __repr__(self) -> str:
+        return (
+            f"Arm({self.name!r}, d_bs={self.d_bs}, d_se={self.d_se}, d_ew={self.d_ew}, "
+            f"d_wf={self.d_wf}, tool={'yes' if self.tool is not None else 'no'})"
+        )
+
+
+def _vector7(value: object, name: str) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidInput(f"Arm.{name}: expected 7 numbers, got {value!r}") from None
+    if arr.shape != (7,):
+        raise InvalidInput(f"Arm.{name}: expected shape (7,), got {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise InvalidInput(f"Arm.{name}: expected finite values, got {arr.tolist()}")
+    return arr
+
+
+def _positive7(value: object, name: str, unit: str) -> np.ndarray:
+    arr = _vector7(value, name)
+    bad = np.flatnonzero(arr <= 0.0)
+    if bad.size:
+        i = int(bad[0])
+        raise InvalidInput(
+            f"Arm.{name}: joint {i + 1} needs a positive limit in {unit}, got {arr[i]:.6g}"
+        )
+    return arr
+
+
+def _is_single(q: object) -> bool:
+    """Whether q is one joint vector (7,), so the plain-float path applies."""
+    if isinstance(q, np.ndarray):
+        return q.ndim == 1
+    return isinstance(q, (list, tuple)) and not (q and isinstance(q[0], (list, tuple, np.ndarray)))
+
+
+def _q_floats(q: object) -> list[float]:
+    """Seven finite floats from a (7,) joint vector, or InvalidInput."""
+    try:
+        values = q.tolist() if isinstance(q, np.ndarray) else list(q)  # type: ignore[attr-defined]
+        values = [float(v) for v in values]
+    except (TypeError, ValueError):
+        raise InvalidInput(f"q: expected 7 joint values in rad, got {q!r}") from None
+    if len(values) != 7:
+        raise InvalidInput(f"q: expected shape (7,), got {np.shape(q)}")
+    if not all(math.isfinite(v) for v in values):
+        raise InvalidInput(f"q: expected finite joint values, got {values}")
+    return values
+
+
+def _q_array(q: object) -> np.ndarray:
+    """An (N, 7) float array of finite joint values from (7,) or (N, 7) input."""
+    try:
+        Q = np.asarray(q, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidInput(f"q: expected joint values in rad, got {type(q).__name__}") from None
+    if Q.ndim == 1:
+        Q = Q[None]
+    if Q.ndim != 2 or Q.shape[1] != 7:
+        raise InvalidInput(f"q: expected shape (7,) or (N, 7), got {np.shape(q)}")
+    bad = ~np.isfinite(Q).all(axis=1)
+    if bad.any():
+        raise InvalidInput(f"q[{int(np.flatnonzero(bad)[0])}]: expected finite joint values")
+    return Q
+
+
+def _rz(t: float) -> np.ndarray:
+    c, s = math.cos(t), math.sin(t)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _ry(t: float) -> np.ndarray:
+    c, s = math.cos(t), math.sin(t)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])

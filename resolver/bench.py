@@ -1,0 +1,168 @@
+"""Benchmark suites behind ``resolver bench``: medians on this machine, never asserted in tests.
+
+Each suite times blocks of calls over distinct random inputs and reports the median block time
+divided by the block size, next to the issue's target and a baseline run in the same process.
+"""
+
+from __future__ import annotations
+
+import platform
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .arm import Arm
+from .errors import InvalidInput
+
+
+@dataclass(frozen=True)
+class Row:
+    """One benchmark measurement; ``value`` in ``unit``, compared with ``target`` by ``better``."""
+
+    measure: str
+    value: float
+    unit: str
+    target: float | None = None
+    better: str = "lower"
+    note: str = ""
+
+    @property
+    def verdict(self) -> str:
+        if self.target is None:
+            return ""
+        met = self.value <= self.target if self.better == "lower" else self.value >= self.target
+        return "meets" if met else "MISSES"
+
+
+def _median_per_call(fn: Callable[[], object], calls: int, repeats: int) -> float:
+    """Median over ``repeats`` runs of ``fn`` (which makes ``calls`` calls), in s per call."""
+    fn()  # warm-up
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times)) / calls
+
+
+def _random_poses(arm: Arm, count: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    Q = rng.uniform(arm.lower, arm.upper, (count, 7))
+    return Q, arm.fk(Q)
+
+
+def dls_ik(
+    arm: Arm, T: np.ndarray, q0: np.ndarray, iterations: int = 200
+) -> tuple[np.ndarray, bool]:
+    """Damped-least-squares numerical IK, the usual Jacobian baseline (no redundancy control).
+
+    Returns the joint values and whether the pose error fell below 1e-10 (m, rad).
+    """
+    from scipy.spatial.transform import Rotation
+
+    q = np.array(q0, dtype=float)
+    damping = 1e-2
+    for _ in range(iterations):
+        current = arm.fk(q)
+        dp = T[:3, 3] - current[:3, 3]
+        dr = Rotation.from_matrix(T[:3, :3] @ current[:3, :3].T).as_rotvec()
+        error = np.concatenate([dp, dr])
+        if np.abs(error).max() < 1e-10:
+            return q, True
+        J = arm.jacobian(q)
+        q = q + J.T @ np.linalg.solve(J @ J.T + damping**2 * np.eye(6), error)
+    return q, False
+
+
+def suite_ik(quick: bool = False) -> list[Row]:
+    """Single IK, all 8 configurations, batch IK and FK on the iiwa 14."""
+    arm = Arm.iiwa14()
+    calls, repeats = (200, 5) if quick else (1000, 15)
+    Q, Ts = _random_poses(arm, calls, seed=1)
+    poses = list(Ts)
+    alphas = list(np.random.default_rng(2).uniform(-np.pi, np.pi, calls))
+    joints = list(Q)
+
+    def single() -> None:
+        for T, a in zip(poses, alphas, strict=True):
+            arm.ik(T, a, 0)
+
+    def all8() -> None:
+        for T, a in zip(poses, alphas, strict=True):
+            arm.ik_all(T, a)
+
+    def forward() -> None:
+        for q in joints:
+            arm.fk(q)
+
+    n_batch = 20_000 if quick else 100_000
+    _, Tb = _random_poses(arm, n_batch, seed=3)
+    ab = np.random.default_rng(4).uniform(-np.pi, np.pi, n_batch)
+    batch_time = _median_per_call(lambda: arm.ik_batch(Tb, ab, 0), n_batch, 3 if quick else 7)
+
+    dls_calls = 20 if quick else 100
+    dls_poses = poses[:dls_calls]
+    dls_results: list[tuple[np.ndarray, bool]] = []
+
+    def dls() -> None:
+        dls_results.clear()
+        for T in dls_poses:
+            dls_results.append(dls_ik(arm, T, np.zeros(7)))
+
+    dls_time = _median_per_call(dls, dls_calls, 3)
+    converged = [q for q, ok in dls_results if ok]
+    broken = sum(not arm.within_limits(q) for q in converged)
+
+    t_ik = _median_per_call(single, calls, repeats)
+    return [
+        Row("single ik", t_ik * 1e6, "µs", 8.0),
+        Row("ik_all (8 configurations)", _median_per_call(all8, calls, repeats) * 1e6, "µs", 15.0),
+        Row(
+            f"ik_batch at N = {n_batch:,}",
+            1.0 / batch_time / 1e6,
+            "M solutions/s",
+            1.0,
+            better="higher",
+        ),
+        Row("single fk", _median_per_call(forward, calls, repeats) * 1e6, "µs", 10.0),
+        Row(
+            "baseline: damped-least-squares IK",
+            dls_time * 1e6,
+            "µs",
+            note=f"{dls_time / t_ik:.0f}x single ik; {len(converged)}/{dls_calls} converged, "
+            f"{broken} of those outside the joint limits",
+        ),
+    ]
+
+
+SUITES: dict[str, Callable[[bool], list[Row]]] = {"ik": suite_ik}
+
+
+def format_rows(title: str, rows: Sequence[Row]) -> str:
+    """A plain-text table of benchmark rows."""
+    lines = [title, f"{'measure':<36}{'median':>12}  {'unit':<14}{'target':>10}  verdict  note"]
+    for r in rows:
+        target = (
+            "" if r.target is None else ("≤ " if r.better == "lower" else "≥ ") + f"{r.target:g}"
+        )
+        lines.append(
+            f"{r.measure:<36}{r.value:>12.3f}  {r.unit:<14}{target:>10}  {r.verdict:<7}  {r.note}"
+        )
+    return "\n".join(lines)
+
+
+def run(names: Sequence[str], quick: bool = False) -> int:
+    """Run the named suites (all when empty) and print their tables; returns 0."""
+    unknown = [n for n in names if n not in SUITES]
+    if unknown:
+        raise InvalidInput(f"bench: unknown suite {unknown[0]!r}, expected one of {sorted(SUITES)}")
+    print(
+        f"machine: {platform.machine()}, {platform.processor() or 'cpu'}, "
+        f"Python {platform.python_version()}, numpy {np.__version__}"
+    )
+    for name in names or list(SUITES):
+        print()
+        print(format_rows(f"== {name} ==", SUITES[name](quick)))
+    return 0

@@ -1,0 +1,147 @@
+"""The ``resolver`` command line.
+
+Exit codes: 0 success, 1 unreachable or infeasible (the reason is printed), 2 bad input.
+User errors print one message, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+
+import numpy as np
+
+from .arm import Arm
+from .config import Config
+from .errors import Infeasible, InvalidInput, ResolverError, Unreachable
+from .pose import pose_from_quaternion
+
+ARMS = {"iiwa14": Arm.iiwa14, "iiwa7": Arm.iiwa7}
+EXIT_OK, EXIT_INFEASIBLE, EXIT_BAD_INPUT = 0, 1, 2
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="resolver",
+        description="Closed-form redundancy resolution for 7-DoF SRS arms (KUKA LBR iiwa).",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    ik = sub.add_parser(
+        "ik",
+        help="all 8 IK solutions for one pose at one redundancy angle",
+        description="Print the 8 closed-form IK solutions of a TCP pose at redundancy angle α. "
+        "Without a pose, a demo pose in front of the robot is used.",
+    )
+    ik.add_argument("--arm", choices=sorted(ARMS), default="iiwa14", help="arm preset")
+    ik.add_argument(
+        "--position", nargs=3, type=float, metavar=("X", "Y", "Z"), help="TCP position, m"
+    )
+    rot = ik.add_mutually_exclusive_group()
+    rot.add_argument(
+        "--rpy",
+        nargs=3,
+        type=float,
+        metavar=("ROLL", "PITCH", "YAW"),
+        help="orientation as fixed-axis roll, pitch, yaw about base x, y, z, degrees",
+    )
+    rot.add_argument("--quat", nargs=4, type=float, metavar="Q", help="orientation quaternion")
+    ik.add_argument(
+        "--order", choices=("wxyz", "xyzw"), help="the order of --quat (required with it)"
+    )
+    ik.add_argument(
+        "--matrix", nargs=16, type=float, metavar="M", help="the 4x4 pose, row-major (m)"
+    )
+    ik.add_argument("--alpha", type=float, default=0.0, help="redundancy angle α, degrees")
+    ik.add_argument("--json", action="store_true", help="print JSON (angles in rad)")
+
+    bench = sub.add_parser("bench", help="run benchmark suites and print median timings")
+    bench.add_argument("suites", nargs="*", help="suites to run (default: all)")
+    bench.add_argument("--quick", action="store_true", help="fewer repetitions, for a smoke test")
+    return parser
+
+
+def _pose_from_args(args: argparse.Namespace) -> np.ndarray:
+    if args.matrix is not None:
+        if args.position or args.rpy or args.quat:
+            raise InvalidInput("--matrix: give either --matrix or --position with a rotation")
+        return np.array(args.matrix, dtype=float).reshape(4, 4)
+    position = args.position if args.position is not None else (0.5, 0.1, 0.5)
+    if args.quat is not None:
+        if args.order is None:
+            raise InvalidInput("--order: required with --quat, expected wxyz or xyzw")
+        return pose_from_quaternion(position, args.quat, args.order)
+    from scipy.spatial.transform import Rotation
+
+    rpy = args.rpy if args.rpy is not None else (180.0, 0.0, 0.0)
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_euler("xyz", rpy, degrees=True).as_matrix()
+    T[:3, 3] = position
+    return T
+
+
+def _run_ik(args: argparse.Namespace) -> int:
+    arm = ARMS[args.arm]()
+    T = _pose_from_args(args)
+    alpha = np.radians(args.alpha)
+    Q = arm.ik_all(T, alpha)
+    rows = []
+    for i, q in enumerate(Q):
+        cfg = Config.from_index(i)
+        err = float(np.abs(arm.fk(q) - T).max())
+        rows.append(
+            {
+                "index": i,
+                "config": {"shoulder": cfg.shoulder, "elbow": cfg.elbow, "wrist": cfg.wrist},
+                "q": q.tolist(),
+                "within_limits": bool(arm.within_limits(q)),
+                "fk_error": err,
+            }
+        )
+    if args.json:
+        print(json.dumps({"arm": arm.name, "pose": T.tolist(), "alpha": alpha, "solutions": rows}))
+        return EXIT_OK
+    p = T[:3, 3]
+    print(
+        f"{arm.name}: TCP at ({p[0]:.4f}, {p[1]:.4f}, {p[2]:.4f}) m, "
+        f"α = {args.alpha:.3f}°   (angles in degrees)"
+    )
+    sign = {1: "+", -1: "-"}
+    header = "idx  s e w " + "".join(f"{'q' + str(j + 1):>9}" for j in range(7))
+    print(header + "   limits   FK err")
+    for row in rows:
+        c = row["config"]
+        angles = "".join(f"{np.degrees(v):9.3f}" for v in row["q"])
+        flag = "ok      " if row["within_limits"] else "VIOLATED"
+        print(
+            f"{row['index']:>3}  {sign[c['shoulder']]} {sign[c['elbow']]} {sign[c['wrist']]} "
+            f"{angles}   {flag} {row['fk_error']:.1e}"
+        )
+    return EXIT_OK
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``resolver`` console script; returns the exit code."""
+    parser = _build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "ik":
+            return _run_ik(args)
+        if args.command == "bench":
+            from .bench import run
+
+            return run(args.suites, quick=args.quick)
+    except (Unreachable, Infeasible) as exc:
+        print(f"resolver: {exc}", file=sys.stderr)
+        return EXIT_INFEASIBLE
+    except ResolverError as exc:
+        print(f"resolver: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    parser.error(f"unknown command {args.command!r}")
+    return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())
