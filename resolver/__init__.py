@@ -6,14 +6,17 @@ one remaining degree of freedom. resolver computes exact IK at any α, the α th
 and obstacles allow, and smooth α trajectories along Cartesian paths.
 """
 
+from .arcs import ArcSet
 from .arm import Arm
 from .circle import Circle, transport_reference
 from .config import Config
 from .errors import Infeasible, InvalidInput, ResolverError, Unreachable
 from .ik import IKBatch, IKStatus
+from .limits import JointArcs, JointFunctions, seed_wrist_forbidden_arc
 from .pose import pose_from_quaternion
 
 __all__ = [
+    "ArcSet",
     "Arm",
     "Circle",
     "Config",
@@ -21,9 +24,12 @@ __all__ = [
     "IKStatus",
     "Infeasible",
     "InvalidInput",
+    "JointArcs",
+    "JointFunctions",
     "ResolverError",
     "Unreachable",
     "pose_from_quaternion",
+    "seed_wrist_forbidden_arc",
     "transport_reference",
 ]
 

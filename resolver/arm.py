@@ -17,14 +17,17 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import ik as _ik
+from . import limits as _limits
 from .config import Config
 from .errors import InvalidInput
 from .kinematics import ARRAY_OPS, FLOAT_OPS, chain
 from .pose import compose_rows, pose_rows
 
 if TYPE_CHECKING:
+    from .arcs import ArcSet
     from .circle import Circle
     from .ik import IKBatch
+    from .limits import JointArcs, JointFunctions
 
 IIWA_LIMITS_DEG = (170.0, 120.0, 170.0, 120.0, 170.0, 120.0, 175.0)
 IIWA_SIGNS = (1, 1, 1, -1, 1, 1, 1)
@@ -137,6 +140,7 @@ class Arm:
             branch = (signs[1] * cfg.shoulder, signs[3] * cfg.elbow, signs[5] * cfg.wrist)
             branches[cfg] = branches[cfg.index] = tuple(float(b) for b in branch)
         object.__setattr__(self, "_branches", branches)
+        object.__setattr__(self, "_window_cache", {})
         object.__setattr__(self, "_signs", tuple(float(s) for s in signs))
         object.__setattr__(self, "_reference", tuple(float(v) for v in reference))
         object.__setattr__(self, "_fallback", tuple(float(v) for v in fallback))
@@ -315,6 +319,26 @@ class Arm:
     def config_of(self, q: np.ndarray) -> Config:
         """The configuration of q (7,): the signs of q2, q4 and q6, with 0 counting as +."""
         return _ik.config_of(q)
+
+    def joint_functions(self, T: np.ndarray, cfg: Config | int = 0) -> JointFunctions:
+        """q(α) and dq/dα of configuration cfg at TCP pose T in closed form (vectorised in α)."""
+        return _limits.joint_functions(self, T, cfg)
+
+    def feasible_arcs(self, T: np.ndarray, cfg: Config | int = 0, margin: float = 0.0) -> ArcSet:
+        """The exact set of α (rad) keeping every joint of cfg in [lower + margin, upper − margin].
+
+        Limits wider than ±π count any winding of the joint value. See
+        :meth:`joint_arcs` for the per-joint breakdown and the reason when the set is empty.
+        """
+        return _limits.feasible_arcs(self, T, cfg, margin)
+
+    def feasible_arcs_all(self, T: np.ndarray, margin: float = 0.0) -> list[ArcSet]:
+        """:meth:`feasible_arcs` for the 8 configurations, in index order."""
+        return _limits.feasible_arcs_all(self, T, margin)
+
+    def joint_arcs(self, T: np.ndarray, cfg: Config | int = 0, margin: float = 0.0) -> JointArcs:
+        """The α each joint allows on its own, their intersection, and why it is empty if so."""
+        return _limits.joint_arcs(self, T, cfg, margin)
 
     def __repr__(self) -> str:
         return (

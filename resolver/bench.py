@@ -137,7 +137,80 @@ def suite_ik(quick: bool = False) -> list[Row]:
     ]
 
 
-SUITES: dict[str, Callable[[bool], list[Row]]] = {"ik": suite_ik}
+def suite_arcs(quick: bool = False) -> list[Row]:
+    """Exact joint-limit arcs for one and for all 8 configurations, and q(α) in bulk."""
+    arm = Arm.iiwa14()
+    calls, repeats = (100, 5) if quick else (500, 15)
+    _, Ts = _random_poses(arm, calls, seed=5)
+    poses = list(Ts)
+
+    def one() -> None:
+        for T in poses:
+            arm.feasible_arcs(T, 0)
+
+    def all8() -> None:
+        for T in poses:
+            arm.feasible_arcs_all(T)
+
+    functions = arm.joint_functions(poses[0], 0)
+    alphas = np.linspace(-np.pi, np.pi, 1000, endpoint=False)
+    t_one = _median_per_call(one, calls, repeats)
+    t_q = _median_per_call(lambda: functions.q(alphas), 1, 200 if quick else 2000)
+
+    # Baselines: a 360-sample grid through batch IK, and the 16 samples per configuration of
+    # sampling IK libraries; both only approximate the arcs.
+    grid = np.linspace(-np.pi, np.pi, 360, endpoint=False)
+    sixteen = np.linspace(-np.pi, np.pi, 16, endpoint=False)
+
+    def sampled(samples: np.ndarray) -> Callable[[], None]:
+        stacked = np.broadcast_to(poses[0], (samples.size, 4, 4))
+
+        def run() -> None:
+            for _ in poses:
+                arm.within_limits(arm.ik_batch(stacked, samples, 0).q)
+
+        return run
+
+    t_grid = _median_per_call(sampled(grid), calls, 3)
+    missed = _missed_by_sampling(arm, Ts, sixteen)
+    return [
+        Row("all 7 joints, one configuration", t_one * 1e6, "µs per pose", 40.0),
+        Row(
+            "all 8 configurations",
+            _median_per_call(all8, calls, repeats) * 1e6,
+            "µs per pose",
+            200.0,
+        ),
+        Row("q(α) at M = 1,000 α", t_q * 1e6, "µs", 50.0),
+        Row(
+            "baseline: 360-α grid via ik_batch",
+            t_grid * 1e6,
+            "µs per pose",
+            note=f"{t_grid / t_one:.1f}x the exact arcs; still only approximate",
+        ),
+        Row(
+            "baseline: 16 α per configuration",
+            missed * 100.0,
+            "% arcs missed",
+            note="feasible arcs (all configurations) containing none of the 16 samples",
+        ),
+    ]
+
+
+def _missed_by_sampling(arm: Arm, Ts: np.ndarray, samples: np.ndarray) -> float:
+    """Fraction of exact feasible arcs that contain none of the sample angles."""
+    total = missed = 0
+    for T in Ts:
+        for arcs in arm.feasible_arcs_all(T):
+            for lo, hi in arcs.arcs:
+                total += 1
+                width = (hi - lo) % (2 * np.pi) or 2 * np.pi
+                offsets = (samples - lo) % (2 * np.pi)
+                missed += not (offsets <= width).any()
+    return missed / max(total, 1)
+
+
+SUITES: dict[str, Callable[[bool], list[Row]]] = {"ik": suite_ik, "arcs": suite_arcs}
 
 
 def format_rows(title: str, rows: Sequence[Row]) -> str:
