@@ -106,7 +106,10 @@ class Arm:
         if self.tool is not None:
             rows = pose_rows(self.tool, "Arm.tool")
             tool = np.array([*rows, 0.0, 0.0, 0.0, 1.0]).reshape(4, 4)
-        reference = np.asarray(self.reference, dtype=float)
+        try:
+            reference = np.asarray(self.reference, dtype=float)
+        except (TypeError, ValueError):
+            reference = np.full(1, np.nan)
         if reference.shape != (3,) or not np.isfinite(reference).all():
             raise InvalidInput(
                 f"Arm.reference: expected a finite 3-vector, got {np.asarray(self.reference)!r}"

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import numpy as np
+
 from .errors import InvalidInput
 
 
@@ -29,9 +31,13 @@ class Config(NamedTuple):
     @classmethod
     def from_index(cls, index: int) -> Config:
         """The configuration with the given branch number (0..7)."""
-        if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index <= 7:
+        if (
+            isinstance(index, bool)
+            or not isinstance(index, (int, np.integer))
+            or not 0 <= index <= 7
+        ):
             raise InvalidInput(f"config index: expected an integer in 0..7, got {index!r}")
-        return _ALL[index]
+        return _ALL[int(index)]
 
     @classmethod
     def all(cls) -> tuple[Config, ...]:
@@ -51,9 +57,9 @@ def as_config(value: object, field: str = "cfg") -> Config:
     if isinstance(value, Config):
         if all(s in (1, -1) for s in value):
             return value
-    elif isinstance(value, int) and not isinstance(value, bool):
+    elif isinstance(value, (int, np.integer)) and not isinstance(value, bool):
         if 0 <= value <= 7:
-            return _ALL[value]
+            return _ALL[int(value)]
     elif isinstance(value, (tuple, list)) and len(value) == 3 and all(s in (1, -1) for s in value):
         return Config(*(int(s) for s in value))
     raise InvalidInput(

@@ -85,6 +85,8 @@ class IKBatch:
 
 
 def _alpha_float(alpha: object) -> float:
+    if isinstance(alpha, (str, bytes)):
+        raise InvalidInput(f"alpha: expected a finite angle in rad, got the string {alpha!r}")
     try:
         value = float(alpha)  # type: ignore[arg-type]
     except (TypeError, ValueError):
@@ -103,7 +105,10 @@ def _branch(arm: Arm, cfg: Config) -> tuple[float, float, float]:
 def _hints(arm: Arm, q_hint: object) -> tuple[float, float]:
     if q_hint is None:
         return 0.0, 0.0
-    h = np.asarray(q_hint, dtype=float)
+    try:
+        h = np.asarray(q_hint, dtype=float)
+    except (TypeError, ValueError):
+        h = np.full(1, np.nan)
     if h.shape != (7,) or not np.isfinite(h).all():
         raise InvalidInput(f"q_hint: expected 7 finite joint values in rad, got {q_hint!r}")
     return arm._signs[0] * float(h[0]), arm._signs[4] * float(h[4])
@@ -136,7 +141,8 @@ def ik(
     """
     rows = flange_rows(arm, T)
     a = _alpha_float(alpha)
-    branch = arm._branches.get(cfg) if isinstance(cfg, (int, tuple)) else None
+    # bool is an int: it must not pass as a configuration index.
+    branch = arm._branches.get(cfg) if type(cfg) in (int, Config, tuple) else None
     if branch is None:
         branch = _branch(arm, as_config(cfg))
     lengths = arm._lengths
@@ -197,9 +203,9 @@ def ik_all(arm: Arm, T: object, alpha: float) -> np.ndarray:
     q1, q2, q3, q4, q5, q6, q7 = _to_q(arm._signs, th)
     # Index bits: shoulder 1, elbow 2, wrist 4; q3 turns with shoulder xor elbow, q5 with
     # elbow xor wrist.
-    q1s, q2s = (q1, _plus_pi(q1)), (q2, -q2)
-    q3s, q4s = (q3, _plus_pi(q3)), (q4, -q4)
-    q5s, q6s, q7s = (q5, _plus_pi(q5)), (q6, -q6), (q7, _plus_pi(q7))
+    q1s, q2s = (q1, _plus_pi(q1)), (q2, _negated(q2))
+    q3s, q4s = (q3, _plus_pi(q3)), (q4, _negated(q4))
+    q5s, q6s, q7s = (q5, _plus_pi(q5)), (q6, _negated(q6)), (q7, _plus_pi(q7))
     out = []
     for wr in (0, 1):
         for el in (0, 1):
@@ -212,7 +218,14 @@ def ik_all(arm: Arm, T: object, alpha: float) -> np.ndarray:
 
 def _plus_pi(v: float) -> float:
     """v + π wrapped into (−π, π], for v in (−π, π]."""
-    return v - PI if v > 0.0 else v + PI
+    r = v - PI if v > 0.0 else v + PI
+    # A tiny positive v rounds v − π to exactly −π.
+    return PI if r <= -PI else r
+
+
+def _negated(v: float) -> float:
+    """−v wrapped into (−π, π], for v in (−π, π]."""
+    return PI if v >= PI else -v
 
 
 _PLUS = Config(1, 1, 1)
@@ -232,7 +245,10 @@ def ik_batch(
     """
     rows = flange_arrays(arm, Ts)
     N = rows[0].shape[0]
-    a = np.asarray(alphas, dtype=float)
+    try:
+        a = np.asarray(alphas, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidInput(f"alphas: expected angles in rad, got {alphas!r}") from None
     if a.ndim == 0:
         a = np.full(N, float(a))
     if a.shape != (N,):

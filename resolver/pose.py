@@ -138,7 +138,7 @@ def _report_bad(field: str, bad: np.ndarray, what: str, detail=None) -> None:
 
 
 def pose_from_quaternion(
-    position: Sequence[float], quaternion: Sequence[float], order: str
+    position: Sequence[float], quaternion: Sequence[float], order: str | None = None
 ) -> np.ndarray:
     """Build a 4×4 pose from a position (m) and a unit quaternion whose order is named.
 
@@ -151,7 +151,9 @@ def pose_from_quaternion(
     from scipy.spatial.transform import Rotation
 
     if order not in QUATERNION_ORDERS:
-        raise InvalidInput(f"order: expected one of {QUATERNION_ORDERS}, got {order!r}")
+        raise InvalidInput(
+            f"order: name the quaternion order, one of {QUATERNION_ORDERS}; got {order!r}"
+        )
     p = _finite_vector(position, 3, "position")
     quat = _finite_vector(quaternion, 4, "quaternion")
     norm = float(np.linalg.norm(quat))
