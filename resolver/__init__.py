@@ -9,25 +9,54 @@ and obstacles allow, and smooth α trajectories along Cartesian paths.
 from .arcs import ArcSet
 from .arm import Arm
 from .circle import Circle, transport_reference
+from .collision import CollisionModel, ToolCapsule
 from .config import Config
 from .errors import Infeasible, InvalidInput, ResolverError, Unreachable
 from .ik import IKBatch, IKStatus
 from .limits import JointArcs, JointFunctions, seed_wrist_forbidden_arc
 from .pose import pose_from_quaternion
+from .scene import (
+    Box,
+    Capsule,
+    Clearance,
+    CollisionQueryError,
+    Cylinder,
+    Mesh,
+    Obstacle,
+    ObstacleArcs,
+    Plane,
+    Scene,
+    Sphere,
+    Witness,
+)
 
 __all__ = [
     "ArcSet",
     "Arm",
+    "Box",
+    "Capsule",
     "Circle",
+    "Clearance",
+    "CollisionModel",
+    "CollisionQueryError",
     "Config",
+    "Cylinder",
     "IKBatch",
     "IKStatus",
     "Infeasible",
     "InvalidInput",
     "JointArcs",
     "JointFunctions",
+    "Mesh",
+    "Obstacle",
+    "ObstacleArcs",
+    "Plane",
     "ResolverError",
+    "Scene",
+    "Sphere",
+    "ToolCapsule",
     "Unreachable",
+    "Witness",
     "pose_from_quaternion",
     "seed_wrist_forbidden_arc",
     "transport_reference",

@@ -18,6 +18,7 @@ import numpy as np
 
 from . import ik as _ik
 from . import limits as _limits
+from .collision import CollisionModel, fixed_capsules
 from .config import Config
 from .errors import InvalidInput
 from .kinematics import ARRAY_OPS, FLOAT_OPS, chain
@@ -52,6 +53,8 @@ class Arm:
         reference: the vector v (base frame) that fixes α = 0: the elbow on the side of the
             redundancy circle towards v. Default base +z: α = 0 is the highest elbow.
         name: a label for messages and reports.
+        collision: the links' capsule radii, tool capsules and self-collision switch; the
+            presets use the iiwa models, a custom arm :class:`CollisionModel`'s defaults.
 
     Raises:
         InvalidInput: a non-positive length, a sign other than ±1, lower ≥ upper, a wrong shape,
@@ -70,6 +73,7 @@ class Arm:
     tool: np.ndarray | None = None
     reference: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
     name: str = "custom"
+    collision: CollisionModel = field(default_factory=CollisionModel)
 
     def __post_init__(self) -> None:
         for length_name in ("d_bs", "d_se", "d_ew", "d_wf"):
@@ -118,6 +122,10 @@ class Arm:
         if ref_norm < 1e-9:
             raise InvalidInput(f"Arm.reference: expected a non-zero vector, got {reference}")
         reference = reference / ref_norm
+        if not isinstance(self.collision, CollisionModel):
+            raise InvalidInput(
+                f"Arm.collision: expected a CollisionModel, got {type(self.collision).__name__}"
+            )
         if not isinstance(self.name, str):
             raise InvalidInput(f"Arm.name: expected a string, got {self.name!r}")
         for attr, value in (
@@ -157,7 +165,7 @@ class Arm:
     # ------------------------------------------------------------------ presets
 
     @classmethod
-    def iiwa14(cls, tool: np.ndarray | None = None) -> Arm:
+    def iiwa14(cls, tool: np.ndarray | None = None, collision: CollisionModel | None = None) -> Arm:
         """KUKA LBR iiwa 14 R820 with the media flange (d_wf = 0.126 m)."""
         return cls(
             d_bs=0.360,
@@ -170,10 +178,11 @@ class Arm:
             velocity=np.radians([85.0, 85.0, 100.0, 75.0, 130.0, 135.0, 135.0]),
             tool=tool,
             name="iiwa14",
+            collision=CollisionModel.iiwa14() if collision is None else collision,
         )
 
     @classmethod
-    def iiwa7(cls, tool: np.ndarray | None = None) -> Arm:
+    def iiwa7(cls, tool: np.ndarray | None = None, collision: CollisionModel | None = None) -> Arm:
         """KUKA LBR iiwa 7 R800 with the media flange (d_wf = 0.126 m)."""
         return cls(
             d_bs=0.340,
@@ -186,6 +195,7 @@ class Arm:
             velocity=np.radians([98.0, 98.0, 100.0, 130.0, 140.0, 180.0, 180.0]),
             tool=tool,
             name="iiwa7",
+            collision=CollisionModel.iiwa7() if collision is None else collision,
         )
 
     # ------------------------------------------------------------------ geometry
@@ -249,6 +259,20 @@ class Arm:
         if np.ndim(q) == 1:
             return S[0], E[0], W[0]
         return S, E, W
+
+    def collision_capsules(self, q: np.ndarray) -> list[tuple[str, np.ndarray, np.ndarray, float]]:
+        """The arm's capsules at joint values q (7,): [(link, p0 (3,), p1 (3,), radius)], base
+        frame, m; base column, upper arm, forearm, hand (wrist to flange), then tool capsules."""
+        S, E, W = self.joint_points(q)
+        flange = self.fk(q)
+        if self.tool is not None:
+            flange = flange @ np.linalg.inv(self.tool)
+        fixed = fixed_capsules(self.collision, self.d_bs, W, flange)
+        moving = [
+            ("upper_arm", S, E, self.collision.upper_arm),
+            ("forearm", E, W, self.collision.forearm),
+        ]
+        return [fixed[0], *moving, *fixed[1:]]
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """Geometric Jacobian (6, 7) at the TCP, base frame: rows (v; ω) per unit joint rate."""

@@ -210,7 +210,118 @@ def _missed_by_sampling(arm: Arm, Ts: np.ndarray, samples: np.ndarray) -> float:
     return missed / max(total, 1)
 
 
-SUITES: dict[str, Callable[[bool], list[Row]]] = {"ik": suite_ik, "arcs": suite_arcs}
+def cluttered_cell(arm: Arm, T: np.ndarray, count: int = 10, far: int = 0, seed: int = 0):
+    """A workcell for the obstacle benchmark: ``count`` obstacles (boxes, spheres, capsules and
+    cylinders) placed around the elbow's circle, 0.05-0.25 m from it, plus ``far`` obstacles
+    more than 2 m away."""
+    from scipy.spatial.transform import Rotation
+
+    from .scene import Box, Capsule, Cylinder, Scene, Sphere
+
+    rng = np.random.default_rng(seed)
+    circle = arm.circle(T)
+    obstacles = []
+    for i in range(count + far):
+        pose = np.eye(4)
+        pose[:3, :3] = Rotation.from_rotvec(rng.normal(0.0, 1.0, 3)).as_matrix()
+        if i < count:
+            direction = rng.normal(0.0, 1.0, 3)
+            direction /= np.linalg.norm(direction)
+            pose[:3, 3] = (
+                circle.elbow(rng.uniform(-np.pi, np.pi)) + rng.uniform(0.15, 0.3) * direction
+            )
+        else:
+            pose[:3, 3] = rng.uniform(-1.0, 1.0, 3) * 3.0 + np.sign(rng.uniform(-1, 1, 3)) * 2.5
+        kind = i % 4
+        if kind == 0:
+            obstacles.append(Box(rng.uniform(0.05, 0.2, 3), pose))
+        elif kind == 1:
+            obstacles.append(Sphere(rng.uniform(0.03, 0.08), pose[:3, 3]))
+        elif kind == 2:
+            obstacles.append(Capsule(rng.uniform(0.01, 0.04), rng.uniform(0.1, 0.3), pose))
+        else:
+            obstacles.append(Cylinder(rng.uniform(0.01, 0.04), rng.uniform(0.1, 0.3), pose))
+    return Scene(obstacles)
+
+
+def fcl_sweep(scene, arm: Arm, T: np.ndarray, samples: int, margin: float) -> np.ndarray:
+    """The grid baseline: clearance of both moving links to every obstacle through python-fcl
+    at ``samples`` evenly spaced α; returns the α judged free."""
+    import fcl
+
+    from .scene import _fcl_capsule
+
+    circle = arm.circle(T)
+    alphas = np.linspace(-np.pi, np.pi, samples, endpoint=False)
+    targets = [scene._fcl_object(i) for i in range(len(scene))]
+    request = fcl.DistanceRequest(
+        enable_signed_distance=True, gjk_solver_type=fcl.GJKSolverType.GST_INDEP
+    )
+    free = np.ones(samples, dtype=bool)
+    model = arm.collision
+    for k, a in enumerate(alphas):
+        E = circle.elbow(a)
+        for p0, p1, r in ((circle.shoulder, E, model.upper_arm), (E, circle.wrist, model.forearm)):
+            link = _fcl_capsule(p0, p1, r)
+            for target in targets:
+                if fcl.distance(link, target, request, fcl.DistanceResult()) < margin:
+                    free[k] = False
+    return alphas[free]
+
+
+def suite_obstacles(quick: bool = False) -> list[Row]:
+    """Certified obstacle arcs on 10-obstacle cells, against a 360-sample FCL sweep."""
+    arm = Arm.iiwa14()
+    poses = 10 if quick else 40
+    rng = np.random.default_rng(6)
+    Q = rng.uniform(arm.lower, arm.upper, (poses, 7)) * 0.8
+    cases = [(T, cluttered_cell(arm, T, seed=i)) for i, T in enumerate(arm.fk(Q))]
+    crowded = [(T, cluttered_cell(arm, T, far=990, seed=i)) for i, (T, _) in enumerate(cases)]
+    margin = 0.02
+    queries = []
+
+    def certified(scenario) -> Callable[[], None]:
+        def run() -> None:
+            queries.clear()
+            for T, scene in scenario:
+                queries.append(scene.obstacle_arcs(arm, T, margin).queries)
+
+        return run
+
+    t_cert = _median_per_call(certified(cases), poses, 3 if quick else 7)
+    q_cert = float(np.median(queries))
+    t_crowded = _median_per_call(certified(crowded), poses, 3 if quick else 5)
+    sweep_cases = cases[: max(3, poses // 4)]
+
+    def sweep() -> None:
+        for T, scene in sweep_cases:
+            fcl_sweep(scene, arm, T, 360, margin)
+
+    t_sweep = _median_per_call(sweep, len(sweep_cases), 3)
+    return [
+        Row("certified arcs, 10 obstacles near", t_cert * 1e3, "ms per pose", 2.0),
+        Row("queries per pose (closed form + FCL)", q_cert, "queries", note="both moving links"),
+        Row(
+            "baseline: 360-sample FCL sweep",
+            t_sweep * 1e3,
+            "ms per pose",
+            note=f"certified arcs take {t_cert / t_sweep:.2f}x its time (target ≤ 0.25)",
+        ),
+        Row(
+            "1,000 obstacles, 10 near",
+            t_crowded * 1e3,
+            "ms per pose",
+            2.0 * t_cert * 1e3,
+            note=f"{t_crowded / t_cert:.2f}x the 10-obstacle cell (target ≤ 2x)",
+        ),
+    ]
+
+
+SUITES: dict[str, Callable[[bool], list[Row]]] = {
+    "ik": suite_ik,
+    "arcs": suite_arcs,
+    "obstacles": suite_obstacles,
+}
 
 
 def format_rows(title: str, rows: Sequence[Row]) -> str:

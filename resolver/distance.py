@@ -1,0 +1,142 @@
+"""Exact signed distances from line segments to primitive solids, vectorised over segments.
+
+Each function takes K segments as arrays ``p0, p1`` of shape (K, 3) (m, in the solid's own frame
+where it has one) and returns ``(distance, on_segment, on_solid)``: the signed distance (negative
+when the segment enters the solid, then minus the penetration depth), and the witness points
+(K, 3) on the segment and on the solid's surface. A capsule of radius r around the segment is
+then ``distance − r`` away.
+
+python-fcl answers these pairs by GJK, whose error we measured up to 3e-4 m for capsule-sphere
+pairs; the closed forms here are exact to rounding, which the certified obstacle arcs rely on.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.einsum("...i,...i->...", a, b)
+
+
+def segment_point(p0: np.ndarray, p1: np.ndarray, c: np.ndarray):
+    """Distance from K segments to points c (K, 3) or (3,); the solid is the point itself."""
+    d = p1 - p0
+    dd = _dot(d, d)
+    t = np.clip(_dot(c - p0, d) / np.where(dd > 0.0, dd, 1.0), 0.0, 1.0)
+    on_segment = p0 + t[..., None] * d
+    c = np.broadcast_to(c, on_segment.shape)
+    return np.linalg.norm(c - on_segment, axis=-1), on_segment, c.copy()
+
+
+def segment_point_distance(p0: np.ndarray, p1: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Distances only, as :func:`segment_point` (the lean form used on hot paths)."""
+    d = p1 - p0
+    w = c - p0
+    dd = (d * d).sum(-1)
+    t = np.clip((w * d).sum(-1) / np.where(dd > 0.0, dd, 1.0), 0.0, 1.0)
+    r = w - t[..., None] * d
+    return np.sqrt((r * r).sum(-1))
+
+
+def segment_segment(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray):
+    """Closest points between K segment pairs (p0, p1) and (q0, q1); distance ≥ 0."""
+    q0 = np.broadcast_to(q0, p0.shape)
+    q1 = np.broadcast_to(q1, p0.shape)
+    u, v, w0 = p1 - p0, q1 - q0, p0 - q0
+    a, b, c = _dot(u, u), _dot(u, v), _dot(v, v)
+    d, e = _dot(u, w0), _dot(v, w0)
+    denom = a * c - b * b
+    # Unclamped minimiser on the lines; parallel lines take s = 0.
+    parallel = denom <= 1e-14 * np.maximum(a * c, 1e-300)
+    s = np.where(parallel, 0.0, (b * e - c * d) / np.where(parallel, 1.0, denom))
+    s = np.clip(s, 0.0, 1.0)
+    # Best t for that s, then re-clamp s for the clamped t.
+    t = np.clip(np.where(c > 0.0, (b * s + e) / np.where(c > 0.0, c, 1.0), 0.0), 0.0, 1.0)
+    s = np.clip(np.where(a > 0.0, (b * t - d) / np.where(a > 0.0, a, 1.0), 0.0), 0.0, 1.0)
+    on_p = p0 + s[..., None] * u
+    on_q = q0 + t[..., None] * v
+    return np.linalg.norm(on_p - on_q, axis=-1), on_p, on_q
+
+
+def segment_box(p0: np.ndarray, p1: np.ndarray, half: np.ndarray, signed: bool = True):
+    """Signed distance from K segments to the box |x_i| ≤ half_i (box frame); half is (3,) or
+    one box per segment (K, 3). With ``signed=False`` a segment meeting the box gets 0, an
+    upper bound of its signed distance that is much cheaper than the depth.
+
+    Outside, the squared distance along the segment, f(t), is a convex piecewise quadratic whose
+    pieces change where a coordinate crosses a face plane, so f' is piecewise linear and
+    non-decreasing: the minimiser is where f' changes sign, found exactly by linear
+    interpolation between the two knots that bracket it. Inside, the penetration depth is the
+    smallest overlap over the separating axes of a box and a segment: the 3 face normals and
+    the 3 products of the segment with the edges.
+    """
+    half = np.broadcast_to(np.asarray(half, dtype=float), p0.shape)
+    d = p1 - p0
+    K = p0.shape[0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        crossings = np.concatenate([(half - p0) / d, (-half - p0) / d], axis=1)
+    crossings = np.where(np.isfinite(crossings), np.clip(crossings, 0.0, 1.0), 0.0)
+    knots = np.sort(np.concatenate([np.zeros((K, 1)), crossings, np.ones((K, 1))], axis=1), 1)
+    x = p0[:, None, :] + knots[..., None] * d[:, None, :]  # (K, 8, 3)
+    excess = np.abs(x) - half[:, None, :]
+    pull = np.where(excess > 0.0, np.copysign(excess, x), 0.0)  # signed distance to the face
+    slope = (pull * d[:, None, :]).sum(-1)  # f'(t) / 2 at each knot, non-decreasing in t
+    rows = np.arange(K)
+    first = np.argmax(slope >= 0.0, axis=1)  # first knot where f' ≥ 0 (the end if none)
+    first = np.where((slope >= 0.0).any(axis=1), first, knots.shape[1] - 1)
+    prev = np.maximum(first - 1, 0)
+    s0, s1 = slope[rows, prev], slope[rows, first]
+    t0, t1 = knots[rows, prev], knots[rows, first]
+    # f' is linear between the two knots; its zero is the minimiser (or the knot itself).
+    span = s1 - s0
+    t = np.where(span > 0.0, t0 - s0 * (t1 - t0) / np.where(span > 0.0, span, 1.0), t1)
+    t = np.where(first == 0, knots[:, 0], np.clip(t, t0, t1))
+    on_segment = p0 + t[:, None] * d
+    on_box = np.clip(on_segment, -half, half)
+    dist = np.linalg.norm(on_segment - on_box, axis=1)
+
+    inside = dist <= 0.0
+    if signed and inside.any():
+        depth, seg_pt, box_pt = _box_penetration(p0[inside], d[inside], half[inside])
+        dist[inside] = -depth
+        on_segment[inside] = seg_pt
+        on_box[inside] = box_pt
+    return dist, on_segment, on_box
+
+
+def _box_penetration(p0: np.ndarray, d: np.ndarray, half: np.ndarray):
+    """Penetration depth of segments that meet the box, with witness points."""
+    axes = [np.broadcast_to(np.eye(3)[i], p0.shape) for i in range(3)]
+    for i in range(3):
+        cross = np.cross(d, np.eye(3)[i])
+        norm = np.linalg.norm(cross, axis=-1, keepdims=True)
+        # A segment along an edge gives no axis; reuse the face normal, harmless in the min.
+        axes.append(np.where(norm > 1e-12, cross / np.where(norm > 1e-12, norm, 1.0), axes[i]))
+    best_depth = np.full(p0.shape[0], np.inf)
+    best_axis = np.zeros_like(p0)
+    for u in axes:
+        box_radius = _dot(np.abs(u), half)
+        a0, a1 = _dot(p0, u), _dot(p0 + d, u)
+        lo, hi = np.minimum(a0, a1), np.maximum(a0, a1)
+        push_plus = box_radius - lo  # move the segment along +u until it clears the box
+        push_minus = hi + box_radius
+        depth = np.minimum(push_plus, push_minus)
+        sign = np.where(push_plus <= push_minus, 1.0, -1.0)
+        better = depth < best_depth
+        best_depth = np.where(better, depth, best_depth)
+        best_axis = np.where(better[:, None], sign[:, None] * u, best_axis)
+    # Witnesses: the segment end deepest against the axis, and that point pushed out by depth.
+    a0, a1 = _dot(p0, best_axis), _dot(p0 + d, best_axis)
+    seg_pt = np.where((a0 <= a1)[:, None], p0, p0 + d)
+    return best_depth, seg_pt, seg_pt + best_depth[:, None] * best_axis
+
+
+def segment_halfspace(p0: np.ndarray, p1: np.ndarray, normal: np.ndarray, offset: float):
+    """Signed distance from segments to the solid half-space n·x ≤ offset (n unit)."""
+    h0 = p0 @ normal - offset
+    h1 = p1 @ normal - offset
+    first = h0 <= h1
+    dist = np.where(first, h0, h1)
+    on_segment = np.where(first[:, None], p0, p1)
+    return dist, on_segment, on_segment - dist[:, None] * normal

@@ -1,0 +1,1009 @@
+"""Obstacles, clearance of the arm's capsules, and certified obstacle arcs of α.
+
+Distances:
+
+- sphere, capsule, box and half-space obstacles use the exact closed forms of
+  :mod:`resolver.distance`, vectorised over many α at once;
+- cylinders and meshes go through python-fcl (GJK/EPA with ``GST_INDEP``, signed distance on),
+  whose error we measured up to 7e-5 m for capsule-cylinder pairs; those distances are
+  widened by ``FCL_ALLOWANCE`` in every certificate.
+
+Certification. Only the upper arm and the forearm move with α, every one of their points at
+most R (the circle's radius) per radian, so each clearance is R-Lipschitz in α. Between two
+samples a and b with clearances d_a and d_b, the clearance stays above
+``(d_a + d_b − R·|b − a|) / 2`` and below ``(d_a + d_b + R·|b − a|) / 2``; intervals are split
+until one of those bounds decides them, so every returned free arc is proven clear and every
+forbidden arc holds a sampled α that is too close.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from . import distance as dist
+from .arcs import ArcSet
+from .collision import MOVING_LINKS, SELF_PAIRS, fixed_capsules
+from .errors import InvalidInput, ResolverError
+
+if TYPE_CHECKING:
+    from .arm import Arm
+
+FCL_ALLOWANCE = 2e-4
+"""Error allowance (m) on python-fcl distances in certificates (measured worst case 7e-5 m)."""
+
+ARC_TOL = 1e-6
+"""Free/forbidden transitions are located to this many rad."""
+
+GRAZE_TOL = 1e-9
+"""Intervals whose ends are both clear are split down to this width (rad) before they count as
+clear on the samples alone; the clearance inside then dips at most R·GRAZE_TOL/2 below them."""
+
+INITIAL_SAMPLES = 24
+SPLIT = 6
+MAX_EVALUATIONS = 200_000
+"""Per pose; past it, undecided intervals count as too close (never seen outside contrived
+clearances that hug the margin over a wide arc)."""
+
+
+class CollisionQueryError(ResolverError):
+    """python-fcl failed on a query (it raises near touching contact); the message names the
+    link and the obstacle."""
+
+
+# ---------------------------------------------------------------- obstacles
+
+
+def _pose(value: object, field: str) -> np.ndarray:
+    from .pose import pose_rows
+
+    if value is None:
+        return np.eye(4)
+    rows = pose_rows(value, field)
+    return np.array([*rows, 0.0, 0.0, 0.0, 1.0]).reshape(4, 4)
+
+
+def _positive(value: object, field: str) -> float:
+    ok = isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool)
+    if not ok or not math.isfinite(value) or value <= 0.0:
+        raise InvalidInput(f"{field}: expected a positive finite size in m, got {value!r}")
+    return float(value)
+
+
+def _vector(value: object, size: int, field: str) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidInput(f"{field}: expected {size} finite numbers, got {value!r}") from None
+    if arr.shape != (size,) or not np.isfinite(arr).all():
+        raise InvalidInput(f"{field}: expected {size} finite numbers, got {value!r}")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Obstacle:
+    """Base of all obstacles. ``name`` labels it in messages and reports."""
+
+    name: str | None = field(default=None, kw_only=True)
+
+    kind = "obstacle"
+    exact = True
+
+    def bounding_sphere(self) -> tuple[np.ndarray, float]:
+        """Centre (3,) and radius (m) of a sphere containing the obstacle."""
+        raise NotImplementedError
+
+    def segment_distance(self, p0: np.ndarray, p1: np.ndarray):
+        """Exact signed distance from K segments (base frame), see :mod:`resolver.distance`."""
+        raise NotImplementedError
+
+    def fcl_geometry(self):
+        raise NotImplementedError
+
+    def _label(self) -> str:
+        return self.name or self.kind
+
+
+@dataclass(frozen=True, eq=False)
+class Sphere(Obstacle):
+    """A solid sphere: radius (m) and centre (3,) in the base frame."""
+
+    radius: float
+    center: np.ndarray
+    kind = "sphere"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "radius", _positive(self.radius, f"{self._label()}.radius"))
+        object.__setattr__(self, "center", _vector(self.center, 3, f"{self._label()}.center"))
+
+    def bounding_sphere(self):
+        return self.center, self.radius
+
+    def segment_distance(self, p0, p1):
+        d, on_seg, c = dist.segment_point(p0, p1, self.center)
+        direction = _unit(on_seg - c)
+        return d - self.radius, on_seg, c + self.radius * direction
+
+    def fcl_geometry(self):
+        import fcl
+
+        return fcl.Sphere(self.radius), _translation(self.center)
+
+
+@dataclass(frozen=True, eq=False)
+class Box(Obstacle):
+    """A solid box: full edge lengths ``size`` (3,) in m, centred at ``pose`` (4×4)."""
+
+    size: np.ndarray
+    pose: np.ndarray | None = None
+    kind = "box"
+
+    def __post_init__(self) -> None:
+        size = _vector(self.size, 3, f"{self._label()}.size")
+        if (size <= 0.0).any():
+            raise InvalidInput(
+                f"{self._label()}.size: expected positive edge lengths in m, got {size}"
+            )
+        object.__setattr__(self, "size", size)
+        object.__setattr__(self, "pose", _pose(self.pose, f"{self._label()}.pose"))
+
+    def bounding_sphere(self):
+        return self.pose[:3, 3], 0.5 * float(np.linalg.norm(self.size))
+
+    def segment_distance(self, p0, p1):
+        R, t = self.pose[:3, :3], self.pose[:3, 3]
+        d, on_seg, on_box = dist.segment_box((p0 - t) @ R, (p1 - t) @ R, 0.5 * self.size)
+        return d, on_seg @ R.T + t, on_box @ R.T + t
+
+    def fcl_geometry(self):
+        import fcl
+
+        return fcl.Box(*self.size), self.pose
+
+
+@dataclass(frozen=True, eq=False)
+class Capsule(Obstacle):
+    """A solid capsule: radius (m), length of its axis segment (m) along the local z of
+    ``pose``, centred at the pose's origin."""
+
+    radius: float
+    length: float
+    pose: np.ndarray | None = None
+    kind = "capsule"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "radius", _positive(self.radius, f"{self._label()}.radius"))
+        object.__setattr__(self, "length", _positive(self.length, f"{self._label()}.length"))
+        object.__setattr__(self, "pose", _pose(self.pose, f"{self._label()}.pose"))
+
+    def axis_segment(self) -> tuple[np.ndarray, np.ndarray]:
+        half = 0.5 * self.length * self.pose[:3, 2]
+        return self.pose[:3, 3] - half, self.pose[:3, 3] + half
+
+    def bounding_sphere(self):
+        return self.pose[:3, 3], 0.5 * self.length + self.radius
+
+    def segment_distance(self, p0, p1):
+        a, b = self.axis_segment()
+        d, on_seg, on_axis = dist.segment_segment(p0, p1, a, b)
+        direction = _unit(on_seg - on_axis)
+        return d - self.radius, on_seg, on_axis + self.radius * direction
+
+    def fcl_geometry(self):
+        import fcl
+
+        return fcl.Capsule(self.radius, self.length), self.pose
+
+
+@dataclass(frozen=True, eq=False)
+class Cylinder(Obstacle):
+    """A solid cylinder: radius and length (m) along the local z of ``pose``, centred there.
+    Distances come from python-fcl."""
+
+    radius: float
+    length: float
+    pose: np.ndarray | None = None
+    kind = "cylinder"
+    exact = False
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "radius", _positive(self.radius, f"{self._label()}.radius"))
+        object.__setattr__(self, "length", _positive(self.length, f"{self._label()}.length"))
+        object.__setattr__(self, "pose", _pose(self.pose, f"{self._label()}.pose"))
+
+    def bounding_sphere(self):
+        return self.pose[:3, 3], math.hypot(0.5 * self.length, self.radius)
+
+    def fcl_geometry(self):
+        import fcl
+
+        return fcl.Cylinder(self.radius, self.length), self.pose
+
+
+@dataclass(frozen=True, eq=False)
+class Mesh(Obstacle):
+    """A triangle mesh: vertices (V, 3) in m and faces (F, 3) of vertex indices, placed by
+    ``pose``. With ``convex=True`` its convex hull is used (signed distance works); otherwise a
+    BVH triangle soup, whose penetration python-fcl cannot measure, so any contact counts as
+    a collision (clearance reported as −``FCL_ALLOWANCE``)."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    pose: np.ndarray | None = None
+    convex: bool = True
+    kind = "mesh"
+    exact = False
+
+    def __post_init__(self) -> None:
+        label = self._label()
+        try:
+            v = np.asarray(self.vertices, dtype=float)
+            f = np.asarray(self.faces)
+        except (TypeError, ValueError):
+            raise InvalidInput(f"{label}: vertices and faces must be numeric arrays") from None
+        if v.ndim != 2 or v.shape[1] != 3 or v.shape[0] < 4 or not np.isfinite(v).all():
+            raise InvalidInput(
+                f"{label}.vertices: expected at least 4 finite points of shape (V, 3), got "
+                f"shape {v.shape}"
+            )
+        if (
+            f.ndim != 2
+            or f.shape[1] != 3
+            or f.shape[0] < 1
+            or not np.issubdtype(f.dtype, np.integer)
+        ):
+            raise InvalidInput(
+                f"{label}.faces: expected integer triangles (F, 3), got shape {f.shape}"
+            )
+        if f.min() < 0 or f.max() >= v.shape[0]:
+            raise InvalidInput(f"{label}.faces: vertex index out of range 0..{v.shape[0] - 1}")
+        object.__setattr__(self, "vertices", v)
+        object.__setattr__(self, "faces", f.astype(np.int64))
+        object.__setattr__(self, "pose", _pose(self.pose, f"{label}.pose"))
+
+    def bounding_sphere(self):
+        world = self.vertices @ self.pose[:3, :3].T + self.pose[:3, 3]
+        center = 0.5 * (world.min(axis=0) + world.max(axis=0))
+        return center, float(np.linalg.norm(world - center, axis=1).max())
+
+    def fcl_geometry(self):
+        import fcl
+
+        if self.convex:
+            from scipy.spatial import ConvexHull
+
+            hull = ConvexHull(self.vertices)
+            faces = np.column_stack([np.full(len(hull.simplices), 3), hull.simplices]).ravel()
+            return fcl.Convex(self.vertices, len(hull.simplices), faces), self.pose
+        model = fcl.BVHModel()
+        model.beginModel(len(self.vertices), len(self.faces))
+        model.addSubModel(self.vertices, self.faces)
+        model.endModel()
+        return model, self.pose
+
+
+@dataclass(frozen=True, eq=False)
+class Plane(Obstacle):
+    """The solid half-space {x : normal·x ≤ offset} (a table or floor); normal in the base frame,
+    offset in m. Its bounding sphere is infinite, so it is always near."""
+
+    normal: np.ndarray
+    offset: float = 0.0
+    kind = "plane"
+
+    def __post_init__(self) -> None:
+        n = _vector(self.normal, 3, f"{self._label()}.normal")
+        norm = float(np.linalg.norm(n))
+        if norm < 1e-9:
+            raise InvalidInput(f"{self._label()}.normal: expected a non-zero vector, got {n}")
+        offset = self.offset
+        if not isinstance(offset, (int, float, np.floating)) or not math.isfinite(offset):
+            raise InvalidInput(
+                f"{self._label()}.offset: expected a finite offset in m, got {offset!r}"
+            )
+        object.__setattr__(self, "normal", n / norm)
+        object.__setattr__(self, "offset", float(offset) / norm)
+
+    def bounding_sphere(self):
+        return np.zeros(3), math.inf
+
+    def segment_distance(self, p0, p1):
+        return dist.segment_halfspace(p0, p1, self.normal, self.offset)
+
+    def fcl_geometry(self):
+        import fcl
+
+        return fcl.Halfspace(self.normal, self.offset), np.eye(4)
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    norm = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.where(norm > 0.0, norm, 1.0)
+
+
+def _translation(p: np.ndarray) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, 3] = p
+    return T
+
+
+# ---------------------------------------------------------------- results
+
+
+@dataclass(frozen=True)
+class Witness:
+    """Where the minimum clearance is attained.
+
+    Attributes:
+        distance: signed clearance, m (negative when penetrating).
+        link: the arm's link (or tool capsule) name.
+        obstacle: the obstacle's name, or ``"self:<link>"`` for a self-collision pair.
+        point_on_link, point_on_obstacle: the two nearest surface points (3,), base frame.
+        derivative: d(distance)/dα in m/rad (0 for links that do not move with α), from the
+            velocity of the witness point on the circle along the contact normal. Exact where
+            the witness is unique; for a segment inside a box it holds the separating axis
+            and the deepest end fixed, so it is only approximate there.
+    """
+
+    distance: float
+    link: str
+    obstacle: str
+    point_on_link: np.ndarray
+    point_on_obstacle: np.ndarray
+    derivative: float
+
+
+class Clearance(float):
+    """A signed clearance in m that also carries its :class:`Witness` as ``.witness``."""
+
+    witness: Witness
+
+    def __new__(cls, witness: Witness) -> Clearance:
+        obj = super().__new__(cls, witness.distance)
+        obj.witness = witness
+        return obj
+
+    def __repr__(self) -> str:
+        w = self.witness
+        return f"Clearance({float(self):.6g} m, {w.link} ~ {w.obstacle})"
+
+
+@dataclass(frozen=True)
+class ObstacleArcs:
+    """Certified obstacle arcs of α for one TCP pose.
+
+    Attributes:
+        free: the α whose clearance to every obstacle is at least the margin.
+        forbidden_by: for each obstacle (and self-collision pair) that forbids something, the
+            arcs it forbids.
+        fixed_collision: '' or why the whole circle is forbidden: a link that does not move
+            with α (base column, hand, tool) is too close to an obstacle.
+        near: names of the obstacles the broad phase kept.
+        queries: how many link-obstacle distances were computed (FCL or closed form).
+    """
+
+    free: ArcSet
+    forbidden_by: dict[str, ArcSet]
+    fixed_collision: str
+    near: tuple[str, ...]
+    queries: int
+
+
+# ---------------------------------------------------------------- scene
+
+
+class Scene:
+    """A set of named obstacles in the arm's base frame.
+
+    Args:
+        obstacles: :class:`Sphere`, :class:`Box`, :class:`Capsule`, :class:`Cylinder`,
+            :class:`Mesh` or :class:`Plane` instances; unnamed ones are named
+            ``<kind>_<index>``. Names must be unique.
+    """
+
+    def __init__(self, obstacles: Sequence[Obstacle] = ()) -> None:
+        obstacles = list(obstacles)
+        named = []
+        for i, o in enumerate(obstacles):
+            if not isinstance(o, Obstacle):
+                raise InvalidInput(
+                    f"obstacles[{i}]: expected a Sphere, Box, Capsule, Cylinder, Mesh or Plane, "
+                    f"got {type(o).__name__}"
+                )
+            if o.name is None:
+                object.__setattr__(o, "name", f"{o.kind}_{i}")
+            named.append(o)
+        names = [o.name for o in named]
+        dupes = sorted({n for n in names if names.count(n) > 1})
+        if dupes:
+            raise InvalidInput(f"obstacles: names must be unique, repeated: {dupes}")
+        self.obstacles: tuple[Obstacle, ...] = tuple(named)
+        spheres = [o.bounding_sphere() for o in named]
+        self._centers = np.array([c for c, _ in spheres]).reshape(-1, 3)
+        self._radii = np.array([r for _, r in spheres], dtype=float)
+        self._fcl_objects: dict[int, object] = {}
+
+    def __len__(self) -> int:
+        return len(self.obstacles)
+
+    def __repr__(self) -> str:
+        return f"Scene({', '.join(f'{o.kind} {o.name!r}' for o in self.obstacles)})"
+
+    def obstacle(self, name: str) -> Obstacle:
+        for o in self.obstacles:
+            if o.name == name:
+                return o
+        names = [o.name for o in self.obstacles]
+        raise InvalidInput(f"obstacle: no obstacle named {name!r}, expected one of {names}")
+
+    # ------------------------------------------------------------ public queries
+
+    def clearance(self, arm: Arm, T: np.ndarray, alpha: float, cfg: object = None) -> Clearance:
+        """Signed minimum clearance (m) of the arm's capsules at TCP pose T and redundancy angle
+        α, with its witness. The capsule geometry is the same for all 8 configurations, so
+        ``cfg`` is accepted for symmetry with the IK calls and otherwise ignored."""
+        ctx = _PoseContext(self, arm, T)
+        a = _finite_angle(alpha)
+        return Clearance(ctx.witness(a))
+
+    def clearances(
+        self, arm: Arm, T: np.ndarray, alphas: np.ndarray, cfg: object = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Vectorised clearance over M angles: ``(distance (M,), d distance / dα (M,))``."""
+        ctx = _PoseContext(self, arm, T)
+        a = np.asarray(alphas, dtype=float).ravel()
+        if not np.isfinite(a).all():
+            raise InvalidInput("alphas: expected finite angles in rad")
+        return ctx.profile(a)
+
+    def free_arcs(self, arm: Arm, T: np.ndarray, cfg: object = None, margin: float = 0.0) -> ArcSet:
+        """The certified set of α whose clearance is ≥ margin (m); see :meth:`obstacle_arcs`."""
+        return self.obstacle_arcs(arm, T, margin).free
+
+    def obstacle_arcs(self, arm: Arm, T: np.ndarray, margin: float = 0.0) -> ObstacleArcs:
+        """Certified free arcs, the arcs each obstacle forbids, and the reason when a link that
+        does not move with α already collides."""
+        margin = _margin(margin)
+        return _PoseContext(self, arm, T).obstacle_arcs(margin)
+
+    # ------------------------------------------------------------ FCL plumbing
+
+    def _fcl_object(self, index: int):
+        obj = self._fcl_objects.get(index)
+        if obj is None:
+            import fcl
+
+            geometry, pose = self.obstacles[index].fcl_geometry()
+            obj = fcl.CollisionObject(geometry, fcl.Transform(pose[:3, :3], pose[:3, 3]))
+            self._fcl_objects[index] = obj
+        return obj
+
+
+def _finite_angle(alpha: object) -> float:
+    try:
+        a = float(alpha)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise InvalidInput(f"alpha: expected a finite angle in rad, got {alpha!r}") from None
+    if not math.isfinite(a) or isinstance(alpha, (str, bytes)):
+        raise InvalidInput(f"alpha: expected a finite angle in rad, got {alpha!r}")
+    return a
+
+
+def _margin(margin: object) -> float:
+    try:
+        m = float(margin)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise InvalidInput(f"margin: expected a clearance margin in m, got {margin!r}") from None
+    if not math.isfinite(m) or m < 0.0:
+        raise InvalidInput(f"margin: expected a finite clearance margin ≥ 0 m, got {margin!r}")
+    return m
+
+
+class _PoseContext:
+    """Everything about one TCP pose that does not depend on α."""
+
+    def __init__(self, scene: Scene, arm: Arm, T: np.ndarray) -> None:
+        from .circle import flange_rows
+
+        circle = arm.circle(T)
+        rows = flange_rows(arm, T)
+        flange = np.array([*rows, 0.0, 0.0, 0.0, 1.0]).reshape(4, 4)
+        self.scene = scene
+        self.model = arm.collision
+        self.circle = circle
+        self.S, self.W = circle.shoulder, circle.wrist
+        self.R = circle.radius
+        self.fixed = fixed_capsules(self.model, arm.d_bs, self.W, flange)
+        self.queries = 0
+        # Broad phase: every moving point lies within ρ of the circle's centre.
+        rho = max(
+            float(np.linalg.norm(self.S - circle.center)),
+            float(np.linalg.norm(self.W - circle.center)),
+            self.R,
+        )
+        self.reach = rho + max(self.model.upper_arm, self.model.forearm)
+        self.gap = np.linalg.norm(scene._centers - circle.center, axis=1) - scene._radii
+
+    def near(self, margin: float) -> list[int]:
+        """Obstacles that some α could bring within the margin; the rest cost no query."""
+        return [int(i) for i in np.flatnonzero(~(self.gap > self.reach + margin))]
+
+    # -------------------------------------------------------- distances
+
+    def elbows(self, alphas: np.ndarray) -> np.ndarray:
+        return self.circle.elbow(alphas).reshape(-1, 3)
+
+    def _moving_segments(self, alphas: np.ndarray):
+        E = self.elbows(alphas)
+        S = np.broadcast_to(self.S, E.shape)
+        W = np.broadcast_to(self.W, E.shape)
+        return {"upper_arm": (S, E), "forearm": (E, W)}
+
+    def _link_obstacle(self, index: int, p0: np.ndarray, p1: np.ndarray, radius: float, link: str):
+        """Signed distance (K,), witness points and an error allowance for one link vs obstacle."""
+        obstacle = self.scene.obstacles[index]
+        self.queries += p0.shape[0]
+        if obstacle.exact:
+            d, on_seg, on_obs = obstacle.segment_distance(p0, p1)
+            direction = _unit(on_obs - on_seg)
+            # Inside, the witness direction points out of the obstacle, towards the link.
+            direction = np.where((d < 0.0)[:, None], -direction, direction)
+            return d - radius, on_seg + radius * direction, on_obs, 0.0
+        return (*self._fcl_distances(index, p0, p1, radius, link), FCL_ALLOWANCE)
+
+    def _fcl_distances(self, index, p0, p1, radius, link):
+        """python-fcl signed distances from capsules around K segments to one obstacle."""
+        import fcl
+
+        obstacle = self.scene.obstacles[index]
+        target = self.scene._fcl_object(index)
+        request = fcl.DistanceRequest(
+            enable_nearest_points=True,
+            enable_signed_distance=True,
+            gjk_solver_type=fcl.GJKSolverType.GST_INDEP,
+        )
+        K = p0.shape[0]
+        d = np.empty(K)
+        on_link = np.empty((K, 3))
+        on_obs = np.empty((K, 3))
+        lengths = np.linalg.norm(p1 - p0, axis=1)
+        rotations = _frames_along(p1 - p0)
+        centers = 0.5 * (p0 + p1)
+        capsules: dict[float, object] = {}
+        for k in range(K):
+            # Link lengths repeat (d_se, d_ew), so one FCL object per length is moved around.
+            key = round(float(lengths[k]), 12)
+            capsule = capsules.get(key)
+            if capsule is None:
+                geometry = fcl.Capsule(radius, max(float(lengths[k]), 1e-9))
+                capsule = capsules[key] = fcl.CollisionObject(geometry, fcl.Transform())
+            capsule.setRotation(rotations[k])
+            capsule.setTranslation(centers[k])
+            result = fcl.DistanceResult()  # a reused result keeps the old minimum
+            try:
+                d[k] = fcl.distance(capsule, target, request, result)
+            except RuntimeError as exc:
+                raise CollisionQueryError(
+                    f"python-fcl failed on {link} vs {obstacle.name!r}: {exc}"
+                ) from None
+            on_link[k], on_obs[k] = result.nearest_points
+            if isinstance(obstacle, Mesh) and not obstacle.convex and d[k] <= 0.0:
+                d[k] = -FCL_ALLOWANCE  # BVH meshes report 0 when penetrating
+        return d, on_link, on_obs
+
+    def moving_clearance(self, alphas: np.ndarray, indices: Sequence[int]):
+        """Per obstacle, the signed clearance of the moving links at each α.
+
+        Returns ``(d, allowance, witness)``: d (O, K) m, allowance (O,) m, and the witness data
+        (link index, point on link, point on obstacle) of the closer moving link.
+        """
+        segments = self._moving_segments(alphas)
+        K = alphas.size
+        count = len(indices)
+        best = np.full((count, K), np.inf)
+        allowance = np.zeros(count)
+        link_of = np.zeros((count, K), dtype=np.int8)
+        on_link = np.zeros((count, K, 3))
+        on_obs = np.zeros((count, K, 3))
+        for oi, index in enumerate(indices):
+            for li, link in enumerate(MOVING_LINKS):
+                p0, p1 = segments[link]
+                d, pl, po, allow = self._link_obstacle(index, p0, p1, self.model.radius(link), link)
+                better = d < best[oi]
+                best[oi] = np.where(better, d, best[oi])
+                link_of[oi] = np.where(better, li, link_of[oi])
+                on_link[oi] = np.where(better[:, None], pl, on_link[oi])
+                on_obs[oi] = np.where(better[:, None], po, on_obs[oi])
+                allowance[oi] = max(allowance[oi], allow)
+        return best, allowance, (link_of, on_link, on_obs)
+
+    def self_clearance(self, alphas: np.ndarray):
+        """Per moving self-collision pair, the signed clearance at each α (P, K), with names."""
+        if not self.model.self_collision:
+            return np.zeros((0, alphas.size)), []
+        segments = self._moving_segments(alphas)
+        fixed = {name: (p0, p1, r) for name, p0, p1, r in self.fixed}
+        rows, names = [], []
+        for a, b in SELF_PAIRS:
+            if a in MOVING_LINKS or b in MOVING_LINKS:
+                pa = segments[a] if a in segments else _broadcast(fixed[a][:2], alphas.size)
+                pb = segments[b] if b in segments else _broadcast(fixed[b][:2], alphas.size)
+                d, _, _ = dist.segment_segment(pa[0], pa[1], pb[0], pb[1])
+                rows.append(d - self.model.radius(a) - self.model.radius(b))
+                names.append(f"self:{a}~{b}")
+                self.queries += alphas.size
+        return np.array(rows).reshape(len(rows), alphas.size), names
+
+    def fixed_witness(self) -> Witness | None:
+        """The closest approach of the links that do not move with α (and the fixed self pair)."""
+        best: Witness | None = None
+        count = len(self.scene.obstacles)
+        if count:
+            evaluator = _BatchEvaluator(self, range(count))
+            for name, p0, p1, r in self.fixed:
+                rows = np.arange(count)
+                seg0 = np.broadcast_to(p0, (count, 3))
+                seg1 = np.broadcast_to(p1, (count, 3))
+                d = np.empty(count)
+                kinds = evaluator.kind_of[:count]
+                for kind in np.unique(kinds):
+                    pick = rows[kinds == kind]
+                    if kind == "fcl":
+                        d[pick] = [
+                            self._link_obstacle(i, p0[None], p1[None], r, name)[0][0] for i in pick
+                        ]
+                    else:
+                        d[pick] = (
+                            _exact_distances(
+                                kind, evaluator.params[kind], pick, seg0[pick], seg1[pick]
+                            )
+                            - r
+                        )
+                self.queries += count
+                i = int(np.argmin(d))
+                if best is None or d[i] < best.distance:
+                    _, pl, po, _ = self._link_obstacle(i, p0[None], p1[None], r, name)
+                    best = Witness(
+                        float(d[i]), name, self.scene.obstacles[i].name, pl[0], po[0], 0.0
+                    )
+        if self.model.self_collision:
+            fixed = {name: (p0, p1, r) for name, p0, p1, r in self.fixed}
+            for a, b in SELF_PAIRS:
+                if a in fixed and b in fixed:
+                    d, pa, pb = dist.segment_segment(
+                        fixed[a][0][None], fixed[a][1][None], fixed[b][0][None], fixed[b][1][None]
+                    )
+                    value = float(d[0]) - fixed[a][2] - fixed[b][2]
+                    if best is None or value < best.distance:
+                        best = Witness(value, a, f"self:{b}", pa[0], pb[0], 0.0)
+        return best
+
+    def witness(self, alpha: float) -> Witness:
+        a = np.array([alpha])
+        best = self.fixed_witness()
+        if self.scene.obstacles:
+            everything = list(range(len(self.scene.obstacles)))
+            d, _, (link_of, on_link, on_obs) = self.moving_clearance(a, everything)
+            oi = int(np.argmin(d[:, 0]))
+            if best is None or d[oi, 0] < best.distance:
+                link = MOVING_LINKS[link_of[oi, 0]]
+                best = Witness(
+                    float(d[oi, 0]),
+                    link,
+                    self.scene.obstacles[everything[oi]].name,
+                    on_link[oi, 0],
+                    on_obs[oi, 0],
+                    float(self._derivative(a, link, on_link[oi], on_obs[oi], d[oi])[0]),
+                )
+        selfd, names = self.self_clearance(a)
+        for row, name in zip(selfd, names, strict=True):
+            if best is None or row[0] < best.distance:
+                link = name.split(":")[1].split("~")[0]
+                best = Witness(
+                    float(row[0]), link, name, np.full(3, np.nan), np.full(3, np.nan), math.nan
+                )
+        if best is None:
+            return Witness(math.inf, "", "", np.full(3, np.nan), np.full(3, np.nan), 0.0)
+        return best
+
+    def _derivative(self, alphas, link, on_link, on_obs, d):
+        """d(clearance)/dα from the witness: the link point's velocity along the normal."""
+        E = self.elbows(alphas)
+        dE = np.cross(self.circle.axis, E - self.circle.center)  # dE/dα
+        if link == "upper_arm":
+            weight = _fraction(self.S, E, on_link)
+        else:
+            weight = 1.0 - _fraction(E, np.broadcast_to(self.W, E.shape), on_link)
+        normal = _unit(on_link - on_obs)
+        normal = np.where((d < 0.0)[:, None], -normal, normal)
+        return np.einsum("ki,ki->k", normal, weight[:, None] * dE)
+
+    def profile(self, alphas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        K = alphas.size
+        d = np.full(K, np.inf)
+        dd = np.zeros(K)
+        fixed = self.fixed_witness()
+        if fixed is not None:
+            d[:] = fixed.distance
+        if self.scene.obstacles:
+            everything = list(range(len(self.scene.obstacles)))
+            per, _, (link_of, on_link, on_obs) = self.moving_clearance(alphas, everything)
+            oi = np.argmin(per, axis=0)
+            cols = np.arange(K)
+            moving = per[oi, cols]
+            for li, link in enumerate(MOVING_LINKS):
+                pick = (link_of[oi, cols] == li) & (moving < d)
+                if pick.any():
+                    deriv = self._derivative(
+                        alphas[pick],
+                        link,
+                        on_link[oi, cols][pick],
+                        on_obs[oi, cols][pick],
+                        moving[pick],
+                    )
+                    d[pick] = moving[pick]
+                    dd[pick] = deriv
+        selfd, _ = self.self_clearance(alphas)
+        if selfd.size:
+            worst = selfd.min(axis=0)
+            pick = worst < d
+            d[pick] = worst[pick]
+            dd[pick] = np.nan  # self pairs: no witness derivative
+        return d, dd
+
+    # -------------------------------------------------------- certification
+
+    def obstacle_arcs(self, margin: float) -> ObstacleArcs:
+        fixed = self.fixed_witness()
+        near = self.near(margin)
+        names = tuple(self.scene.obstacles[i].name for i in near)
+        if fixed is not None and fixed.distance < margin:
+            reason = (
+                f"{fixed.link} is {fixed.distance:.4f} m from {fixed.obstacle!r} (margin "
+                f"{margin:.4f} m) and does not move with α"
+            )
+            return ObstacleArcs(
+                ArcSet.empty(), {fixed.obstacle: ArcSet.full()}, reason, names, self.queries
+            )
+        evaluator = _BatchEvaluator(self, near)
+        forbidden_by: dict[str, ArcSet] = {}
+        free = ArcSet.full()
+        for name, forbidden in zip(evaluator.names, self._certify(evaluator, margin), strict=True):
+            if forbidden:
+                arcs = ArcSet._from_intervals(forbidden)
+                forbidden_by[name] = arcs
+                free = free - arcs
+        self.queries += evaluator.queries
+        return ObstacleArcs(free, forbidden_by, "", names, self.queries)
+
+    def _certify(self, evaluator: _BatchEvaluator, margin: float) -> list[list]:
+        """Forbidden intervals per function (obstacle or self pair), by certified splitting,
+        merged into sorted disjoint lists within [−π, π].
+
+        All functions are refined together, so each round costs one vectorised evaluation.
+        Values are lower bounds of the clearance (FCL ones less ``FCL_ALLOWANCE``, which pads
+        those obstacles), so "clear" is proven and "too close" holds for the padded obstacle.
+        """
+        count = len(evaluator.names)
+        if count == 0:
+            return []
+        found: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        L = max(self.R, 1e-12)
+        edges = np.linspace(-math.pi, math.pi, INITIAL_SAMPLES + 1)
+        values = evaluator.lower_bounds(
+            np.repeat(np.arange(count), INITIAL_SAMPLES + 1), np.tile(edges, count)
+        ).reshape(count, -1)
+        # Intervals as parallel arrays: function id, ends, and the values at both ends.
+        fid = np.repeat(np.arange(count), INITIAL_SAMPLES)
+        a = np.tile(edges[:-1], count)
+        b = np.tile(edges[1:], count)
+        va, vb = values[:, :-1].ravel(), values[:, 1:].ravel()
+        steps = np.arange(1, SPLIT) / SPLIT
+        budget = MAX_EVALUATIONS
+        while fid.size:
+            width = b - a
+            clear = 0.5 * (va + vb - L * width) >= margin
+            close = 0.5 * (va + vb + L * width) < margin
+            colliding_end = (va < margin) | (vb < margin)
+            close |= colliding_end & (width <= ARC_TOL) & ~clear
+            # Both ends clear and the interval tiny: the dip inside is below R·GRAZE_TOL/2.
+            clear |= ~colliding_end & (width <= GRAZE_TOL)
+            split = ~(clear | close)
+            budget -= int(split.sum()) * (SPLIT - 1)
+            if budget < 0:
+                close |= split  # out of budget: what is undecided counts as too close
+                split[:] = False
+            found.append((fid[close], a[close], b[close]))
+            if not split.any():
+                break
+            fid, a, b, va, vb = fid[split], a[split], b[split], va[split], vb[split]
+            inner = a[:, None] + (b - a)[:, None] * steps  # (I, SPLIT - 1)
+            new = evaluator.lower_bounds(np.repeat(fid, SPLIT - 1), inner.ravel())
+            knots = np.column_stack([a, inner, b])
+            vals = np.column_stack([va, new.reshape(inner.shape), vb])
+            fid = np.repeat(fid, SPLIT)
+            a, b = knots[:, :-1].ravel(), knots[:, 1:].ravel()
+            va, vb = vals[:, :-1].ravel(), vals[:, 1:].ravel()
+        return _merge_per_function(count, found)
+
+
+def _merge_per_function(count: int, found) -> list[list[tuple[float, float]]]:
+    """Sorted, merged interval lists per function id from (fid, a, b) batches."""
+    fid = np.concatenate([f for f, _, _ in found]) if found else np.empty(0, int)
+    a = np.concatenate([x for _, x, _ in found]) if found else np.empty(0)
+    b = np.concatenate([x for _, _, x in found]) if found else np.empty(0)
+    order = np.lexsort((a, fid))
+    fid, a, b = fid[order], a[order], b[order]
+    out: list[list[tuple[float, float]]] = [[] for _ in range(count)]
+    for f, lo, hi in zip(fid.tolist(), a.tolist(), b.tolist(), strict=True):
+        merged = out[f]
+        if merged and lo - merged[-1][1] <= ArcSet.TOL:
+            if hi > merged[-1][1]:
+                merged[-1] = (merged[-1][0], hi)
+        else:
+            merged.append((lo, hi))
+    return out
+
+
+class _BatchEvaluator:
+    """Clearance of the moving links to many (function, α) rows at once, distances only.
+
+    Functions are the near obstacles, then the moving self-collision pairs. Exact obstacle
+    kinds are evaluated kind by kind in one vectorised call each; FCL ones row by row.
+    """
+
+    def __init__(self, ctx: _PoseContext, near: Sequence[int]) -> None:
+        self.ctx = ctx
+        self.indices = list(near)
+        obstacles = [ctx.scene.obstacles[i] for i in self.indices]
+        self.names = [o.name for o in obstacles]
+        self.kinds = [o.kind if o.exact else "fcl" for o in obstacles]
+        self.allowance = np.array([0.0 if o.exact else FCL_ALLOWANCE for o in obstacles])
+        model = ctx.model
+        fixed = {name: (p0, p1, r) for name, p0, p1, r in ctx.fixed}
+        if model.self_collision:
+            for a, b in SELF_PAIRS:
+                if a in MOVING_LINKS or b in MOVING_LINKS:
+                    moving, other = (a, b) if a in MOVING_LINKS else (b, a)
+                    self.names.append(f"self:{a}~{b}")
+                    self.kinds.append(("self", moving, fixed[other]))
+            self.allowance = np.concatenate(
+                [self.allowance, np.zeros(len(self.names) - len(obstacles))]
+            )
+        self.kind_of = np.array([k if isinstance(k, str) else "self" for k in self.kinds])
+        self.radii = {link: model.radius(link) for link in MOVING_LINKS}
+        self.params = {
+            kind: _exact_parameters(kind, [o if o.kind == kind else None for o in obstacles])
+            for kind in {o.kind for o in obstacles if o.exact}
+        }
+        self.queries = 0
+
+    def lower_bounds(self, fid: np.ndarray, alphas: np.ndarray) -> np.ndarray:
+        """Lower bounds (m) of the clearance of rows (function id, α): exact values, and FCL
+        values less their allowance."""
+        return self.distances(fid, alphas) - self.allowance[fid]
+
+    def distances(self, fid: np.ndarray, alphas: np.ndarray) -> np.ndarray:
+        ctx = self.ctx
+        K = fid.size
+        self.queries += 2 * K
+        E = ctx.elbows(alphas)
+        # Both moving links stacked: rows 0..K-1 the upper arm S-E, rows K..2K-1 the forearm E-W.
+        p0 = np.concatenate([np.broadcast_to(ctx.S, E.shape), E])
+        p1 = np.concatenate([E, np.broadcast_to(ctx.W, E.shape)])
+        radius = np.repeat([self.radii["upper_arm"], self.radii["forearm"]], K)
+        link = np.repeat([0, 1], K)
+        fid2 = np.concatenate([fid, fid])
+        out = np.empty(2 * K)
+        kinds = self.kind_of[fid2]
+        for kind in np.unique(kinds):
+            rows = np.flatnonzero(kinds == kind)
+            out[rows] = self._kind_distances(kind, fid2[rows], p0[rows], p1[rows], link[rows])
+        return np.minimum(out[:K] - radius[:K], out[K:] - radius[K:])
+
+    def _kind_distances(self, kind, fid, p0, p1, link):
+        """Distances from the link axes (not yet less the link radius) to each row's function."""
+        ctx = self.ctx
+        if kind == "self":
+            d = np.full(fid.size, np.inf)
+            for f in np.unique(fid):
+                _, moving, (q0, q1, rq) = self.kinds[f]
+                pick = (fid == f) & (link == MOVING_LINKS.index(moving))
+                if pick.any():
+                    d[pick] = dist.segment_segment(p0[pick], p1[pick], q0, q1)[0] - rq
+            return d
+        if kind == "fcl":
+            d = np.empty(fid.size)
+            for f in np.unique(fid):
+                for li, name in enumerate(MOVING_LINKS):
+                    pick = np.flatnonzero((fid == f) & (link == li))
+                    if pick.size:
+                        r = self.radii[name]
+                        index = self.indices[f]
+                        # The FCL capsule carries the link radius; add it back here.
+                        d[pick] = ctx._fcl_distances(index, p0[pick], p1[pick], r, name)[0] + r
+            return d
+        return _exact_distances(kind, self.params[kind], fid, p0, p1)
+
+
+def _exact_parameters(kind: str, obstacles: list) -> dict[str, np.ndarray]:
+    """Stacked parameters of the obstacles of one kind, one row per function (NaN elsewhere)."""
+
+    def stack(get, shape):
+        return np.array([get(o) if o is not None else np.full(shape, np.nan) for o in obstacles])
+
+    if kind == "sphere":
+        return {"c": stack(lambda o: o.center, 3), "r": stack(lambda o: o.radius, ())}
+    if kind == "capsule":
+        return {
+            "a": stack(lambda o: o.axis_segment()[0], 3),
+            "b": stack(lambda o: o.axis_segment()[1], 3),
+            "r": stack(lambda o: o.radius, ()),
+        }
+    if kind == "box":
+        return {
+            "R": stack(lambda o: o.pose[:3, :3], (3, 3)),
+            "t": stack(lambda o: o.pose[:3, 3], 3),
+            "h": stack(lambda o: 0.5 * o.size, 3),
+        }
+    if kind == "plane":
+        return {"n": stack(lambda o: o.normal, 3), "d": stack(lambda o: o.offset, ())}
+    raise AssertionError(kind)
+
+
+def _exact_distances(kind: str, params, fid: np.ndarray, p0: np.ndarray, p1: np.ndarray):
+    """Signed distances from segments to the obstacle of each row (one kind), no witnesses."""
+    if kind == "sphere":
+        return dist.segment_point_distance(p0, p1, params["c"][fid]) - params["r"][fid]
+    if kind == "capsule":
+        d = dist.segment_segment(p0, p1, params["a"][fid], params["b"][fid])[0]
+        return d - params["r"][fid]
+    if kind == "box":
+        R, t = params["R"][fid], params["t"][fid]
+        local0 = np.einsum("kji,kj->ki", R, p0 - t)
+        local1 = np.einsum("kji,kj->ki", R, p1 - t)
+        # Inside a box only "≤ 0" matters for the certificates, so the depth is skipped.
+        return dist.segment_box(local0, local1, params["h"][fid], signed=False)[0]
+    if kind == "plane":
+        n, offset = params["n"][fid], params["d"][fid]
+        h0 = np.einsum("ki,ki->k", p0, n)
+        h1 = np.einsum("ki,ki->k", p1, n)
+        return np.minimum(h0, h1) - offset
+    raise AssertionError(kind)
+
+
+def _fraction(a: np.ndarray, b: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """The parameter t of p on segments a→b (clamped to [0, 1])."""
+    d = b - a
+    dd = np.einsum("ki,ki->k", d, d)
+    return np.clip(np.einsum("ki,ki->k", p - a, d) / np.where(dd > 0.0, dd, 1.0), 0.0, 1.0)
+
+
+def _broadcast(points, K):
+    return tuple(np.broadcast_to(p, (K, 3)) for p in points)
+
+
+def _frames_along(axes: np.ndarray) -> np.ndarray:
+    """Rotations (K, 3, 3) whose z columns point along the given (K, 3) axes."""
+    norm = np.linalg.norm(axes, axis=1, keepdims=True)
+    z = np.where(norm > 1e-12, axes / np.where(norm > 1e-12, norm, 1.0), [0.0, 0.0, 1.0])
+    helper = np.where(np.abs(z[:, :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    return np.stack([x, np.cross(z, x), z], axis=2)
+
+
+def _fcl_capsule(p0: np.ndarray, p1: np.ndarray, radius: float):
+    """A python-fcl capsule object around the segment p0-p1."""
+    import fcl
+
+    length = float(np.linalg.norm(p1 - p0))
+    geometry = fcl.Capsule(radius, max(length, 1e-9))
+    # python-fcl's CollisionObject holds a reference to its geometry.
+    return fcl.CollisionObject(
+        geometry, fcl.Transform(_frames_along((p1 - p0)[None])[0], 0.5 * (p0 + p1))
+    )
