@@ -29,6 +29,7 @@ from .scene import (
     Sphere,
     Witness,
 )
+from .trajectory import FeasibilityMap, Resolution, ResolveOptions, Status, resolve
 
 __all__ = [
     "ArcSet",
@@ -41,6 +42,7 @@ __all__ = [
     "CollisionQueryError",
     "Config",
     "Cylinder",
+    "FeasibilityMap",
     "IKBatch",
     "IKStatus",
     "Infeasible",
@@ -51,13 +53,17 @@ __all__ = [
     "Obstacle",
     "ObstacleArcs",
     "Plane",
+    "Resolution",
+    "ResolveOptions",
     "ResolverError",
     "Scene",
     "Sphere",
+    "Status",
     "ToolCapsule",
     "Unreachable",
     "Witness",
     "pose_from_quaternion",
+    "resolve",
     "seed_wrist_forbidden_arc",
     "transport_reference",
 ]

@@ -41,7 +41,7 @@ from .arcs import ArcSet
 from .circle import check_reach, flange_rows
 from .config import Config, as_config
 from .errors import InvalidInput
-from .kinematics import FLOAT_OPS, circle_geometry, reference_basis
+from .kinematics import ARRAY_OPS, FLOAT_OPS, circle_geometry, reference_basis
 
 if TYPE_CHECKING:
     from .arm import Arm
@@ -106,6 +106,93 @@ class JointFunctions:
             out[0::2] = (dn * d - n * dd) / (n * n + d * d)
             out[1::4] = -self.cosine_sign[:, None] * dcos / np.sqrt(1.0 - np.minimum(cos**2, 1.0))
         return out.T[0] if a.ndim == 0 else out.T
+
+
+@dataclass(frozen=True)
+class PathFunctions:
+    """q(α) of one configuration along N poses, each pose with its own α: the batched form of
+    :class:`JointFunctions` that the trajectory optimiser evaluates every iteration.
+
+    Attributes:
+        tangent: (N, 8, 3), cosine: (N, 2, 3), q4: (N,), as in :class:`JointFunctions`.
+        cosine_sign: (2,): σ2 and σ6.
+        config: the configuration.
+    """
+
+    tangent: np.ndarray
+    cosine: np.ndarray
+    cosine_sign: np.ndarray
+    q4: np.ndarray
+    config: Config
+
+    def q(self, alphas: np.ndarray) -> np.ndarray:
+        """Joint values (N, 7) in (−π, π], pose k at α_k (rad)."""
+        s, c = np.sin(alphas), np.cos(alphas)
+        tan = self.tangent[..., 0] * s[:, None] + self.tangent[..., 1] * c[:, None]
+        tan += self.tangent[..., 2]
+        tan[:, 0::2] += 0.0  # −0.0 numerators would give −π
+        cos = self.cosine[..., 0] * s[:, None] + self.cosine[..., 1] * c[:, None]
+        cos += self.cosine[..., 2]
+        out = np.empty((alphas.size, 7))
+        out[:, 0::2] = np.arctan2(tan[:, 0::2], tan[:, 1::2])
+        out[:, 1::4] = self.cosine_sign * np.arccos(np.clip(cos, -1.0, 1.0))
+        out[:, 3] = self.q4
+        np.putmask(out, out <= -math.pi, out + TWO_PI)
+        return out
+
+    def dq(self, alphas: np.ndarray) -> np.ndarray:
+        """dq/dα (N, 7), pose k at α_k; see :meth:`JointFunctions.dq` for where it is infinite."""
+        s, c = np.sin(alphas)[:, None], np.cos(alphas)[:, None]
+        t = self.tangent
+        tan = t[..., 0] * s + t[..., 1] * c + t[..., 2]
+        dtan = t[..., 0] * c - t[..., 1] * s
+        k = self.cosine
+        cos = k[..., 0] * s + k[..., 1] * c + k[..., 2]
+        dcos = k[..., 0] * c - k[..., 1] * s
+        n, d, dn, dd = tan[:, 0::2], tan[:, 1::2], dtan[:, 0::2], dtan[:, 1::2]
+        out = np.zeros((alphas.size, 7))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out[:, 0::2] = (dn * d - n * dd) / (n * n + d * d)
+            out[:, 1::4] = -self.cosine_sign * dcos / np.sqrt(1.0 - np.minimum(cos**2, 1.0))
+        return out
+
+
+def path_functions(
+    arm: Arm, poses: np.ndarray, cfg: Config | int, e1: np.ndarray | None = None
+) -> PathFunctions:
+    """:class:`PathFunctions` of configuration cfg along N TCP poses (N, 4, 4), α measured from
+    the arm's reference or, with ``e1`` (N, 3), from a reference per pose.
+
+    Raises:
+        Unreachable: naming the first pose out of reach.
+    """
+    from .circle import flange_arrays
+
+    config = as_config(cfg)
+    rows = flange_arrays(arm, poses)
+    geometry = circle_geometry(ARRAY_OPS, arm._lengths, rows)
+    _, L, _, _, (far, near) = geometry
+    bad = (far < -1e-12) | (near < -1e-12) | (L < 1e-9)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        point = (None, float(L[i]), None, None, (float(far[i]), float(near[i])))
+        check_reach(arm, point, f"poses[{i}]")
+    reference = arm._reference if e1 is None else tuple(np.asarray(e1, dtype=float).T)
+    e1v, e2v = reference_basis(ARRAY_OPS, geometry[0], reference, arm._fallback)
+    coef = _coefficients(arm, rows, geometry, e1v, e2v, arm._signs[3] * config.elbow)
+    tangent, cosine, q4 = _sinusoids(arm, coef, config)
+    N = rows[0].shape[0]
+
+    def triple(v):
+        return np.stack([np.broadcast_to(np.asarray(x, dtype=float), (N,)) for x in v], axis=-1)
+
+    return PathFunctions(
+        tangent=np.stack([triple(row) for j in (0, 2, 4, 6) for row in tangent[j]], axis=1),
+        cosine=np.stack([triple(cosine[1][0]), triple(cosine[5][0])], axis=1),
+        cosine_sign=np.array([config.shoulder, config.wrist], dtype=float),
+        q4=np.asarray(q4, dtype=float),
+        config=config,
+    )
 
 
 @dataclass(frozen=True)
@@ -343,8 +430,11 @@ def _sinusoids(arm: Arm, coef, config: Config):
         6: (_scaled(z4yf, sg[6] * t6), _scaled(z4xf, -t6)),
     }
     cosine = {1: (z3z, config.shoulder), 5: (z4zf, config.wrist)}
-    q4 = sg[3] * math.atan2(s4, c4)
-    return tangent, cosine, (q4 + TWO_PI if q4 <= -math.pi else q4)
+    if isinstance(s4, float):
+        q4 = sg[3] * math.atan2(s4, c4)
+        return tangent, cosine, (q4 + TWO_PI if q4 <= -math.pi else q4)
+    q4 = sg[3] * np.arctan2(s4, c4)  # one pose per entry (PathFunctions)
+    return tangent, cosine, np.where(q4 <= -math.pi, q4 + TWO_PI, q4)
 
 
 def _joint_sets(arm: Arm, coef, config: Config, windows: _Windows) -> list:
@@ -368,17 +458,29 @@ def _joint_sets(arm: Arm, coef, config: Config, windows: _Windows) -> list:
     return sets
 
 
-def _prepare(arm: Arm, T: np.ndarray):
+def _prepare(arm: Arm, T: np.ndarray, e1: np.ndarray | None = None):
+    """Flange rows, circle geometry and reference basis of one pose; ``e1`` optionally replaces
+    the arm's fixed reference (e.g. a transported one)."""
     rows = flange_rows(arm, T)
     geometry = circle_geometry(FLOAT_OPS, arm._lengths, rows)
     check_reach(arm, geometry)
-    e1, e2 = reference_basis(FLOAT_OPS, geometry[0], arm._reference, arm._fallback)
+    reference = arm._reference if e1 is None else tuple(float(v) for v in e1)
+    e1, e2 = reference_basis(FLOAT_OPS, geometry[0], reference, arm._fallback)
     return rows, geometry, e1, e2
 
 
-def feasible_arcs(arm: Arm, T: np.ndarray, cfg: Config | int = 0, margin: float = 0.0) -> ArcSet:
+def feasible_arcs(
+    arm: Arm,
+    T: np.ndarray,
+    cfg: Config | int = 0,
+    margin: float = 0.0,
+    e1: np.ndarray | None = None,
+) -> ArcSet:
     """The α (rad) at which configuration cfg reaches T with every joint in
     ``[lower + margin, upper − margin]`` (any winding, for limits wider than ±π).
+
+    ``e1`` optionally measures α from another reference than the arm's (a unit vector normal
+    to the shoulder-wrist axis, such as a transported one).
 
     Raises:
         Unreachable: the pose is out of reach.
@@ -386,7 +488,7 @@ def feasible_arcs(arm: Arm, T: np.ndarray, cfg: Config | int = 0, margin: float 
     """
     config = cfg if type(cfg) is Config else as_config(cfg)
     windows = _windows(arm, _margin(margin))
-    rows, geometry, e1, e2 = _prepare(arm, T)
+    rows, geometry, e1, e2 = _prepare(arm, T, e1)
     coef = _coefficients(arm, rows, geometry, e1, e2, arm._signs[3] * config.elbow)
     return ArcSet._from_intervals(_intersect(_joint_sets(arm, coef, config, windows)))
 
@@ -408,11 +510,17 @@ def feasible_arcs_all(arm: Arm, T: np.ndarray, margin: float = 0.0) -> list[ArcS
     return out
 
 
-def joint_arcs(arm: Arm, T: np.ndarray, cfg: Config | int = 0, margin: float = 0.0) -> JointArcs:
+def joint_arcs(
+    arm: Arm,
+    T: np.ndarray,
+    cfg: Config | int = 0,
+    margin: float = 0.0,
+    e1: np.ndarray | None = None,
+) -> JointArcs:
     """Per-joint breakdown of :func:`feasible_arcs`, with a reason when nothing is feasible."""
     config = as_config(cfg)
     windows = _windows(arm, _margin(margin))
-    rows, geometry, e1, e2 = _prepare(arm, T)
+    rows, geometry, e1, e2 = _prepare(arm, T, e1)
     coef = _coefficients(arm, rows, geometry, e1, e2, arm._signs[3] * config.elbow)
     sets = _joint_sets(arm, coef, config, windows)
     per_joint = tuple(ArcSet._from_intervals(s) for s in sets)
