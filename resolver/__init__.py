@@ -29,6 +29,7 @@ from .scene import (
     Sphere,
     Witness,
 )
+from .tracker import Tracker, TrackerStatus, TrackerStep
 from .trajectory import FeasibilityMap, Resolution, ResolveOptions, Status, resolve
 
 __all__ = [
@@ -60,6 +61,9 @@ __all__ = [
     "Sphere",
     "Status",
     "ToolCapsule",
+    "Tracker",
+    "TrackerStatus",
+    "TrackerStep",
     "Unreachable",
     "Witness",
     "pose_from_quaternion",

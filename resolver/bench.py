@@ -317,10 +317,104 @@ def suite_obstacles(quick: bool = False) -> list[Row]:
     ]
 
 
+def workcell():
+    """Ten obstacles around the benchmark line: a table, a shelf with two boards and two posts,
+    a pole, a ceiling lamp and three boxes on the table."""
+    from .scene import Box, Capsule, Plane, Scene, Sphere
+
+    def at(x, y, z):
+        pose = np.eye(4)
+        pose[:3, 3] = [x, y, z]
+        return pose
+
+    return Scene(
+        [
+            Plane([0.0, 0.0, 1.0], -0.15, name="table"),  # the robot stands on a 0.15 m riser
+            Box([0.4, 1.2, 0.02], at(0.85, 0.0, 0.75), name="shelf_top"),
+            Box([0.4, 1.2, 0.02], at(0.85, 0.0, 0.25), name="shelf_bottom"),
+            Capsule(0.02, 0.8, at(0.85, 0.6, 0.4), name="post_left"),
+            Capsule(0.02, 0.8, at(0.85, -0.6, 0.4), name="post_right"),
+            Capsule(0.03, 1.2, at(-0.35, 0.35, 0.6), name="pole"),
+            Sphere(0.1, [0.0, 0.0, 1.35], name="lamp"),
+            Box([0.1, 0.1, 0.1], at(0.3, 0.55, -0.1), name="box_a"),
+            Box([0.12, 0.08, 0.15], at(0.25, -0.6, -0.07), name="box_b"),
+            Box([0.2, 0.2, 0.1], at(-0.4, -0.4, -0.1), name="box_c"),
+        ]
+    )
+
+
+def line_path(arm: Arm, count: int, duration: float):
+    """A straight TCP line with a turning hand, in front of the robot: (poses, times)."""
+    from scipy.spatial.transform import Rotation, Slerp
+
+    s = np.linspace(0.0, 1.0, count)
+    ends = Rotation.from_euler("xyz", [[180.0, 0.0, 0.0], [150.0, 20.0, 30.0]], degrees=True)
+    poses = np.repeat(np.eye(4)[None], count, axis=0)
+    poses[:, :3, :3] = Slerp([0.0, 1.0], ends)(s).as_matrix()
+    poses[:, :3, 3] = np.outer(1 - s, [0.5, -0.3, 0.4]) + np.outer(s, [0.5, 0.3, 0.6])
+    return poses, s * duration
+
+
+def suite_trajectory(quick: bool = False) -> list[Row]:
+    """resolve() end to end at N = 1,000, with and without obstacles, and Tracker.step."""
+    from .tracker import Tracker
+    from .trajectory import resolve
+
+    arm = Arm.iiwa14()
+    N = 1000
+    poses, times = line_path(arm, N, 10.0)
+    repeats = 3 if quick else 7
+    results = []
+
+    def solve_limits() -> None:
+        results.append(resolve(arm, poses, times, config=0))
+
+    t_limits = _median_per_call(solve_limits, 1, repeats)
+    plain = results[-1]
+    scene = workcell()
+    obstacle_results = []
+
+    def solve_obstacles() -> None:
+        obstacle_results.append(resolve(arm, poses, times, scene=scene, config=0))
+
+    t_obstacles = _median_per_call(solve_obstacles, 1, 1 if quick else 3)
+    with_obstacles = obstacle_results[-1]
+    t_auto = _median_per_call(lambda: resolve(arm, poses, times), 1, 1 if quick else 3)
+
+    q0 = arm.ik_all(poses[0], -1.1)[0]
+    tracker = Tracker(arm, q_start=q0)
+    ticks = list(poses[1:])
+
+    def track() -> None:
+        for T in ticks:
+            tracker.step(T, 0.01)
+
+    t_track = _median_per_call(track, len(ticks), 3 if quick else 7)
+    return [
+        Row(
+            "N = 1,000, joint and velocity limits",
+            t_limits * 1e3,
+            "ms",
+            150.0,
+            note=f"{plain.status.value}, {plain.iterations} SQP iterations",
+        ),
+        Row(
+            "the same with a 10-obstacle scene",
+            t_obstacles * 1e3,
+            "ms",
+            2000.0,
+            note=f"{with_obstacles.status.value}",
+        ),
+        Row("the same, config='auto' (no obstacles)", t_auto * 1e3, "ms"),
+        Row("Tracker.step with joint limits", t_track * 1e6, "µs", 50.0),
+    ]
+
+
 SUITES: dict[str, Callable[[bool], list[Row]]] = {
     "ik": suite_ik,
     "arcs": suite_arcs,
     "obstacles": suite_obstacles,
+    "trajectory": suite_trajectory,
 }
 
 

@@ -470,6 +470,46 @@ class Scene:
         margin = _margin(margin)
         return _PoseContext(self, arm, T).obstacle_arcs(margin)
 
+    def clearance_along(self, arm: Arm, q: np.ndarray) -> np.ndarray:
+        """Signed minimum clearance (m) of all the arm's capsules at each of N joint vectors
+        q (N, 7), computed from forward kinematics (not from α), vectorised over N."""
+        Q = np.atleast_2d(np.asarray(q, dtype=float))
+        S, E, W = arm.joint_points(Q)
+        flange = arm.fk(Q)
+        if arm.tool is not None:
+            flange = flange @ np.linalg.inv(arm.tool)
+        model = arm.collision
+        links = {
+            "base": (np.zeros_like(S), S, model.base),
+            "upper_arm": (S, E, model.upper_arm),
+            "forearm": (E, W, model.forearm),
+            "hand": (W, flange[:, :3, 3], model.hand),
+        }
+        for tool in model.tool:
+            R, p = flange[:, :3, :3], flange[:, :3, 3]
+            links[tool.name] = (p + R @ np.array(tool.p0), p + R @ np.array(tool.p1), tool.radius)
+        best = np.full(len(Q), np.inf)
+        params = {
+            kind: _exact_parameters(kind, [o if o.kind == kind else None for o in self.obstacles])
+            for kind in {o.kind for o in self.obstacles if o.exact}
+        }
+        fcl_context = _AlongContext(self)
+        for name, (p0, p1, radius) in links.items():
+            for index, obstacle in enumerate(self.obstacles):
+                if obstacle.exact:
+                    fid = np.full(len(Q), index)
+                    d = _exact_distances(obstacle.kind, params[obstacle.kind], fid, p0, p1)
+                    d = d - radius
+                else:
+                    d = fcl_context._fcl_distances(index, p0, p1, radius, name)[0]
+                best = np.minimum(best, d)
+        if model.self_collision:
+            for a, b in SELF_PAIRS:
+                (a0, a1, ra), (b0, b1, rb) = links[a], links[b]
+                d = dist.segment_segment(a0, a1, b0, b1)[0] - ra - rb
+                best = np.minimum(best, d)
+        return best
+
     # ------------------------------------------------------------ FCL plumbing
 
     def _fcl_object(self, index: int):
@@ -501,6 +541,16 @@ def _margin(margin: object) -> float:
     if not math.isfinite(m) or m < 0.0:
         raise InvalidInput(f"margin: expected a finite clearance margin ≥ 0 m, got {margin!r}")
     return m
+
+
+class _AlongContext:
+    """The FCL plumbing of :class:`_PoseContext` without a pose (for clearance_along)."""
+
+    def __init__(self, scene: Scene) -> None:
+        self.scene = scene
+
+    def _fcl_distances(self, index, p0, p1, radius, link):
+        return _PoseContext._fcl_distances(self, index, p0, p1, radius, link)
 
 
 class _PoseContext:

@@ -695,9 +695,8 @@ def _verify(arm, P, t, e1, cfg, alpha, scene, options, feasibility, cost, iterat
         acc_violation = float(np.maximum(acc - arm.acceleration, 0.0).max())
     clearance = np.full(len(P), math.inf)
     if scene is not None and len(scene):
-        alpha_fixed = alpha + _offsets(arm, P, e1)
-        for k, T in enumerate(P):
-            clearance[k] = float(scene.clearance(arm, T, alpha_fixed[k]))
+        # From the joint values through FK: independent of the α geometry that built the arcs.
+        clearance = scene.clearance_along(arm, q)
     clear_violation = (
         float(np.maximum(options.obstacle_margin - clearance, 0.0).max()) if scene else 0.0
     )
