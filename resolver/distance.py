@@ -40,23 +40,43 @@ def segment_point_distance(p0: np.ndarray, p1: np.ndarray, c: np.ndarray) -> np.
 
 
 def segment_segment(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray):
-    """Closest points between K segment pairs (p0, p1) and (q0, q1); distance ≥ 0."""
+    """Closest points between K segment pairs (p0, p1) and (q0, q1); distance ≥ 0.
+
+    The minimum is attained either at the lines' common perpendicular (when its feet fall
+    inside both segments) or with an end of one segment; all five candidates are evaluated,
+    so nearly parallel pairs need no special tolerance.
+    """
     q0 = np.broadcast_to(q0, p0.shape)
     q1 = np.broadcast_to(q1, p0.shape)
     u, v, w0 = p1 - p0, q1 - q0, p0 - q0
     a, b, c = _dot(u, u), _dot(u, v), _dot(v, v)
     d, e = _dot(u, w0), _dot(v, w0)
     denom = a * c - b * b
-    # Unclamped minimiser on the lines; parallel lines take s = 0.
-    parallel = denom <= 1e-14 * np.maximum(a * c, 1e-300)
-    s = np.where(parallel, 0.0, (b * e - c * d) / np.where(parallel, 1.0, denom))
-    s = np.clip(s, 0.0, 1.0)
-    # Best t for that s, then re-clamp s for the clamped t.
-    t = np.clip(np.where(c > 0.0, (b * s + e) / np.where(c > 0.0, c, 1.0), 0.0), 0.0, 1.0)
-    s = np.clip(np.where(a > 0.0, (b * t - d) / np.where(a > 0.0, a, 1.0), 0.0), 0.0, 1.0)
-    on_p = p0 + s[..., None] * u
-    on_q = q0 + t[..., None] * v
-    return np.linalg.norm(on_p - on_q, axis=-1), on_p, on_q
+    ok = denom > 0.0
+    s = np.clip(np.where(ok, (b * e - c * d) / np.where(ok, denom, 1.0), 0.0), 0.0, 1.0)
+    t = np.clip(np.where(ok, (a * e - b * d) / np.where(ok, denom, 1.0), 0.0), 0.0, 1.0)
+    candidates = [(s, t)]
+    # Each end of one segment against the other segment.
+    safe_a = np.where(a > 0.0, a, 1.0)
+    safe_c = np.where(c > 0.0, c, 1.0)
+    for s_end in (0.0, 1.0):
+        t_best = np.clip((b * s_end + e) / safe_c, 0.0, 1.0) * (c > 0.0)
+        candidates.append((np.full_like(s, s_end), t_best))
+    for t_end in (0.0, 1.0):
+        s_best = np.clip((b * t_end - d) / safe_a, 0.0, 1.0) * (a > 0.0)
+        candidates.append((s_best, np.full_like(s, t_end)))
+    best = np.full(s.shape, np.inf)
+    on_p = np.empty_like(p0)
+    on_q = np.empty_like(p0)
+    for sc, tc in candidates:
+        pp = p0 + sc[..., None] * u
+        qq = q0 + tc[..., None] * v
+        dist = np.linalg.norm(pp - qq, axis=-1)
+        better = dist < best
+        best = np.where(better, dist, best)
+        on_p = np.where(better[..., None], pp, on_p)
+        on_q = np.where(better[..., None], qq, on_q)
+    return best, on_p, on_q
 
 
 def segment_box(p0: np.ndarray, p1: np.ndarray, half: np.ndarray, signed: bool = True):
@@ -96,7 +116,18 @@ def segment_box(p0: np.ndarray, p1: np.ndarray, half: np.ndarray, signed: bool =
     on_box = np.clip(on_segment, -half, half)
     dist = np.linalg.norm(on_segment - on_box, axis=1)
 
-    inside = dist <= 0.0
+    # Whether the segment meets the box is decided by slab clipping, not by the rounded distance.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_a = (-half - p0) / d
+        t_b = (half - p0) / d
+    parallel = d == 0.0
+    inside_slab = np.abs(p0) <= half
+    enter = np.where(parallel, np.where(inside_slab, -np.inf, np.inf), np.minimum(t_a, t_b))
+    leave = np.where(parallel, np.where(inside_slab, np.inf, -np.inf), np.maximum(t_a, t_b))
+    t_in = np.maximum(enter.max(axis=1), 0.0)
+    t_out = np.minimum(leave.min(axis=1), 1.0)
+    inside = t_in <= t_out
+    dist = np.where(inside, 0.0, dist)
     if signed and inside.any():
         depth, seg_pt, box_pt = _box_penetration(p0[inside], d[inside], half[inside])
         dist[inside] = -depth

@@ -5,8 +5,8 @@ Distances:
 - sphere, capsule, box and half-space obstacles use the exact closed forms of
   :mod:`resolver.distance`, vectorised over many α at once;
 - cylinders and meshes go through python-fcl (GJK/EPA with ``GST_INDEP``, signed distance on),
-  whose error we measured up to 7e-5 m for capsule-cylinder pairs; those distances are
-  widened by ``FCL_ALLOWANCE`` in every certificate.
+  whose error we measured up to 9e-4 m for capsule-cylinder and capsule-mesh pairs; those
+  distances are widened by ``FCL_ALLOWANCE`` in every certificate.
 
 Certification. Only the upper arm and the forearm move with α, every one of their points at
 most R (the circle's radius) per radian, so each clearance is R-Lipschitz in α. Between two
@@ -33,8 +33,9 @@ from .errors import InvalidInput, ResolverError
 if TYPE_CHECKING:
     from .arm import Arm
 
-FCL_ALLOWANCE = 2e-4
-"""Error allowance (m) on python-fcl distances in certificates (measured worst case 7e-5 m)."""
+FCL_ALLOWANCE = 2e-3
+"""Error allowance (m) on python-fcl distances in certificates: GJK over-estimated
+capsule-cylinder and capsule-convex-mesh distances by up to 9e-4 m in our tests."""
 
 ARC_TOL = 1e-6
 """Free/forbidden transitions are located to this many rad."""
