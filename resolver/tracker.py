@@ -36,6 +36,7 @@ class TrackerStatus(Enum):
     OK = "ok"
     RATE_LIMITED = "rate limited: α moved as far as the joint speeds allow"
     JUMPED = "jumped: the feasible α is farther than the joint speeds allow in one tick"
+    TOO_FAST = "too fast: the pose moves faster than the joints can follow at any feasible α"
     INFEASIBLE = "infeasible: no α keeps the joints within limits and clear of obstacles"
     UNREACHABLE = "unreachable: the pose is out of reach; holding the last joint values"
 
@@ -49,14 +50,15 @@ class TrackerStep:
         alpha: the redundancy angle, rad, from the tracker's transported reference.
         status: a :class:`TrackerStatus`.
         message: '' when OK, otherwise what happened with the numbers.
-        arcs: the feasible α at this tick.
+        arcs: the feasible α at this tick, or None when the previous α was still feasible and
+            the arcs were not needed (call :meth:`Tracker.feasible_arcs` to get them).
     """
 
     q: np.ndarray
     alpha: float
     status: TrackerStatus
     message: str
-    arcs: ArcSet
+    arcs: ArcSet | None
 
 
 class Tracker:
@@ -108,24 +110,26 @@ class Tracker:
         else:
             self.config = as_config(config)
         self._windows = _limits._windows(arm, self.joint_margin)
+        self._velocity = arm.velocity.tolist()
 
     def step(self, T: np.ndarray, dt: float) -> TrackerStep:
         """The joint values for the next pose T (4, 4), dt seconds after the previous one."""
         if not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0.0:
             raise InvalidInput(f"dt: expected a positive time step in s, got {dt!r}")
-        arm = self.arm
         try:
             rows, geometry, e1, e2 = self._prepare(T)
         except Unreachable as exc:
             if self.q is None:
                 raise
             return self._hold(TrackerStatus.UNREACHABLE, str(exc))
-        config = self.config
-        coef = _limits._coefficients(arm, rows, geometry, e1, e2, arm._signs[3] * config.elbow)
-        sets = _limits._joint_sets(arm, coef, config, self._windows)
-        arcs = ArcSet._from_intervals(_limits._intersect(sets))
-        if self.scene is not None and len(self.scene) and not arcs.is_empty:
-            arcs = arcs & self._obstacle_arcs(T, e1)
+        if self.alpha is not None:
+            # Fast path: if the previous α is still feasible it is the nearest feasible α.
+            q = self._solve(rows, geometry, e1, e2, self.alpha)
+            if self._inside(q, T, e1) and self._speed_excess(q, dt) <= 1.0:
+                self._axis, self._e1 = tuple(geometry[0]), e1
+                self.q = self._wind(q)
+                return TrackerStep(self.q.copy(), self.alpha, TrackerStatus.OK, "", None)
+        arcs = self._arcs(T, rows, geometry, e1, e2)
         if arcs.is_empty:
             self._axis, self._e1 = tuple(geometry[0]), e1
             return self._hold(TrackerStatus.INFEASIBLE, "no feasible α at this pose", arcs)
@@ -155,7 +159,10 @@ class Tracker:
                     else:
                         hi_f = mid
                 partial = previous + lo_f * gap
-                if partial in arcs and lo_f > 0.0:
+                if abs(gap) < 1e-12:
+                    status = TrackerStatus.TOO_FAST
+                    message = f"joints move {excess:.2f}× faster than their limits this tick"
+                elif partial in arcs and lo_f > 0.0:
                     target, q = partial, self._solve(rows, geometry, e1, e2, partial)
                     status = TrackerStatus.RATE_LIMITED
                     message = f"α moved {math.degrees(lo_f * gap):.2f}° of {math.degrees(gap):.2f}°"
@@ -170,7 +177,31 @@ class Tracker:
         self.q = self._wind(q)
         return TrackerStep(self.q.copy(), self.alpha, status, message, arcs)
 
+    def feasible_arcs(self, T: np.ndarray) -> ArcSet:
+        """The feasible α at pose T, measured from the reference the next step would use."""
+        rows, geometry, e1, e2 = self._prepare(T)
+        return self._arcs(T, rows, geometry, e1, e2)
+
     # ------------------------------------------------------------ helpers
+
+    def _arcs(self, T, rows, geometry, e1, e2) -> ArcSet:
+        arm, config = self.arm, self.config
+        coef = _limits._coefficients(arm, rows, geometry, e1, e2, arm._signs[3] * config.elbow)
+        sets = _limits._joint_sets(arm, coef, config, self._windows)
+        arcs = ArcSet._from_intervals(_limits._intersect(sets))
+        if self.scene is not None and len(self.scene) and not arcs.is_empty:
+            arcs = arcs & self._obstacle_arcs(T, e1)
+        return arcs
+
+    def _inside(self, q: np.ndarray, T, e1) -> bool:
+        """Whether q keeps the joint margins (any winding) and, with a scene, the clearance."""
+        w = self._windows
+        for j in range(7):
+            if not w.full[j] and not (float(q[j]) - w.lo[j]) % TWO_PI <= w.width[j]:
+                return False
+        if self.scene is not None and len(self.scene):
+            return float(self.scene.clearance_along(self.arm, q[None])[0]) >= self.obstacle_margin
+        return True
 
     def _prepare(self, T):
         """Pose data with the reference transported from the previous axis."""
@@ -197,8 +228,12 @@ class Tracker:
         return np.array(_to_q(self.arm._signs, th))
 
     def _speed_excess(self, q: np.ndarray, dt: float) -> float:
-        step = np.abs(_wrap_array(q - self.q))
-        return float((step / (self.arm.velocity * dt)).max())
+        """The largest |Δq| / (q̇max·dt) over the joints, in plain floats (a hot path)."""
+        worst = 0.0
+        for a, b, v in zip(q.tolist(), self.q.tolist(), self._velocity, strict=True):
+            step = abs((a - b + math.pi) % TWO_PI - math.pi) / (v * dt)
+            worst = step if step > worst else worst
+        return worst
 
     def _wind(self, q: np.ndarray) -> np.ndarray:
         """Keep joint values continuous with the previous tick (multi-turn joints)."""
