@@ -32,6 +32,11 @@ if TYPE_CHECKING:
 
 IIWA_LIMITS_DEG = (170.0, 120.0, 170.0, 120.0, 170.0, 120.0, 175.0)
 IIWA_SIGNS = (1, 1, 1, -1, 1, 1, 1)
+IIWA_PRESETS = {
+    # name: d_bs, d_se, d_ew, d_wf (m, media flange), max joint speeds (deg/s)
+    "iiwa14": (0.360, 0.420, 0.400, 0.126, (85.0, 85.0, 100.0, 75.0, 130.0, 135.0, 135.0)),
+    "iiwa7": (0.340, 0.400, 0.400, 0.126, (98.0, 98.0, 100.0, 130.0, 140.0, 180.0, 180.0)),
+}
 
 
 @dataclass(frozen=True, eq=False)
@@ -167,35 +172,28 @@ class Arm:
     @classmethod
     def iiwa14(cls, tool: np.ndarray | None = None, collision: CollisionModel | None = None) -> Arm:
         """KUKA LBR iiwa 14 R820 with the media flange (d_wf = 0.126 m)."""
-        return cls(
-            d_bs=0.360,
-            d_se=0.420,
-            d_ew=0.400,
-            d_wf=0.126,
-            signs=np.array(IIWA_SIGNS, dtype=float),
-            lower=-np.radians(IIWA_LIMITS_DEG),
-            upper=np.radians(IIWA_LIMITS_DEG),
-            velocity=np.radians([85.0, 85.0, 100.0, 75.0, 130.0, 135.0, 135.0]),
-            tool=tool,
-            name="iiwa14",
-            collision=CollisionModel.iiwa14() if collision is None else collision,
-        )
+        return cls._iiwa("iiwa14", tool, collision or CollisionModel.iiwa14())
 
     @classmethod
     def iiwa7(cls, tool: np.ndarray | None = None, collision: CollisionModel | None = None) -> Arm:
         """KUKA LBR iiwa 7 R800 with the media flange (d_wf = 0.126 m)."""
+        return cls._iiwa("iiwa7", tool, collision or CollisionModel.iiwa7())
+
+    @classmethod
+    def _iiwa(cls, name: str, tool, collision: CollisionModel) -> Arm:
+        d_bs, d_se, d_ew, d_wf, speeds = IIWA_PRESETS[name]
         return cls(
-            d_bs=0.340,
-            d_se=0.400,
-            d_ew=0.400,
-            d_wf=0.126,
+            d_bs=d_bs,
+            d_se=d_se,
+            d_ew=d_ew,
+            d_wf=d_wf,
             signs=np.array(IIWA_SIGNS, dtype=float),
             lower=-np.radians(IIWA_LIMITS_DEG),
             upper=np.radians(IIWA_LIMITS_DEG),
-            velocity=np.radians([98.0, 98.0, 100.0, 130.0, 140.0, 180.0, 180.0]),
+            velocity=np.radians(speeds),
             tool=tool,
-            name="iiwa7",
-            collision=CollisionModel.iiwa7() if collision is None else collision,
+            name=name,
+            collision=collision,
         )
 
     # ------------------------------------------------------------------ geometry

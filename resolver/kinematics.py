@@ -80,14 +80,8 @@ def chain(ops, lengths, th):
     """
     d_bs, d_se, d_ew, d_wf = lengths
     cos, sin = ops.cos, ops.sin
-    c1, s1 = cos(th[0]), sin(th[0])
-    c2, s2 = cos(th[1]), sin(th[1])
-    # Columns of Rz(θ1)Ry(θ2); (ax, ay, az) is column 0 etc.
-    x = (c1 * c2, s1 * c2, -s2)
-    y = (-s1, c1, 0.0 * s2)
-    z = (c1 * s2, s1 * s2, c2)
+    x, y, z = _frame3(ops, th)
     E = (d_se * z[0], d_se * z[1], d_bs + d_se * z[2])
-    x, y = _rot_z(x, y, cos(th[2]), sin(th[2]))
     x, z = _rot_y(x, z, cos(th[3]), sin(th[3]))
     W = (E[0] + d_ew * z[0], E[1] + d_ew * z[1], E[2] + d_ew * z[2])
     x, y = _rot_z(x, y, cos(th[4]), sin(th[4]))
@@ -96,6 +90,16 @@ def chain(ops, lengths, th):
     F = (W[0] + d_wf * z[0], W[1] + d_wf * z[1], W[2] + d_wf * z[2])
     R = (x[0], y[0], z[0], x[1], y[1], z[1], x[2], y[2], z[2])
     return R, E, W, F
+
+
+def _frame3(ops, th):
+    """Columns x, y, z of Rz(θ1) Ry(θ2) Rz(θ3), the frame of the upper arm."""
+    c1, s1 = ops.cos(th[0]), ops.sin(th[0])
+    c2, s2 = ops.cos(th[1]), ops.sin(th[1])
+    x = (c1 * c2, s1 * c2, -s2)
+    y = (-s1, c1, 0.0 * s2)
+    z = (c1 * s2, s1 * s2, c2)
+    return (*_rot_z(x, y, ops.cos(th[2]), ops.sin(th[2])), z)
 
 
 def _rot_z(x, y, c, s):
@@ -253,14 +257,8 @@ def arm_plane(ops, lengths, th, t4):
         ``(w, W)``: the offset direction and the wrist position.
     """
     d_bs, d_se, d_ew, _ = lengths
-    cos, sin = ops.cos, ops.sin
-    c1, s1 = cos(th[0]), sin(th[0])
-    c2, s2 = cos(th[1]), sin(th[1])
-    x = (c1 * c2, s1 * c2, -s2)
-    y = (-s1, c1, 0.0 * s2)
-    z = (c1 * s2, s1 * s2, c2)
-    x, y = _rot_z(x, y, cos(th[2]), sin(th[2]))
-    c4, s4 = cos(th[3]), sin(th[3])
+    x, y, z = _frame3(ops, th)
+    c4, s4 = ops.cos(th[3]), ops.sin(th[3])
     W = (
         d_se * z[0] + d_ew * (s4 * x[0] + c4 * z[0]),
         d_se * z[1] + d_ew * (s4 * x[1] + c4 * z[1]),

@@ -578,32 +578,25 @@ def _resolve_config(
     lo, hi = corridor.lo.copy(), corridor.hi.copy()
     if alpha_start is not None:
         lo[0] = hi[0] = alpha_start  # q_start fixes the first α
-    result = smooth(
-        functions,
-        cost,
-        lo,
-        hi,
-        alpha0,
-        arm.velocity,
-        arm.acceleration,
-        max_iterations=options.max_iterations,
-        tolerance=options.tolerance,
-        eps=options.qp_eps,
-    )
-    if result.status == "infeasible":
-        # Smoothest path without the speed limits, to say how much more time it needs.
-        result = smooth(
+
+    def run(velocity, acceleration):
+        return smooth(
             functions,
             cost,
             lo,
             hi,
             alpha0,
-            np.full(7, 1e20),
-            None,
+            velocity,
+            acceleration,
             max_iterations=options.max_iterations,
             tolerance=options.tolerance,
             eps=options.qp_eps,
         )
+
+    result = run(arm.velocity, arm.acceleration)
+    if result.status == "infeasible":
+        # Smoothest path without the speed limits, to say how much more time it needs.
+        result = run(np.full(7, 1e20), None)
     alpha = result.alpha
     status_detail = result.status
     timings["smoothing"] = timings.get("smoothing", 0.0) + time.perf_counter() - stage
