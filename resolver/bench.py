@@ -318,9 +318,11 @@ def suite_obstacles(quick: bool = False) -> list[Row]:
 
 
 def workcell():
-    """Ten obstacles around the benchmark line: a table, a shelf with two boards and two posts,
-    a pole, a ceiling lamp and three boxes on the table."""
-    from .scene import Box, Capsule, Plane, Scene, Sphere
+    """Ten obstacles around the benchmark line (:func:`line_path`): a table, a lamp above the
+    highest elbow, a pole and a wall on either side of the elbow's circle, a shelf, a post, a
+    ball, a crate and a bottle. The lamp, the pole and the wall forbid arcs of α along the
+    whole path; the rest only cost queries."""
+    from .scene import Box, Capsule, Cylinder, Plane, Scene, Sphere
 
     def at(x, y, z):
         pose = np.eye(4)
@@ -330,15 +332,15 @@ def workcell():
     return Scene(
         [
             Plane([0.0, 0.0, 1.0], -0.15, name="table"),  # the robot stands on a 0.15 m riser
-            Box([0.4, 1.2, 0.02], at(0.85, 0.0, 0.75), name="shelf_top"),
-            Box([0.4, 1.2, 0.02], at(0.85, 0.0, 0.25), name="shelf_bottom"),
-            Capsule(0.02, 0.8, at(0.85, 0.6, 0.4), name="post_left"),
-            Capsule(0.02, 0.8, at(0.85, -0.6, 0.4), name="post_right"),
-            Capsule(0.03, 1.2, at(-0.35, 0.35, 0.6), name="pole"),
-            Sphere(0.1, [0.0, 0.0, 1.35], name="lamp"),
-            Box([0.1, 0.1, 0.1], at(0.3, 0.55, -0.1), name="box_a"),
-            Box([0.12, 0.08, 0.15], at(0.25, -0.6, -0.07), name="box_b"),
-            Box([0.2, 0.2, 0.1], at(-0.4, -0.4, -0.1), name="box_c"),
+            Sphere(0.08, [0.15, 0.0, 0.93], name="lamp"),
+            Capsule(0.03, 1.0, at(0.25, 0.55, 0.5), name="pole"),
+            Box([1.0, 0.04, 1.0], at(0.3, -0.55, 0.5), name="wall"),
+            Box([0.4, 1.0, 0.02], at(0.6, 0.0, 0.95), name="shelf"),
+            Capsule(0.02, 0.8, at(0.9, 0.5, 0.5), name="post"),
+            Sphere(0.06, [0.0, 0.35, 0.75], name="ball"),
+            Box([0.2, 0.2, 0.2], at(-0.3, 0.3, -0.05), name="crate"),
+            Cylinder(0.04, 0.3, at(0.35, -0.25, 0.0), name="bottle"),
+            Box([0.3, 1.0, 0.02], at(0.75, 0.0, 0.2), name="board"),
         ]
     )
 

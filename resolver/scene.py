@@ -46,6 +46,9 @@ clear on the samples alone; the clearance inside then dips at most R·GRAZE_TOL/
 
 INITIAL_SAMPLES = 24
 SPLIT = 6
+CYLINDER_SLACK = 0.05
+"""Within this much (m) of the margin by its enveloping capsule, a cylinder goes to FCL."""
+
 MAX_EVALUATIONS = 200_000
 """Per pose; past it, undecided intervals count as too close (never seen outside contrived
 clearances that hug the margin over a wide arc)."""
@@ -182,8 +185,7 @@ class Capsule(Obstacle):
         object.__setattr__(self, "pose", _pose(self.pose, f"{self._label()}.pose"))
 
     def axis_segment(self) -> tuple[np.ndarray, np.ndarray]:
-        half = 0.5 * self.length * self.pose[:3, 2]
-        return self.pose[:3, 3] - half, self.pose[:3, 3] + half
+        return _axis_segment(self.pose, self.length)
 
     def bounding_sphere(self):
         return self.pose[:3, 3], 0.5 * self.length + self.radius
@@ -215,6 +217,9 @@ class Cylinder(Obstacle):
         object.__setattr__(self, "radius", _positive(self.radius, f"{self._label()}.radius"))
         object.__setattr__(self, "length", _positive(self.length, f"{self._label()}.length"))
         object.__setattr__(self, "pose", _pose(self.pose, f"{self._label()}.pose"))
+
+    def axis_segment(self) -> tuple[np.ndarray, np.ndarray]:
+        return _axis_segment(self.pose, self.length)
 
     def bounding_sphere(self):
         return self.pose[:3, 3], math.hypot(0.5 * self.length, self.radius)
@@ -319,6 +324,12 @@ class Plane(Obstacle):
         import fcl
 
         return fcl.Halfspace(self.normal, self.offset), np.eye(4)
+
+
+def _axis_segment(pose: np.ndarray, length: float) -> tuple[np.ndarray, np.ndarray]:
+    """Ends of a segment of the given length along a pose's z axis, centred at its origin."""
+    half = 0.5 * length * pose[:3, 2]
+    return pose[:3, 3] - half, pose[:3, 3] + half
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -580,8 +591,42 @@ class _PoseContext:
         self.gap = np.linalg.norm(scene._centers - circle.center, axis=1) - scene._radii
 
     def near(self, margin: float) -> list[int]:
-        """Obstacles that some α could bring within the margin; the rest cost no query."""
-        return [int(i) for i in np.flatnonzero(~(self.gap > self.reach + margin))]
+        """Obstacles that some α could bring within the margin; the rest cost no query.
+
+        First a ball around the circle's centre holding every moving point. Then, for what is
+        left, the exact distance from each obstacle's bounding sphere to the two cones the
+        moving links sweep: a cone about the axis n is nearest to a point along the meridian
+        through that point, so one segment distance per cone gives the minimum over all α.
+        Half-spaces get their exact minimum over α in closed form.
+        """
+        candidates = np.flatnonzero(~(self.gap > self.reach + margin))
+        if not candidates.size:
+            return []
+        scene, circle = self.scene, self.circle
+        radius = max(self.model.upper_arm, self.model.forearm)
+        centers = scene._centers[candidates]
+        finite = np.isfinite(scene._radii[candidates])
+        rel = centers - circle.center
+        alpha = np.arctan2(rel @ circle.e2, rel @ circle.e1)  # the meridian through each centre
+        E = self.elbows(alpha)
+        S = np.broadcast_to(self.S, E.shape)
+        W = np.broadcast_to(self.W, E.shape)
+        to_cones = np.minimum(
+            dist.segment_point_distance(S, E, centers), dist.segment_point_distance(E, W, centers)
+        )
+        bound = np.where(finite, to_cones - scene._radii[candidates] - radius, -np.inf)
+        for j, index in enumerate(candidates):
+            obstacle = scene.obstacles[index]
+            if isinstance(obstacle, Plane):
+                n = obstacle.normal
+                lowest = min(
+                    float(self.S @ n),
+                    float(self.W @ n),
+                    float(circle.center @ n)
+                    - self.R * float(np.linalg.norm(n - (n @ circle.axis) * circle.axis)),
+                )
+                bound[j] = lowest - obstacle.offset - radius
+        return [int(i) for i in candidates[bound < margin]]
 
     # -------------------------------------------------------- distances
 
@@ -820,7 +865,7 @@ class _PoseContext:
             return ObstacleArcs(
                 ArcSet.empty(), {fixed.obstacle: ArcSet.full()}, reason, names, self.queries
             )
-        evaluator = _BatchEvaluator(self, near)
+        evaluator = _BatchEvaluator(self, near, margin)
         forbidden_by: dict[str, ArcSet] = {}
         free = ArcSet.full()
         for name, forbidden in zip(evaluator.names, self._certify(evaluator, margin), strict=True):
@@ -907,8 +952,9 @@ class _BatchEvaluator:
     kinds are evaluated kind by kind in one vectorised call each; FCL ones row by row.
     """
 
-    def __init__(self, ctx: _PoseContext, near: Sequence[int]) -> None:
+    def __init__(self, ctx: _PoseContext, near: Sequence[int], margin: float | None = None):
         self.ctx = ctx
+        self.margin = margin
         self.indices = list(near)
         obstacles = [ctx.scene.obstacles[i] for i in self.indices]
         self.names = [o.name for o in obstacles]
@@ -970,13 +1016,25 @@ class _BatchEvaluator:
         if kind == "fcl":
             d = np.empty(fid.size)
             for f in np.unique(fid):
+                index = self.indices[f]
+                obstacle = ctx.scene.obstacles[index]
                 for li, name in enumerate(MOVING_LINKS):
                     pick = np.flatnonzero((fid == f) & (link == li))
-                    if pick.size:
-                        r = self.radii[name]
-                        index = self.indices[f]
+                    if not pick.size:
+                        continue
+                    r = self.radii[name]
+                    if isinstance(obstacle, Cylinder) and self.margin is not None:
+                        # The capsule around a cylinder contains it, so its exact distance is a
+                        # lower bound; python-fcl is only asked where that bound is close.
+                        a, b = obstacle.axis_segment()
+                        bound = dist.segment_segment(p0[pick], p1[pick], a, b)[0] - obstacle.radius
+                        d[pick] = bound + FCL_ALLOWANCE  # the allowance comes off again later
+                        close = pick[bound - r < self.margin + CYLINDER_SLACK]
+                    else:
+                        close = pick
+                    if close.size:
                         # The FCL capsule carries the link radius; add it back here.
-                        d[pick] = ctx._fcl_distances(index, p0[pick], p1[pick], r, name)[0] + r
+                        d[close] = ctx._fcl_distances(index, p0[close], p1[close], r, name)[0] + r
             return d
         return _exact_distances(kind, self.params[kind], fid, p0, p1)
 
@@ -1043,9 +1101,20 @@ def _frames_along(axes: np.ndarray) -> np.ndarray:
     norm = np.linalg.norm(axes, axis=1, keepdims=True)
     z = np.where(norm > 1e-12, axes / np.where(norm > 1e-12, norm, 1.0), [0.0, 0.0, 1.0])
     helper = np.where(np.abs(z[:, :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
-    x = np.cross(helper, z)
+    x = _cross_rows(helper, z)
     x /= np.linalg.norm(x, axis=1, keepdims=True)
-    return np.stack([x, np.cross(z, x), z], axis=2)
+    return np.stack([x, _cross_rows(z, x), z], axis=2)
+
+
+def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross products of (K, 3) arrays (np.cross is slow on small batches)."""
+    return np.column_stack(
+        [
+            a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
+            a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+            a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0],
+        ]
+    )
 
 
 def _fcl_capsule(p0: np.ndarray, p1: np.ndarray, radius: float):

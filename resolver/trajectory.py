@@ -447,7 +447,8 @@ def resolve(
         axes = circle_axes(arm, P)
         path_functions(arm, P, configs[0])
     except Unreachable as exc:
-        return _failure(arm, P, t, Status.UNREACHABLE, f"waypoint unreachable: {exc}", timings)
+        cfg = configs[0] if config != "auto" or q_start is not None else None
+        return _failure(arm, P, t, Status.UNREACHABLE, f"waypoint unreachable: {exc}", timings, cfg)
     e1_start = arm.circle(P[0]).e1
     e1 = transport_reference(axes, e1_start)
     offsets = _offsets(arm, P, e1)
