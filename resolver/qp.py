@@ -249,7 +249,7 @@ class SmoothingQP:
             self._ready = True
         else:
             self._solver.update(q=lin, l=lower, u=upper, Px=p_data, Ax=a_data)
-        result = self._solver.solve()
+        result = self._solver.solve(raise_error=False)  # the status is checked here
         status = str(result.info.status)
         if status not in ("solved", "solved inaccurate"):
             return None, status

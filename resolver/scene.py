@@ -46,9 +46,6 @@ clear on the samples alone; the clearance inside then dips at most R·GRAZE_TOL/
 
 INITIAL_SAMPLES = 24
 SPLIT = 6
-CYLINDER_SLACK = 0.05
-"""Within this much (m) of the margin by its enveloping capsule, a cylinder goes to FCL."""
-
 MAX_EVALUATIONS = 200_000
 """Per pose; past it, undecided intervals count as too close (never seen outside contrived
 clearances that hug the margin over a wide arc)."""
@@ -270,6 +267,16 @@ class Mesh(Obstacle):
         object.__setattr__(self, "vertices", v)
         object.__setattr__(self, "faces", f.astype(np.int64))
         object.__setattr__(self, "pose", _pose(self.pose, f"{label}.pose"))
+        if self.convex:
+            from scipy.spatial import ConvexHull, QhullError
+
+            try:
+                ConvexHull(v)
+            except QhullError:
+                raise InvalidInput(
+                    f"{label}.vertices: a convex mesh needs vertices that span a volume, these "
+                    "are flat or degenerate (use convex=False for a surface)"
+                ) from None
 
     def bounding_sphere(self):
         world = self.vertices @ self.pose[:3, :3].T + self.pose[:3, 3]
@@ -734,20 +741,34 @@ class _PoseContext:
                 self.queries += alphas.size
         return np.array(rows).reshape(len(rows), alphas.size), names
 
-    def fixed_witness(self) -> Witness | None:
-        """The closest approach of the links that do not move with α (and the fixed self pair)."""
+    def fixed_witness(self, within: float | None = None) -> Witness | None:
+        """The closest approach of the links that do not move with α (and the fixed self pair).
+
+        With ``within`` (m), obstacles whose bounding sphere stays farther than that from a
+        link are skipped: the answer is then only exact when it is below ``within``.
+        """
         best: Witness | None = None
         count = len(self.scene.obstacles)
         if count:
             evaluator = _BatchEvaluator(self, range(count))
+            centers, radii = self.scene._centers, self.scene._radii
             for name, p0, p1, r in self.fixed:
                 rows = np.arange(count)
+                if within is not None:
+                    gap = dist.segment_point_distance(
+                        np.broadcast_to(p0, centers.shape),
+                        np.broadcast_to(p1, centers.shape),
+                        centers,
+                    )
+                    rows = rows[~(gap - radii - r >= within)]
+                    if not rows.size:
+                        continue
                 seg0 = np.broadcast_to(p0, (count, 3))
                 seg1 = np.broadcast_to(p1, (count, 3))
-                d = np.empty(count)
+                d = np.full(count, np.inf)
                 kinds = evaluator.kind_of[:count]
-                for kind in np.unique(kinds):
-                    pick = rows[kinds == kind]
+                for kind in np.unique(kinds[rows]):
+                    pick = rows[kinds[rows] == kind]
                     if kind == "fcl":
                         d[pick] = [
                             self._link_obstacle(i, p0[None], p1[None], r, name)[0][0] for i in pick
@@ -759,7 +780,7 @@ class _PoseContext:
                             )
                             - r
                         )
-                self.queries += count
+                self.queries += rows.size
                 i = int(np.argmin(d))
                 if best is None or d[i] < best.distance:
                     _, pl, po, _ = self._link_obstacle(i, p0[None], p1[None], r, name)
@@ -854,7 +875,7 @@ class _PoseContext:
     # -------------------------------------------------------- certification
 
     def obstacle_arcs(self, margin: float) -> ObstacleArcs:
-        fixed = self.fixed_witness()
+        fixed = self.fixed_witness(within=margin)
         near = self.near(margin)
         names = tuple(self.scene.obstacles[i].name for i in near)
         if fixed is not None and fixed.distance < margin:
@@ -1024,19 +1045,18 @@ class _BatchEvaluator:
                         continue
                     r = self.radii[name]
                     if isinstance(obstacle, Cylinder) and self.margin is not None:
-                        # The capsule around a cylinder contains it, so its exact distance is a
-                        # lower bound; python-fcl is only asked where that bound is close.
+                        # python-fcl's GJK was seen centimetres off on capsule-cylinder pairs,
+                        # so certificates use the capsule enveloping the cylinder: its exact
+                        # distance is a lower bound, conservative only near the flat ends.
                         a, b = obstacle.axis_segment()
                         bound = dist.segment_segment(p0[pick], p1[pick], a, b)[0] - obstacle.radius
                         d[pick] = bound + FCL_ALLOWANCE  # the allowance comes off again later
-                        close = pick[bound - r < self.margin + CYLINDER_SLACK]
                     else:
-                        close = pick
-                    if close.size:
                         # The FCL capsule carries the link radius; add it back here.
-                        d[close] = ctx._fcl_distances(index, p0[close], p1[close], r, name)[0] + r
+                        d[pick] = ctx._fcl_distances(index, p0[pick], p1[pick], r, name)[0] + r
             return d
-        return _exact_distances(kind, self.params[kind], fid, p0, p1)
+        # Inside a box only "≤ 0" matters for the certificates, so the depth is skipped.
+        return _exact_distances(kind, self.params[kind], fid, p0, p1, signed=False)
 
 
 def _exact_parameters(kind: str, obstacles: list) -> dict[str, np.ndarray]:
@@ -1064,8 +1084,14 @@ def _exact_parameters(kind: str, obstacles: list) -> dict[str, np.ndarray]:
     raise AssertionError(kind)
 
 
-def _exact_distances(kind: str, params, fid: np.ndarray, p0: np.ndarray, p1: np.ndarray):
-    """Signed distances from segments to the obstacle of each row (one kind), no witnesses."""
+def _exact_distances(
+    kind: str, params, fid: np.ndarray, p0: np.ndarray, p1: np.ndarray, signed: bool = True
+):
+    """Signed distances from segments to the obstacle of each row (one kind), no witnesses.
+
+    With ``signed=False`` a segment inside a box gets 0 (an upper bound, enough for the
+    certificates) instead of minus its depth.
+    """
     if kind == "sphere":
         return dist.segment_point_distance(p0, p1, params["c"][fid]) - params["r"][fid]
     if kind == "capsule":
@@ -1075,8 +1101,7 @@ def _exact_distances(kind: str, params, fid: np.ndarray, p0: np.ndarray, p1: np.
         R, t = params["R"][fid], params["t"][fid]
         local0 = np.einsum("kji,kj->ki", R, p0 - t)
         local1 = np.einsum("kji,kj->ki", R, p1 - t)
-        # Inside a box only "≤ 0" matters for the certificates, so the depth is skipped.
-        return dist.segment_box(local0, local1, params["h"][fid], signed=False)[0]
+        return dist.segment_box(local0, local1, params["h"][fid], signed=signed)[0]
     if kind == "plane":
         n, offset = params["n"][fid], params["d"][fid]
         h0 = np.einsum("ki,ki->k", p0, n)

@@ -286,11 +286,9 @@ def build_feasibility(
                 causes[name] = _shift(forbidden, offsets[k])
             arcs = joints & _shift(obstacle.free, offsets[k])
             if arcs.is_empty:
-                reason = (
-                    obstacle.fixed_collision
-                    or "obstacles "
-                    + ", ".join(repr(n) for n in causes)
-                    + " forbid the joints' remaining arcs"
+                names = ", ".join(repr(n) for n in obstacle.forbidden_by)
+                reason = obstacle.fixed_collision or (
+                    f"obstacles {names} forbid the arcs the joint limits leave"
                 )
         waypoints.append(Waypoint(arcs, joints, causes, reason))
     return FeasibilityMap(config, tuple(waypoints), e1)
@@ -346,13 +344,16 @@ def find_corridor(
     nodes = [_arc_list(w.arcs) for w in feasibility.waypoints]
     if not nodes[0]:
         raise CorridorBreak(0, "no feasible α at waypoint 0")
-    score = [min(2 * h, TWO_PI) for _, h in nodes[0]]
+    # Scores are (hops, bottleneck): fewest transitions between arcs that do not overlap
+    # (each forces α across forbidden values within one step), then the widest bottleneck.
+    unreachable = (math.inf, -1.0)
+    score = [(0, min(2 * h, TWO_PI)) for _, h in nodes[0]]
     if alpha_start is not None:
         score = [
-            s if abs(_wrap(alpha_start - c)) <= h + 1e-9 else -1.0
+            s if abs(_wrap(alpha_start - c)) <= h + 1e-9 else unreachable
             for s, (c, h) in zip(score, nodes[0], strict=True)
         ]
-        if max(score) < 0:
+        if all(s == unreachable for s in score):
             raise CorridorBreak(
                 0, f"the start α = {math.degrees(alpha_start):.2f}° is not feasible"
             )
@@ -360,22 +361,25 @@ def find_corridor(
     for k in range(1, len(nodes)):
         new_score, new_back = [], []
         for c, h in nodes[k]:
-            best, arg = -1.0, -1
+            best, arg = unreachable, -1
             for j, (cp, hp) in enumerate(nodes[k - 1]):
-                if score[j] < 0:
+                hops, width = score[j]
+                if hops == math.inf:
                     continue
                 gap = abs(_wrap(c - cp)) - h - hp
-                if gap <= steps[k - 1]:
-                    value = min(score[j], min(2 * h, TWO_PI))
-                    if value > best:
-                        best, arg = value, j
+                if gap > steps[k - 1]:
+                    continue
+                value = (hops + (gap > 0.0), min(width, min(2 * h, TWO_PI)))
+                if value[0] < best[0] or (value[0] == best[0] and value[1] > best[1]):
+                    best, arg = value, j
             new_score.append(best)
             new_back.append(arg)
-        if not nodes[k] or max(new_score, default=-1.0) < 0:
+        if not nodes[k] or all(s == unreachable for s in new_score):
             raise CorridorBreak(k, f"no feasible arc at waypoint {k} connects to waypoint {k - 1}")
         score, back = new_score, [*back, new_back]
     # Backtrack from the best final arc, then unwrap the intervals along the channel.
-    j = int(np.argmax(score))
+    j = min(range(len(score)), key=lambda i: (score[i][0], -score[i][1]))
+    bottleneck = score[j][1]
     chosen = [0] * len(nodes)
     for k in range(len(nodes) - 1, -1, -1):
         chosen[k] = j
@@ -389,7 +393,7 @@ def find_corridor(
         c = previous if h >= math.pi else previous + _wrap(c - previous)
         lo[k], hi[k] = c - h, c + h
         previous = c
-    return Corridor(lo, hi, float(min(score)))
+    return Corridor(lo, hi, float(bottleneck))
 
 
 # ---------------------------------------------------------------- resolve
@@ -435,6 +439,10 @@ def resolve(
         raise InvalidInput(f"options: expected a ResolveOptions, got {type(options).__name__}")
     if solver not in SOLVERS:
         raise InvalidInput(f"solver: expected one of {SOLVERS}, got {solver!r}")
+    from .scene import Scene
+
+    if scene is not None and not isinstance(scene, Scene):
+        raise InvalidInput(f"scene: expected a Scene or None, got {type(scene).__name__}")
     P, t = _check_inputs(arm, poses, times)
     configs = _candidate_configs(arm, config, q_start, P)
     alpha_start_fixed = None
@@ -447,7 +455,8 @@ def resolve(
         axes = circle_axes(arm, P)
         path_functions(arm, P, configs[0])
     except Unreachable as exc:
-        cfg = configs[0] if config != "auto" or q_start is not None else None
+        explicit = not (isinstance(config, str) and config == "auto")
+        cfg = configs[0] if explicit or q_start is not None else None
         return _failure(arm, P, t, Status.UNREACHABLE, f"waypoint unreachable: {exc}", timings, cfg)
     e1_start = arm.circle(P[0]).e1
     e1 = transport_reference(axes, e1_start)
@@ -459,7 +468,7 @@ def resolve(
             arm, P, t, e1, offsets, cfg, scene, options, alpha_start_fixed, solver, timings
         )
         attempts.append(attempt)
-        if attempt.ok and config != "auto":
+        if attempt.ok and not (isinstance(config, str) and config == "auto"):
             break
     solved = [a for a in attempts if a.ok]
     if solved:
@@ -474,7 +483,10 @@ def _candidate_configs(arm: Arm, config, q_start, P) -> list[Config]:
     if q_start is not None:
         from .arm import _q_floats
 
-        q0 = np.array(_q_floats(q_start))
+        try:
+            q0 = np.array(_q_floats(q_start))
+        except InvalidInput as exc:
+            raise InvalidInput(f"q_start: {exc}") from None
         mismatch = float(np.abs(arm.fk(q0) - P[0]).max())
         if mismatch > 1e-6:
             raise InvalidInput(
@@ -482,12 +494,13 @@ def _candidate_configs(arm: Arm, config, q_start, P) -> list[Config]:
                 "expected ≤ 1e-6"
             )
         own = arm.config_of(q0)
-        if config != "auto" and as_config(config) != own:
+        explicit = not (isinstance(config, str) and config == "auto")
+        if explicit and as_config(config, "config") != own:
             raise InvalidInput(f"config: {as_config(config)} contradicts q_start's {own}")
         return [own]
-    if config == "auto":
+    if isinstance(config, str) and config == "auto":
         return _rank_configs(arm, P)
-    return [as_config(config)]
+    return [as_config(config, "config")]
 
 
 def _rank_configs(arm: Arm, P: np.ndarray) -> list[Config]:
@@ -607,7 +620,8 @@ def _resolve_config(
         arm, P, t, e1, cfg, alpha, scene, options, feasibility, cost, result.iterations, timings
     )
     timings["check"] = timings.get("check", 0.0) + time.perf_counter() - stage
-    if (not resolution.ok and result.status == "infeasible") or resolution.violations.velocity > 0:
+    too_fast = resolution.violations.velocity > CHECK_TOL
+    if not resolution.ok and (result.status == "infeasible" or too_fast):
         return _too_fast(arm, P, t, resolution, functions, corridor, timings)
     if not resolution.ok and status_detail not in ("converged",):
         return _replace(resolution, report=resolution.report + f"\nsolver: {status_detail}")
