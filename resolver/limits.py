@@ -31,6 +31,7 @@ So the feasible set is an intersection of arcs whose ends are the roots of
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -72,21 +73,36 @@ class JointFunctions:
 
     def q(self, alphas: np.ndarray) -> np.ndarray:
         """Joint values (M, 7) in (−π, π] at M redundancy angles (rad); (7,) for a scalar."""
-        a = np.asarray(alphas, dtype=float).ravel()
-        tan = self.tangent[:, :2] @ np.array([np.sin(a), np.cos(a)])
-        tan += self.tangent[:, 2:]
-        # +0.0 turns a −0.0 numerator into +0.0, so atan2 gives π rather than −π.
-        tan[0::2] += 0.0
-        cos = self.cosine[:, :2] @ np.array([np.sin(a), np.cos(a)])
-        cos += self.cosine[:, 2:]
-        out = np.empty((7, a.size))
+        a = np.asarray(alphas, dtype=float)
+        flat = a.ravel()
+        trig = np.empty((2, flat.size))
+        np.sin(flat, out=trig[0])
+        np.cos(flat, out=trig[1])
+        both = self._rows @ trig
+        both += self._const
+        tan, cos = both[:8], both[8:]
+        out = np.empty((7, flat.size))
         np.arctan2(tan[0::2], tan[1::2], out=out[0::2])
         np.arccos(np.clip(cos, -1.0, 1.0, out=cos), out=out[1::4])
         out[1::4] *= self.cosine_sign[:, None]
         out[3] = self.q4
-        # Only σ = −1 with C = −1 gives −π now.
-        np.putmask(out[1::4], out[1::4] == -math.pi, math.pi)
-        return out.T[0] if np.ndim(alphas) == 0 else out.T
+        # atan2 of a −0.0 numerator and −acos(−1) give −π; the contract is (−π, π].
+        np.putmask(out, out == -math.pi, math.pi)
+        return out.T[0] if a.ndim == 0 else out.T
+
+    @property
+    def _rows(self) -> np.ndarray:
+        return self._stacked[0]
+
+    @property
+    def _const(self) -> np.ndarray:
+        return self._stacked[1]
+
+    @functools.cached_property
+    def _stacked(self) -> tuple[np.ndarray, np.ndarray]:
+        """(sin, cos) weights (10, 2) and constants (10, 1) of N1, D1, ..., D7, C2, C6."""
+        rows = np.vstack([self.tangent, self.cosine])
+        return np.ascontiguousarray(rows[:, :2]), np.ascontiguousarray(rows[:, 2:])
 
     def dq(self, alphas: np.ndarray) -> np.ndarray:
         """Analytic dq/dα (M, 7) at M redundancy angles; (7,) for a scalar.
