@@ -15,6 +15,7 @@ from .errors import Infeasible, InvalidInput, ResolverError, Unreachable
 from .ik import IKBatch, IKStatus
 from .limits import JointArcs, JointFunctions, seed_wrist_forbidden_arc
 from .pose import pose_from_quaternion
+from .problem import Problem, ProblemError, load_problem, parse_problem
 from .scene import (
     Box,
     Capsule,
@@ -54,6 +55,8 @@ __all__ = [
     "Obstacle",
     "ObstacleArcs",
     "Plane",
+    "Problem",
+    "ProblemError",
     "Resolution",
     "ResolveOptions",
     "ResolverError",
@@ -66,6 +69,8 @@ __all__ = [
     "TrackerStep",
     "Unreachable",
     "Witness",
+    "load_problem",
+    "parse_problem",
     "pose_from_quaternion",
     "resolve",
     "seed_wrist_forbidden_arc",

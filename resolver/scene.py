@@ -302,7 +302,8 @@ class Mesh(Obstacle):
 @dataclass(frozen=True, eq=False)
 class Plane(Obstacle):
     """The solid half-space {x : normal·x ≤ offset} (a table or floor); normal in the base frame,
-    offset in m. Its bounding sphere is infinite, so it is always near."""
+    offset in m. The base column's capsule starts at the base origin, so a surface the robot
+    stands on must sit below it (offset ≤ −(base radius + margin) for normal +z)."""
 
     normal: np.ndarray
     offset: float = 0.0

@@ -422,7 +422,7 @@ def resolve(
             the best feasible one.
         q_start: optional (7,) start joint values; they fix the configuration and the first α,
             and the first pose must equal ``fk(q_start)`` within 1e-6.
-        solver: ``"osqp"`` (sequential QP) or ``"casadi"`` (IPOPT on the exact problem).
+        solver: ``"osqp"`` (sequential QP); the only backend so far.
         options: :class:`ResolveOptions`.
 
     Returns:
