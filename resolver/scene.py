@@ -446,6 +446,13 @@ class Scene:
         self._centers = np.array([c for c, _ in spheres]).reshape(-1, 3)
         self._radii = np.array([r for _, r in spheres], dtype=float)
         self._fcl_objects: dict[int, object] = {}
+        # Stacked parameters of the closed-form kinds, indexed by obstacle number: built once,
+        # so a query's cost grows with the obstacles it touches, not with the scene.
+        self._kind_of = np.array([o.kind if o.exact else "fcl" for o in named], dtype=object)
+        self._params = {
+            kind: _exact_parameters(kind, [o if o.kind == kind else None for o in named])
+            for kind in {o.kind for o in named if o.exact}
+        }
 
     def __len__(self) -> int:
         return len(self.obstacles)
@@ -509,10 +516,7 @@ class Scene:
             R, p = flange[:, :3, :3], flange[:, :3, 3]
             links[tool.name] = (p + R @ np.array(tool.p0), p + R @ np.array(tool.p1), tool.radius)
         best = np.full(len(Q), np.inf)
-        params = {
-            kind: _exact_parameters(kind, [o if o.kind == kind else None for o in self.obstacles])
-            for kind in {o.kind for o in self.obstacles if o.exact}
-        }
+        params = self._params
         fcl_context = _AlongContext(self)
         for name, (p0, p1, radius) in links.items():
             for index, obstacle in enumerate(self.obstacles):
@@ -751,8 +755,8 @@ class _PoseContext:
         best: Witness | None = None
         count = len(self.scene.obstacles)
         if count:
-            evaluator = _BatchEvaluator(self, range(count))
             centers, radii = self.scene._centers, self.scene._radii
+            kind_of, params = self.scene._kind_of, self.scene._params
             for name, p0, p1, r in self.fixed:
                 rows = np.arange(count)
                 if within is not None:
@@ -767,19 +771,15 @@ class _PoseContext:
                 seg0 = np.broadcast_to(p0, (count, 3))
                 seg1 = np.broadcast_to(p1, (count, 3))
                 d = np.full(count, np.inf)
-                kinds = evaluator.kind_of[:count]
-                for kind in np.unique(kinds[rows]):
-                    pick = rows[kinds[rows] == kind]
+                for kind in set(kind_of[rows]):
+                    pick = rows[kind_of[rows] == kind]
                     if kind == "fcl":
                         d[pick] = [
                             self._link_obstacle(i, p0[None], p1[None], r, name)[0][0] for i in pick
                         ]
                     else:
                         d[pick] = (
-                            _exact_distances(
-                                kind, evaluator.params[kind], pick, seg0[pick], seg1[pick]
-                            )
-                            - r
+                            _exact_distances(kind, params[kind], pick, seg0[pick], seg1[pick]) - r
                         )
                 self.queries += rows.size
                 i = int(np.argmin(d))
@@ -995,10 +995,8 @@ class _BatchEvaluator:
             )
         self.kind_of = np.array([k if isinstance(k, str) else "self" for k in self.kinds])
         self.radii = {link: model.radius(link) for link in MOVING_LINKS}
-        self.params = {
-            kind: _exact_parameters(kind, [o if o.kind == kind else None for o in obstacles])
-            for kind in {o.kind for o in obstacles if o.exact}
-        }
+        self.params = ctx.scene._params
+        self.global_index = np.array(self.indices, dtype=np.int64)
         self.queries = 0
 
     def lower_bounds(self, fid: np.ndarray, alphas: np.ndarray) -> np.ndarray:
@@ -1057,7 +1055,8 @@ class _BatchEvaluator:
                         d[pick] = ctx._fcl_distances(index, p0[pick], p1[pick], r, name)[0] + r
             return d
         # Inside a box only "≤ 0" matters for the certificates, so the depth is skipped.
-        return _exact_distances(kind, self.params[kind], fid, p0, p1, signed=False)
+        rows = self.global_index[fid]
+        return _exact_distances(kind, self.params[kind], rows, p0, p1, signed=False)
 
 
 def _exact_parameters(kind: str, obstacles: list) -> dict[str, np.ndarray]:
