@@ -167,14 +167,13 @@ class Box(Obstacle):
 
 
 @dataclass(frozen=True, eq=False)
-class Capsule(Obstacle):
-    """A solid capsule: radius (m), length of its axis segment (m) along the local z of
-    ``pose``, centred at the pose's origin."""
+class _AxialSolid(Obstacle):
+    """A solid around a segment of ``length`` (m) along the local z of ``pose``, centred at the
+    pose's origin, with ``radius`` (m)."""
 
     radius: float
     length: float
     pose: np.ndarray | None = None
-    kind = "capsule"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "radius", _positive(self.radius, f"{self._label()}.radius"))
@@ -182,7 +181,17 @@ class Capsule(Obstacle):
         object.__setattr__(self, "pose", _pose(self.pose, f"{self._label()}.pose"))
 
     def axis_segment(self) -> tuple[np.ndarray, np.ndarray]:
-        return _axis_segment(self.pose, self.length)
+        """Ends (3,) of the axis segment in the base frame, m."""
+        half = 0.5 * self.length * self.pose[:3, 2]
+        return self.pose[:3, 3] - half, self.pose[:3, 3] + half
+
+
+@dataclass(frozen=True, eq=False)
+class Capsule(_AxialSolid):
+    """A solid capsule: radius (m), length of its axis segment (m) along the local z of
+    ``pose``, centred at the pose's origin."""
+
+    kind = "capsule"
 
     def bounding_sphere(self):
         return self.pose[:3, 3], 0.5 * self.length + self.radius
@@ -200,23 +209,12 @@ class Capsule(Obstacle):
 
 
 @dataclass(frozen=True, eq=False)
-class Cylinder(Obstacle):
+class Cylinder(_AxialSolid):
     """A solid cylinder: radius and length (m) along the local z of ``pose``, centred there.
-    Distances come from python-fcl."""
+    Distances come from python-fcl; certificates use its enveloping capsule."""
 
-    radius: float
-    length: float
-    pose: np.ndarray | None = None
     kind = "cylinder"
     exact = False
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "radius", _positive(self.radius, f"{self._label()}.radius"))
-        object.__setattr__(self, "length", _positive(self.length, f"{self._label()}.length"))
-        object.__setattr__(self, "pose", _pose(self.pose, f"{self._label()}.pose"))
-
-    def axis_segment(self) -> tuple[np.ndarray, np.ndarray]:
-        return _axis_segment(self.pose, self.length)
 
     def bounding_sphere(self):
         return self.pose[:3, 3], math.hypot(0.5 * self.length, self.radius)
@@ -332,12 +330,6 @@ class Plane(Obstacle):
         import fcl
 
         return fcl.Halfspace(self.normal, self.offset), np.eye(4)
-
-
-def _axis_segment(pose: np.ndarray, length: float) -> tuple[np.ndarray, np.ndarray]:
-    """Ends of a segment of the given length along a pose's z axis, centred at its origin."""
-    half = 0.5 * length * pose[:3, 2]
-    return pose[:3, 3] - half, pose[:3, 3] + half
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
