@@ -57,6 +57,31 @@ def _build_parser() -> argparse.ArgumentParser:
     ik.add_argument("--alpha", type=float, default=0.0, help="redundancy angle α, degrees")
     ik.add_argument("--json", action="store_true", help="print JSON (angles in rad)")
 
+    solve = sub.add_parser(
+        "solve",
+        help="solve a problem file: a joint trajectory, its report and optional outputs",
+        description="Load a problem file (YAML or JSON), resolve the redundancy along its path "
+        "and print the report. Exit code 0 when solved, 1 when infeasible or unreachable, 2 "
+        "for a bad file.",
+    )
+    solve.add_argument("problem", help="the problem file")
+    solve.add_argument(
+        "-o",
+        "--output",
+        action="append",
+        default=[],
+        help="write the result: .json, .csv, .npz or .ros.json (may repeat)",
+    )
+    solve.add_argument("--plot", help="write the summary figure to this PNG file")
+    solve.add_argument("--solver", choices=("osqp",), help="override the problem's solver")
+
+    check = sub.add_parser("check", help="validate a problem file and explain its errors")
+    check.add_argument("problem", help="the problem file")
+
+    arcs = sub.add_parser("arcs", help="the feasible α at one waypoint, with their causes")
+    arcs.add_argument("problem", help="the problem file")
+    arcs.add_argument("--waypoint", type=int, default=0, help="waypoint index (default 0)")
+
     bench = sub.add_parser("bench", help="run benchmark suites and print median timings")
     bench.add_argument("suites", nargs="*", help="suites to run (default: all)")
     bench.add_argument("--quick", action="store_true", help="fewer repetitions, for a smoke test")
@@ -122,6 +147,80 @@ def _run_ik(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _run_solve(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from .output import write_result
+    from .problem import load_problem
+
+    problem = load_problem(args.problem)
+    if args.solver:
+        problem = replace(problem, solver=args.solver)
+    print(f"{problem.name}: {problem.description}")
+    print(f"{len(problem.times)} waypoints over {problem.times[-1] - problem.times[0]:.3f} s")
+    if len(problem.times) > 500:
+        from rich.console import Console
+
+        with Console(stderr=True).status("resolving…"):
+            res = problem.solve()
+    else:
+        res = problem.solve()
+    print(res.report)
+    for path in args.output:
+        print(f"wrote {write_result(res, path, arm=problem.arm)}")
+    if args.plot:
+        from .plot import summary_figure
+
+        summary_figure(res, problem.arm, scene=problem.scene, path=args.plot)
+        print(f"wrote {args.plot}")
+    return EXIT_OK if res.ok else EXIT_INFEASIBLE
+
+
+def _run_check(args: argparse.Namespace) -> int:
+    from .problem import load_problem
+
+    problem = load_problem(args.problem)
+    scene = "no obstacles" if problem.scene is None else f"{len(problem.scene)} obstacles"
+    print(
+        f"{args.problem}: valid — {problem.name}, {problem.arm.name}, {len(problem.times)} "
+        f"waypoints over {problem.times[-1] - problem.times[0]:.3f} s, {scene}, "
+        f"config {problem.config}"
+    )
+    return EXIT_OK
+
+
+def _run_arcs(args: argparse.Namespace) -> int:
+    from .config import Config
+    from .problem import load_problem
+
+    problem = load_problem(args.problem)
+    N = len(problem.poses)
+    if not 0 <= args.waypoint < N:
+        raise InvalidInput(f"--waypoint: expected an index in 0..{N - 1}, got {args.waypoint}")
+    T = problem.poses[args.waypoint]
+    arm = problem.arm
+    configs = Config.all() if problem.config == "auto" else (problem.config,)
+    margin = problem.options.joint_margin
+    print(f"waypoint {args.waypoint} of {problem.name} (α from the arm's fixed reference)")
+    obstacle = None
+    if problem.scene is not None and len(problem.scene):
+        obstacle = problem.scene.obstacle_arcs(arm, T, problem.options.obstacle_margin)
+        if obstacle.fixed_collision:
+            print(f"  obstacles: {obstacle.fixed_collision}")
+        for name, forbidden in obstacle.forbidden_by.items():
+            print(f"  {name} forbids {forbidden}")
+    for cfg in configs:
+        breakdown = arm.joint_arcs(T, cfg, margin)
+        feasible = breakdown.arcs if obstacle is None else breakdown.arcs & obstacle.free
+        print(f"{cfg}: feasible {feasible}")
+        for j, allowed in enumerate(breakdown.per_joint):
+            if not allowed.is_full:
+                print(f"  joint {j + 1} forbids {~allowed}")
+        if breakdown.reason:
+            print(f"  {breakdown.reason}")
+    return EXIT_OK
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``resolver`` console script; returns the exit code."""
     parser = _build_parser()
@@ -129,6 +228,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "ik":
             return _run_ik(args)
+        if args.command == "solve":
+            return _run_solve(args)
+        if args.command == "check":
+            return _run_check(args)
+        if args.command == "arcs":
+            return _run_arcs(args)
         if args.command == "bench":
             from .bench import run
 
