@@ -36,6 +36,7 @@ from .kinematics import (
     reference_basis,
     solve,
 )
+from .validate import finite_number
 
 if TYPE_CHECKING:
     from .arm import Arm
@@ -85,15 +86,7 @@ class IKBatch:
 
 
 def _alpha_float(alpha: object) -> float:
-    if isinstance(alpha, (str, bytes)):
-        raise InvalidInput(f"alpha: expected a finite angle in rad, got the string {alpha!r}")
-    try:
-        value = float(alpha)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise InvalidInput(f"alpha: expected a finite angle in rad, got {alpha!r}") from None
-    if not math.isfinite(value):
-        raise InvalidInput(f"alpha: expected a finite angle in rad, got {value}")
-    return value
+    return finite_number(alpha, "alpha", "a finite angle in rad")
 
 
 def _branch(arm: Arm, cfg: Config) -> tuple[float, float, float]:

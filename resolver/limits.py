@@ -43,6 +43,7 @@ from .circle import check_reach, flange_rows
 from .config import Config, as_config
 from .errors import InvalidInput
 from .kinematics import ARRAY_OPS, FLOAT_OPS, circle_geometry, reference_basis
+from .validate import finite_number
 
 if TYPE_CHECKING:
     from .arm import Arm
@@ -549,13 +550,7 @@ def joint_arcs(
 
 
 def _margin(margin: object) -> float:
-    try:
-        value = float(margin)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise InvalidInput(f"margin: expected a joint margin in rad, got {margin!r}") from None
-    if not math.isfinite(value) or value < 0.0:
-        raise InvalidInput(f"margin: expected a finite joint margin ≥ 0 rad, got {value}")
-    return value
+    return finite_number(margin, "margin", "a finite joint margin ≥ 0 rad", minimum=0.0)
 
 
 def _reason(arm: Arm, functions: JointFunctions, per_joint: list[ArcSet], margin: float) -> str:

@@ -29,6 +29,7 @@ from . import distance as dist
 from .arcs import ArcSet
 from .collision import MOVING_LINKS, SELF_PAIRS, fixed_capsules
 from .errors import InvalidInput, ResolverError
+from .validate import finite_number
 
 if TYPE_CHECKING:
     from .arm import Arm
@@ -540,23 +541,11 @@ class Scene:
 
 
 def _finite_angle(alpha: object) -> float:
-    try:
-        a = float(alpha)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise InvalidInput(f"alpha: expected a finite angle in rad, got {alpha!r}") from None
-    if not math.isfinite(a) or isinstance(alpha, (str, bytes)):
-        raise InvalidInput(f"alpha: expected a finite angle in rad, got {alpha!r}")
-    return a
+    return finite_number(alpha, "alpha", "a finite angle in rad")
 
 
 def _margin(margin: object) -> float:
-    try:
-        m = float(margin)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise InvalidInput(f"margin: expected a clearance margin in m, got {margin!r}") from None
-    if not math.isfinite(m) or m < 0.0:
-        raise InvalidInput(f"margin: expected a finite clearance margin ≥ 0 m, got {margin!r}")
-    return m
+    return finite_number(margin, "margin", "a finite clearance margin ≥ 0 m", minimum=0.0)
 
 
 class _AlongContext:
