@@ -86,6 +86,8 @@ class IKBatch:
 
 
 def _alpha_float(alpha: object) -> float:
+    if type(alpha) is float and math.isfinite(alpha):
+        return alpha  # the common case, on the single-call hot path
     return finite_number(alpha, "alpha", "a finite angle in rad")
 
 
