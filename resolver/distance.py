@@ -33,10 +33,10 @@ def segment_point_distance(p0: np.ndarray, p1: np.ndarray, c: np.ndarray) -> np.
     """Distances only, as :func:`segment_point` (the lean form used on hot paths)."""
     d = p1 - p0
     w = c - p0
-    dd = (d * d).sum(-1)
-    t = np.clip((w * d).sum(-1) / np.where(dd > 0.0, dd, 1.0), 0.0, 1.0)
+    dd = np.add.reduce(d * d, -1)
+    t = np.minimum(np.maximum(np.add.reduce(w * d, -1) / np.where(dd > 0.0, dd, 1.0), 0.0), 1.0)
     r = w - t[..., None] * d
-    return np.sqrt((r * r).sum(-1))
+    return np.sqrt(np.add.reduce(r * r, -1))
 
 
 def segment_segment(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray):
@@ -77,6 +77,43 @@ def segment_segment(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarr
         on_p = np.where(better[..., None], pp, on_p)
         on_q = np.where(better[..., None], qq, on_q)
     return best, on_p, on_q
+
+
+def segment_segment_distance(
+    p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray
+) -> np.ndarray:
+    """Distances only between K segment pairs, as :func:`segment_segment` (the hot-path form).
+
+    The same five candidates (the common perpendicular, clamped, and the best point against
+    each end) are ranked by the quadratic form of the squared distance, scalars only; the
+    distance itself is then taken from the winner's residual vector, so it keeps full
+    precision near contact. Plain ufuncs throughout: on the few hundred rows of a
+    certification round, numpy's Python-level wrappers would cost more than the arithmetic.
+    """
+    add, mul, lo, hi = np.add.reduce, np.multiply, np.maximum, np.minimum
+    u, v, w = p1 - p0, q1 - q0, p0 - q0
+    a, b, c = add(mul(u, u), -1), add(mul(u, v), -1), add(mul(v, v), -1)
+    d, e = add(mul(u, w), -1), add(mul(v, w), -1)
+    denom = a * c - b * b
+    ok = denom > 0.0
+    safe_a = np.where(a > 0.0, a, 1.0)
+    safe_c = np.where(c > 0.0, c, 1.0)
+    safe_denom = np.where(ok, denom, 1.0)
+    s = np.empty((5, *a.shape))
+    t = np.empty((5, *a.shape))
+    s[0] = hi(lo(np.where(ok, (b * e - c * d) / safe_denom, 0.0), 0.0), 1.0)
+    t[0] = hi(lo(np.where(ok, (a * e - b * d) / safe_denom, 0.0), 0.0), 1.0)
+    s[1], t[1] = 0.0, hi(lo(e / safe_c, 0.0), 1.0)
+    s[2], t[2] = 1.0, hi(lo((b + e) / safe_c, 0.0), 1.0)
+    s[3], t[3] = hi(lo(-d / safe_a, 0.0), 1.0), 0.0
+    s[4], t[4] = hi(lo((b - d) / safe_a, 0.0), 1.0), 1.0
+    # |w + s u − t v|² less the constant w·w.
+    f = s * (a * s - 2.0 * b * t + 2.0 * d) + t * (c * t - 2.0 * e)
+    best = np.argmin(f, axis=0)
+    rows = np.arange(a.size).reshape(a.shape)
+    s, t = s[best, rows], t[best, rows]
+    r = w + s[..., None] * u - t[..., None] * v
+    return np.sqrt(add(mul(r, r), -1))
 
 
 def segment_box(p0: np.ndarray, p1: np.ndarray, half: np.ndarray, signed: bool = True):
@@ -134,6 +171,35 @@ def segment_box(p0: np.ndarray, p1: np.ndarray, half: np.ndarray, signed: bool =
         on_segment[inside] = seg_pt
         on_box[inside] = box_pt
     return dist, on_segment, on_box
+
+
+def segment_box_distance(p0: np.ndarray, p1: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """Distances only from K segments to boxes (box frame, half sizes (K, 3)), 0 for segments
+    that meet the box: :func:`segment_box` with ``signed=False``, lean for hot paths."""
+    d = p1 - p0
+    K = p0.shape[0]
+    knots = np.empty((K, 7))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        np.divide(half - p0, d, out=knots[:, :3])
+        np.divide(-half - p0, d, out=knots[:, 3:6])
+    knots[~(knots > 0.0)] = 0.0  # also NaN and −inf, from d = 0
+    knots[knots > 1.0] = 1.0
+    knots[:, 6] = 1.0
+    knots.sort(axis=1)  # 0 is in there: every row has a knot at its start
+    x = p0[:, None, :] + knots[..., None] * d[:, None, :]
+    excess = np.maximum(np.abs(x) - half[:, None, :], 0.0)
+    slope = np.add.reduce(np.copysign(excess, x) * d[:, None, :], -1)
+    rising = slope >= 0.0
+    first = np.where(rising.any(axis=1), np.argmax(rising, axis=1), 6)
+    rows = np.arange(K)
+    prev = np.maximum(first - 1, 0)
+    s0, s1 = slope[rows, prev], slope[rows, first]
+    t0, t1 = knots[rows, prev], knots[rows, first]
+    span = s1 - s0
+    t = np.where(span > 0.0, t0 - s0 * (t1 - t0) / np.where(span > 0.0, span, 1.0), t1)
+    t = np.minimum(np.maximum(t, t0), t1)
+    gap = np.maximum(np.abs(p0 + t[:, None] * d) - half, 0.0)
+    return np.sqrt(np.add.reduce(gap * gap, -1))
 
 
 def _box_penetration(p0: np.ndarray, d: np.ndarray, half: np.ndarray):

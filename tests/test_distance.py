@@ -127,6 +127,9 @@ def test_segment_segment_matches_normal_equations():
     # One fixed segment against many, as the capsule obstacle calls it.
     d1 = dist.segment_segment(p0, p1, q0[0], q1[0])[0]
     assert np.abs(d1 - ref_segment_segment(p0, p1, q0[0], q1[0])[0]).max() <= TOL
+    # The distance-only form of the hot paths agrees with the same reference.
+    lean = dist.segment_segment_distance(p0, p1, q0, q1)
+    assert np.abs(lean - ref).max() <= TOL, f"max error {np.abs(lean - ref).max():.3g} m"
 
 
 def test_segment_segment_nearly_parallel_below_1e_7_rad():
@@ -139,8 +142,11 @@ def test_segment_segment_nearly_parallel_below_1e_7_rad():
     P0, P1 = np.repeat(p0, 3, 0), np.repeat(p1, 3, 0)
     ref = ref_segment_segment(P0, P1, q0, q1)[0]
     assert np.abs(ref - (0.1 - eps)).max() <= 1e-15  # the far ends are closest
-    d = dist.segment_segment(P0, P1, q0, q1)[0]
-    assert np.abs(d - ref).max() <= TOL, f"got {d}, expected {ref}"
+    for d in (
+        dist.segment_segment(P0, P1, q0, q1)[0],
+        dist.segment_segment_distance(P0, P1, q0, q1),
+    ):
+        assert np.abs(d - ref).max() <= TOL, f"got {d}, expected {ref}"
 
 
 # ---------------------------------------------------------------- boxes
@@ -169,6 +175,8 @@ def test_segment_box_separated_matches_convex_line_search():
         d, on_seg, on_box = dist.segment_box(p0, p1, half, signed=signed)
         err = np.abs(d - ref)
         assert err.max() <= TOL, f"max error {err.max():.3g} m (signed={signed})"
+    lean = dist.segment_box_distance(p0, p1, half)
+    assert np.abs(lean - ref).max() <= TOL, f"max error {np.abs(lean - ref).max():.3g} m (lean)"
     # Witnesses: on the segment, on the box, |d| apart, and on_box is on_seg's nearest box point.
     assert np.abs(norm(on_seg - on_box) - d).max() <= 1e-12
     assert ref_point_segment(p0, p1, on_seg)[0].max() <= 1e-12
@@ -222,8 +230,9 @@ def test_segment_box_penetration_matches_separating_axes():
     assert np.abs(norm(on_seg - on_box) - depth).max() <= 1e-12
     # The segment-side witness is a point of the segment.
     assert ref_point_segment(p0, p1, on_seg)[0].max() <= 1e-12
-    # signed=False: 0 for every segment meeting the box.
+    # signed=False and the distance-only form: 0 for every segment meeting the box.
     assert np.abs(dist.segment_box(p0, p1, half, signed=False)[0]).max() <= 1e-15
+    assert np.abs(dist.segment_box_distance(p0, p1, half)).max() <= 1e-15
 
 
 def test_segment_box_signed_over_many_placements_in_the_box_frame():
