@@ -47,6 +47,12 @@ clear on the samples alone; the clearance inside then dips at most R·GRAZE_TOL/
 
 INITIAL_SAMPLES = 24
 SPLIT = 6
+GRADED = 8
+"""Samples on each side of an estimated free/forbidden transition, spaced geometrically from
+``CROSSING_STEP`` out to the interval's ends."""
+CROSSING_STEP = 0.4 * ARC_TOL
+HINT_LADDER = CROSSING_STEP * 2.0 ** np.arange(0, 18)
+"""Offsets (rad) of the first-round samples around a transition hinted by a nearby pose."""
 MAX_EVALUATIONS = 200_000
 """Per pose; past it, undecided intervals count as too close (never seen outside contrived
 clearances that hug the margin over a wide arc)."""
@@ -484,11 +490,31 @@ class Scene:
         """The certified set of α whose clearance is ≥ margin (m); see :meth:`obstacle_arcs`."""
         return self.obstacle_arcs(arm, T, margin).free
 
-    def obstacle_arcs(self, arm: Arm, T: np.ndarray, margin: float = 0.0) -> ObstacleArcs:
+    def obstacle_arcs(
+        self,
+        arm: Arm,
+        T: np.ndarray,
+        margin: float = 0.0,
+        hint: ObstacleArcs | None = None,
+    ) -> ObstacleArcs:
         """Certified free arcs, the arcs each obstacle forbids, and the reason when a link that
-        does not move with α already collides."""
+        does not move with α already collides.
+
+        Args:
+            arm: the arm.
+            T: (4, 4) TCP pose in the base frame (m).
+            margin: clearance (m) an α needs to count as free.
+            hint: the result for a nearby pose (the previous waypoint of a path). Its
+                free/forbidden transitions seed the sampling, so that they are pinned down in
+                fewer rounds; the result is certified exactly as without it.
+        """
         margin = _margin(margin)
-        return _PoseContext(self, arm, T).obstacle_arcs(margin)
+        if hint is not None and not isinstance(hint, ObstacleArcs):
+            raise InvalidInput(
+                f"hint: expected the ObstacleArcs of a nearby pose or None, got "
+                f"{type(hint).__name__}"
+            )
+        return _PoseContext(self, arm, T).obstacle_arcs(margin, hint)
 
     def clearance_along(self, arm: Arm, q: np.ndarray) -> np.ndarray:
         """Signed minimum clearance (m) of all the arm's capsules at each of N joint vectors
@@ -730,45 +756,57 @@ class _PoseContext:
     def fixed_witness(self, within: float | None = None) -> Witness | None:
         """The closest approach of the links that do not move with α (and the fixed self pair).
 
-        With ``within`` (m), obstacles whose bounding sphere stays farther than that from a
-        link are skipped: the answer is then only exact when it is below ``within``.
+        With ``within`` (m), only approaches closer than that are exact; otherwise the answer
+        may be None or any witness at least ``within`` away. Distances of every (link,
+        obstacle) pair the bounding spheres let through are computed in one call per kind, and
+        witness points only for the closest pair.
         """
-        best: Witness | None = None
-        count = len(self.scene.obstacles)
-        if count:
-            centers, radii = self.scene._centers, self.scene._radii
-            kind_of, params = self.scene._kind_of, self.scene._params
-            for name, p0, p1, r in self.fixed:
-                rows = np.arange(count)
-                if within is not None:
-                    gap = dist.segment_point_distance(
-                        np.broadcast_to(p0, centers.shape),
-                        np.broadcast_to(p1, centers.shape),
-                        centers,
+        scene = self.scene
+        count = len(scene.obstacles)
+        candidates: list[tuple[Witness | None, float]] = []
+        if count and self.fixed:
+            links = len(self.fixed)
+            p0 = np.repeat(np.array([f[1] for f in self.fixed]), count, axis=0)
+            p1 = np.repeat(np.array([f[2] for f in self.fixed]), count, axis=0)
+            radius = np.repeat([f[3] for f in self.fixed], count)
+            obstacle = np.tile(np.arange(count), links)
+            rows = np.arange(links * count)
+            if within is not None:
+                gap = dist.segment_point_distance(p0, p1, scene._centers[obstacle])
+                rows = rows[~(gap - scene._radii[obstacle] - radius >= within)]
+            d = np.full(links * count, np.inf)
+            kinds = scene._kind_of[obstacle[rows]]
+            for kind in set(kinds):
+                pick = rows[kinds == kind]
+                if kind == "fcl":
+                    for row in pick:
+                        name = self.fixed[row // count][0]
+                        d[row] = self._link_obstacle(
+                            int(obstacle[row]), p0[row][None], p1[row][None], radius[row], name
+                        )[0][0]
+                else:
+                    # Depths inside boxes only matter for the exact answer, not for "< within".
+                    d[pick] = _exact_distances(
+                        kind,
+                        scene._params[kind],
+                        obstacle[pick],
+                        p0[pick],
+                        p1[pick],
+                        signed=within is None,
                     )
-                    rows = rows[~(gap - radii - r >= within)]
-                    if not rows.size:
-                        continue
-                seg0 = np.broadcast_to(p0, (count, 3))
-                seg1 = np.broadcast_to(p1, (count, 3))
-                d = np.full(count, np.inf)
-                for kind in set(kind_of[rows]):
-                    pick = rows[kind_of[rows] == kind]
-                    if kind == "fcl":
-                        d[pick] = [
-                            self._link_obstacle(i, p0[None], p1[None], r, name)[0][0] for i in pick
-                        ]
-                    else:
-                        d[pick] = (
-                            _exact_distances(kind, params[kind], pick, seg0[pick], seg1[pick]) - r
-                        )
-                self.queries += rows.size
-                i = int(np.argmin(d))
-                if best is None or d[i] < best.distance:
-                    _, pl, po, _ = self._link_obstacle(i, p0[None], p1[None], r, name)
-                    best = Witness(
-                        float(d[i]), name, self.scene.obstacles[i].name, pl[0], po[0], 0.0
+                    d[pick] -= radius[pick]
+            self.queries += rows.size
+            if rows.size:
+                row = int(np.argmin(d))
+                if within is None or d[row] < within:
+                    name, i = self.fixed[row // count][0], int(obstacle[row])
+                    value, pl, po, _ = self._link_obstacle(
+                        i, p0[row][None], p1[row][None], radius[row], name
                     )
+                    witness = Witness(
+                        float(value[0]), name, scene.obstacles[i].name, pl[0], po[0], 0.0
+                    )
+                    candidates.append((witness, witness.distance))
         if self.model.self_collision:
             fixed = {name: (p0, p1, r) for name, p0, p1, r in self.fixed}
             for a, b in SELF_PAIRS:
@@ -777,9 +815,10 @@ class _PoseContext:
                         fixed[a][0][None], fixed[a][1][None], fixed[b][0][None], fixed[b][1][None]
                     )
                     value = float(d[0]) - fixed[a][2] - fixed[b][2]
-                    if best is None or value < best.distance:
-                        best = Witness(value, a, f"self:{b}", pa[0], pb[0], 0.0)
-        return best
+                    candidates.append((Witness(value, a, f"self:{b}", pa[0], pb[0], 0.0), value))
+        if not candidates:
+            return None
+        return min(candidates, key=lambda c: c[1])[0]
 
     def witness(self, alpha: float) -> Witness:
         a = np.array([alpha])
@@ -856,7 +895,7 @@ class _PoseContext:
 
     # -------------------------------------------------------- certification
 
-    def obstacle_arcs(self, margin: float) -> ObstacleArcs:
+    def obstacle_arcs(self, margin: float, hint: ObstacleArcs | None = None) -> ObstacleArcs:
         fixed = self.fixed_witness(within=margin)
         near = self.near(margin)
         names = tuple(self.scene.obstacles[i].name for i in near)
@@ -871,7 +910,9 @@ class _PoseContext:
         evaluator = _BatchEvaluator(self, near, margin)
         forbidden_by: dict[str, ArcSet] = {}
         free = ArcSet.full()
-        for name, forbidden in zip(evaluator.names, self._certify(evaluator, margin), strict=True):
+        seeds = _hint_angles(evaluator.names, hint)
+        certified = self._certify(evaluator, margin, seeds)
+        for name, forbidden in zip(evaluator.names, certified, strict=True):
             if forbidden:
                 arcs = ArcSet._from_intervals(forbidden)
                 forbidden_by[name] = arcs
@@ -879,7 +920,9 @@ class _PoseContext:
         self.queries += evaluator.queries
         return ObstacleArcs(free, forbidden_by, "", names, self.queries)
 
-    def _certify(self, evaluator: _BatchEvaluator, margin: float) -> list[list]:
+    def _certify(
+        self, evaluator: _BatchEvaluator, margin: float, seeds: list[np.ndarray] | None = None
+    ) -> list[list]:
         """Forbidden intervals per function (obstacle or self pair), by certified splitting,
         merged into sorted disjoint lists within [−π, π].
 
@@ -893,14 +936,20 @@ class _PoseContext:
         found: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         L = max(self.R, 1e-12)
         edges = np.linspace(-math.pi, math.pi, INITIAL_SAMPLES + 1)
-        values = evaluator.lower_bounds(
-            np.repeat(np.arange(count), INITIAL_SAMPLES + 1), np.tile(edges, count)
-        ).reshape(count, -1)
+        knots = [edges] * count
+        if seeds is not None:
+            knots = [np.unique(np.concatenate([edges, extra])) for extra in seeds]
+        sizes = np.array([k.size for k in knots])
+        fids = np.repeat(np.arange(count), sizes)
+        angles = np.concatenate(knots)
+        values = evaluator.lower_bounds(fids, angles)
         # Intervals as parallel arrays: function id, ends, and the values at both ends.
-        fid = np.repeat(np.arange(count), INITIAL_SAMPLES)
-        a = np.tile(edges[:-1], count)
-        b = np.tile(edges[1:], count)
-        va, vb = values[:, :-1].ravel(), values[:, 1:].ravel()
+        inner = np.ones(angles.size, dtype=bool)
+        inner[np.cumsum(sizes) - 1] = False  # no interval from one function's π to the next
+        fid = fids[inner]
+        a = angles[inner]
+        b = angles[1:][inner[:-1]]
+        va, vb = values[inner], values[1:][inner[:-1]]
         steps = np.arange(1, SPLIT) / SPLIT
         budget = MAX_EVALUATIONS
         while fid.size:
@@ -912,70 +961,165 @@ class _PoseContext:
             # Both ends clear and the interval tiny: the dip inside is below R·GRAZE_TOL/2.
             clear |= ~colliding_end & (width <= GRAZE_TOL)
             split = ~(clear | close)
-            budget -= int(split.sum()) * (SPLIT - 1)
+            bracket = split & ((va < margin) != (vb < margin)) & (width > 4.0 * CROSSING_STEP)
+            uniform = split & ~bracket
+            budget -= int(uniform.sum()) * (SPLIT - 1) + int(bracket.sum()) * 2 * (GRADED + 1)
             if budget < 0:
                 close |= split  # out of budget: what is undecided counts as too close
-                split[:] = False
+                split[:] = uniform[:] = bracket[:] = False
             found.append((fid[close], a[close], b[close]))
             if not split.any():
                 break
-            fid, a, b, va, vb = fid[split], a[split], b[split], va[split], vb[split]
-            inner = a[:, None] + (b - a)[:, None] * steps  # (I, SPLIT - 1)
-            new = evaluator.lower_bounds(np.repeat(fid, SPLIT - 1), inner.ravel())
-            knots = np.column_stack([a, inner, b])
-            vals = np.column_stack([va, new.reshape(inner.shape), vb])
-            fid = np.repeat(fid, SPLIT)
-            a, b = knots[:, :-1].ravel(), knots[:, 1:].ravel()
-            va, vb = vals[:, :-1].ravel(), vals[:, 1:].ravel()
+            groups = []
+            for pick, inner_of in ((uniform, None), (bracket, margin)):
+                if pick.any():
+                    fa, aa, bb, vaa, vbb = fid[pick], a[pick], b[pick], va[pick], vb[pick]
+                    if inner_of is None:
+                        inner = aa[:, None] + (bb - aa)[:, None] * steps
+                    else:
+                        inner = _graded_points(aa, bb, vaa - inner_of, vbb - inner_of)
+                    groups.append((fa, aa, bb, vaa, vbb, inner))
+            news = evaluator.lower_bounds(
+                np.concatenate([np.repeat(g[0], g[5].shape[1]) for g in groups]),
+                np.concatenate([g[5].ravel() for g in groups]),
+            )
+            parts, start = [], 0
+            for fa, aa, bb, vaa, vbb, inner in groups:
+                new = news[start : start + inner.size].reshape(inner.shape)
+                start += inner.size
+                knots = np.column_stack([aa, inner, bb])
+                vals = np.column_stack([vaa, new, vbb])
+                pieces = inner.shape[1] + 1
+                parts.append(
+                    (
+                        np.repeat(fa, pieces),
+                        knots[:, :-1].ravel(),
+                        knots[:, 1:].ravel(),
+                        vals[:, :-1].ravel(),
+                        vals[:, 1:].ravel(),
+                    )
+                )
+            fid, a, b, va, vb = (np.concatenate(column) for column in zip(*parts, strict=True))
         return _merge_per_function(count, found)
+
+
+def _hint_angles(names: Sequence[str], hint: ObstacleArcs | None) -> list[np.ndarray] | None:
+    """Per function, extra first-round samples: a geometric ladder either side of each
+    free/forbidden transition of the hint, so a transition that moved a little between
+    neighbouring poses is bracketed tightly, with graded samples around it, from the start."""
+    if hint is None:
+        return None
+    out = []
+    for name in names:
+        forbidden = hint.forbidden_by.get(name)
+        ends = (
+            np.array([x for arc in forbidden.intervals for x in arc])
+            if forbidden is not None
+            else np.empty(0)
+        )
+        ends = ends[np.abs(ends) < math.pi - HINT_LADDER[-1]]  # ±π is a cut, not a transition
+        ladder = (ends[:, None] + np.concatenate([-HINT_LADDER, HINT_LADDER])).ravel()
+        out.append(ladder)
+    return out
+
+
+def _graded_points(a: np.ndarray, b: np.ndarray, fa: np.ndarray, fb: np.ndarray) -> np.ndarray:
+    """Sample angles (I, 2·GRADED + 2) inside intervals [a, b] whose ends lie on either side of
+    the margin (fa, fb: clearance less margin, opposite signs): two points ``CROSSING_STEP``
+    either side of the secant estimate of the crossing, and geometric steps out to both ends.
+
+    Near a crossing the clearance is about s·|α − α_c|, so Lipschitz certificates need
+    sub-intervals whose width grows in proportion to the distance from α_c; uniform splitting
+    would spend a round per factor of six on each transition instead.
+    """
+    w = b - a
+    root = a + w * np.clip(fa / (fa - fb), 0.0, 1.0)
+    root = np.clip(root, a + 2.0 * CROSSING_STEP, b - 2.0 * CROSSING_STEP)
+    j = np.arange(GRADED + 1) / (GRADED + 1)
+    left = (root - a - CROSSING_STEP) / CROSSING_STEP
+    right = (b - root - CROSSING_STEP) / CROSSING_STEP
+    # Offsets CROSSING_STEP·g^j with g chosen so that the last step just reaches the end.
+    below = root[:, None] - CROSSING_STEP * np.power(left[:, None], j[::-1])
+    above = root[:, None] + CROSSING_STEP * np.power(right[:, None], j)
+    return np.concatenate([below, above], axis=1)
 
 
 def _merge_per_function(count: int, found) -> list[list[tuple[float, float]]]:
     """Sorted, merged interval lists per function id from (fid, a, b) batches."""
-    fid = np.concatenate([f for f, _, _ in found]) if found else np.empty(0, int)
-    a = np.concatenate([x for _, x, _ in found]) if found else np.empty(0)
-    b = np.concatenate([x for _, _, x in found]) if found else np.empty(0)
+    out: list[list[tuple[float, float]]] = [[] for _ in range(count)]
+    if not found:
+        return out
+    fid = np.concatenate([f for f, _, _ in found])
+    a = np.concatenate([x for _, x, _ in found])
+    b = np.concatenate([x for _, _, x in found])
+    if not fid.size:
+        return out
     order = np.lexsort((a, fid))
     fid, a, b = fid[order], a[order], b[order]
-    out: list[list[tuple[float, float]]] = [[] for _ in range(count)]
-    for f, lo, hi in zip(fid.tolist(), a.tolist(), b.tolist(), strict=True):
-        merged = out[f]
-        if merged and lo - merged[-1][1] <= ArcSet.TOL:
-            if hi > merged[-1][1]:
-                merged[-1] = (merged[-1][0], hi)
-        else:
-            merged.append((lo, hi))
+    # Angles lie in [−π, π], so an offset of 8 rad per function keeps the running maximum of
+    # the ends from leaking across functions.
+    shift = 8.0 * fid
+    reach = np.maximum.accumulate(b + shift) - shift
+    starts = np.ones(fid.size, dtype=bool)
+    starts[1:] = (fid[1:] != fid[:-1]) | (a[1:] - reach[:-1] > ArcSet.TOL)
+    first = np.flatnonzero(starts)
+    last = np.append(first[1:], fid.size) - 1
+    for f, lo, hi in zip(fid[first].tolist(), a[first].tolist(), reach[last].tolist(), strict=True):
+        out[f].append((lo, hi))
     return out
 
 
 class _BatchEvaluator:
-    """Clearance of the moving links to many (function, α) rows at once, distances only.
+    """Clearance lower bounds of the moving links to many (function, α) rows at once.
 
-    Functions are the near obstacles, then the moving self-collision pairs. Exact obstacle
-    kinds are evaluated kind by kind in one vectorised call each; FCL ones row by row.
+    Functions are the near obstacles, then the moving self-collision pairs. Every function
+    that is a distance to a segment (capsules, cylinders through their enveloping capsule, the
+    fixed links of the self pairs) shares one vectorised segment-segment call per evaluation;
+    spheres, boxes and planes get one call per kind, and only meshes go through FCL.
     """
 
-    def __init__(self, ctx: _PoseContext, near: Sequence[int], margin: float | None = None):
+    def __init__(self, ctx: _PoseContext, near: Sequence[int], margin: float):
         self.ctx = ctx
-        self.margin = margin
         self.indices = list(near)
         obstacles = [ctx.scene.obstacles[i] for i in self.indices]
         self.names = [o.name for o in obstacles]
-        self.kinds = [o.kind if o.exact else "fcl" for o in obstacles]
-        self.allowance = np.array([0.0 if o.exact else FCL_ALLOWANCE for o in obstacles])
+        kinds = []
+        # Per function: the segment (a, b) and radius of segment-like ones, and which of the
+        # two moving links it concerns (self pairs concern one).
+        ends = np.full((len(obstacles), 2, 3), np.nan)
+        reach = np.full(len(obstacles), np.nan)
+        links = np.ones((len(obstacles), 2), dtype=bool)
+        for f, o in enumerate(obstacles):
+            if isinstance(o, (Capsule, Cylinder)):
+                # python-fcl's GJK was seen centimetres off on capsule-cylinder pairs, so a
+                # cylinder is certified through its enveloping capsule: the exact distance to
+                # that is a lower bound, conservative only near the flat ends.
+                kinds.append("segment")
+                ends[f] = o.axis_segment()
+                reach[f] = o.radius
+            else:
+                kinds.append(o.kind if o.exact else "fcl")
+        self.allowance = np.array([FCL_ALLOWANCE if k == "fcl" else 0.0 for k in kinds])
         model = ctx.model
         fixed = {name: (p0, p1, r) for name, p0, p1, r in ctx.fixed}
         if model.self_collision:
             for a, b in SELF_PAIRS:
                 if a in MOVING_LINKS or b in MOVING_LINKS:
                     moving, other = (a, b) if a in MOVING_LINKS else (b, a)
+                    q0, q1, rq = fixed[other]
                     self.names.append(f"self:{a}~{b}")
-                    self.kinds.append(("self", moving, fixed[other]))
+                    kinds.append("segment")
+                    ends = np.concatenate([ends, np.array([[q0, q1]])])
+                    reach = np.append(reach, rq)
+                    own = np.array([[link == moving for link in MOVING_LINKS]])
+                    links = np.concatenate([links, own])
             self.allowance = np.concatenate(
                 [self.allowance, np.zeros(len(self.names) - len(obstacles))]
             )
-        self.kind_of = np.array([k if isinstance(k, str) else "self" for k in self.kinds])
-        self.radii = {link: model.radius(link) for link in MOVING_LINKS}
+        self.kind_names = sorted(set(kinds))
+        self.kind_of = np.array([self.kind_names.index(k) for k in kinds], dtype=np.int64)
+        self.ends, self.reach, self.links = ends, reach, links
+        self.radii = np.array([model.radius(link) for link in MOVING_LINKS])
         self.params = ctx.scene._params
         self.global_index = np.array(self.indices, dtype=np.int64)
         self.queries = 0
@@ -983,56 +1127,51 @@ class _BatchEvaluator:
     def lower_bounds(self, fid: np.ndarray, alphas: np.ndarray) -> np.ndarray:
         """Lower bounds (m) of the clearance of rows (function id, α): exact values, and FCL
         values less their allowance."""
-        return self.distances(fid, alphas) - self.allowance[fid]
-
-    def distances(self, fid: np.ndarray, alphas: np.ndarray) -> np.ndarray:
         ctx = self.ctx
         K = fid.size
         self.queries += 2 * K
-        E = ctx.elbows(alphas)
+        circle = ctx.circle
         # Both moving links stacked: rows 0..K-1 the upper arm S-E, rows K..2K-1 the forearm E-W.
-        p0 = np.concatenate([np.broadcast_to(ctx.S, E.shape), E])
-        p1 = np.concatenate([E, np.broadcast_to(ctx.W, E.shape)])
-        radius = np.repeat([self.radii["upper_arm"], self.radii["forearm"]], K)
-        link = np.repeat([0, 1], K)
+        p0 = np.empty((2 * K, 3))
+        p1 = np.empty((2 * K, 3))
+        E = p1[:K]
+        np.multiply(np.cos(alphas)[:, None], circle.radius * circle.e1, out=E)
+        E += np.sin(alphas)[:, None] * (circle.radius * circle.e2)
+        E += circle.center
+        p0[:K] = ctx.S
+        p0[K:] = E
+        p1[K:] = ctx.W
+        link = np.zeros(2 * K, dtype=np.int64)
+        link[K:] = 1
         fid2 = np.concatenate([fid, fid])
         out = np.empty(2 * K)
         kinds = self.kind_of[fid2]
-        for kind in np.unique(kinds):
-            rows = np.flatnonzero(kinds == kind)
-            out[rows] = self._kind_distances(kind, fid2[rows], p0[rows], p1[rows], link[rows])
-        return np.minimum(out[:K] - radius[:K], out[K:] - radius[K:])
+        for code, kind in enumerate(self.kind_names):
+            if len(self.kind_names) == 1:
+                out = self._kind_distances(kind, fid2, p0, p1, link)
+                break
+            rows = np.flatnonzero(kinds == code)
+            if rows.size:
+                out[rows] = self._kind_distances(kind, fid2[rows], p0[rows], p1[rows], link[rows])
+        out -= self.radii[link]
+        return np.minimum(out[:K], out[K:]) - self.allowance[fid]
 
     def _kind_distances(self, kind, fid, p0, p1, link):
         """Distances from the link axes (not yet less the link radius) to each row's function."""
-        ctx = self.ctx
-        if kind == "self":
-            d = np.full(fid.size, np.inf)
-            for f in np.unique(fid):
-                _, moving, (q0, q1, rq) = self.kinds[f]
-                pick = (fid == f) & (link == MOVING_LINKS.index(moving))
-                if pick.any():
-                    d[pick] = dist.segment_segment(p0[pick], p1[pick], q0, q1)[0] - rq
-            return d
+        if kind == "segment":
+            ends = self.ends[fid]
+            d = dist.segment_segment_distance(p0, p1, ends[:, 0], ends[:, 1]) - self.reach[fid]
+            return np.where(self.links[fid, link], d, np.inf)
         if kind == "fcl":
+            ctx = self.ctx
             d = np.empty(fid.size)
             for f in np.unique(fid):
                 index = self.indices[f]
-                obstacle = ctx.scene.obstacles[index]
                 for li, name in enumerate(MOVING_LINKS):
                     pick = np.flatnonzero((fid == f) & (link == li))
-                    if not pick.size:
-                        continue
-                    r = self.radii[name]
-                    if isinstance(obstacle, Cylinder) and self.margin is not None:
-                        # python-fcl's GJK was seen centimetres off on capsule-cylinder pairs,
-                        # so certificates use the capsule enveloping the cylinder: its exact
-                        # distance is a lower bound, conservative only near the flat ends.
-                        a, b = obstacle.axis_segment()
-                        bound = dist.segment_segment(p0[pick], p1[pick], a, b)[0] - obstacle.radius
-                        d[pick] = bound + FCL_ALLOWANCE  # the allowance comes off again later
-                    else:
+                    if pick.size:
                         # The FCL capsule carries the link radius; add it back here.
+                        r = self.radii[li]
                         d[pick] = ctx._fcl_distances(index, p0[pick], p1[pick], r, name)[0] + r
             return d
         # Inside a box only "≤ 0" matters for the certificates, so the depth is skipped.
@@ -1076,13 +1215,15 @@ def _exact_distances(
     if kind == "sphere":
         return dist.segment_point_distance(p0, p1, params["c"][fid]) - params["r"][fid]
     if kind == "capsule":
-        d = dist.segment_segment(p0, p1, params["a"][fid], params["b"][fid])[0]
+        d = dist.segment_segment_distance(p0, p1, params["a"][fid], params["b"][fid])
         return d - params["r"][fid]
     if kind == "box":
         R, t = params["R"][fid], params["t"][fid]
         local0 = np.einsum("kji,kj->ki", R, p0 - t)
         local1 = np.einsum("kji,kj->ki", R, p1 - t)
-        return dist.segment_box(local0, local1, params["h"][fid], signed=signed)[0]
+        if not signed:
+            return dist.segment_box_distance(local0, local1, params["h"][fid])
+        return dist.segment_box(local0, local1, params["h"][fid])[0]
     if kind == "plane":
         n, offset = params["n"][fid], params["d"][fid]
         h0 = np.einsum("ki,ki->k", p0, n)

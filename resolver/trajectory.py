@@ -274,6 +274,7 @@ def build_feasibility(
 ) -> FeasibilityMap:
     """Joint-limit arcs ∩ certified obstacle arcs at every waypoint, in transported α."""
     waypoints = []
+    previous = None  # the last waypoint's obstacle arcs seed the next certification
     for k, T in enumerate(poses):
         breakdown = joint_arcs(arm, T, config, options.joint_margin, e1=e1[k])
         joints = breakdown.arcs
@@ -281,7 +282,8 @@ def build_feasibility(
         reason = breakdown.reason
         arcs = joints
         if not joints.is_empty and scene is not None and len(scene):
-            obstacle = scene.obstacle_arcs(arm, T, options.obstacle_margin)
+            obstacle = scene.obstacle_arcs(arm, T, options.obstacle_margin, hint=previous)
+            previous = obstacle
             for name, forbidden in obstacle.forbidden_by.items():
                 causes[name] = _shift(forbidden, offsets[k])
             arcs = joints & _shift(obstacle.free, offsets[k])

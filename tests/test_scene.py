@@ -426,6 +426,37 @@ def test_free_arcs_are_clear_and_forbidden_arcs_collide(certified):
     assert arcs_checked >= 1000
 
 
+def test_hinted_certification_is_as_sound_as_without(certified):
+    """A hint from a nearby pose (the previous waypoint of a path) only moves the samples: the
+    free arcs stay clear on dense sampling, every forbidden arc still holds a collision, and
+    the sets agree with the unhinted ones to the transition tolerance."""
+    rng = np.random.default_rng(9)
+    checked = 0
+    for case in certified[:200]:
+        if case.arcs.fixed_collision:
+            continue
+        nearby = case.T.copy()
+        nearby[:3, 3] += rng.normal(0.0, 0.003, 3)
+        hint = case.scene.obstacle_arcs(case.arm, nearby, MARGIN)
+        arcs = case.scene.obstacle_arcs(case.arm, case.T, MARGIN, hint=hint)
+        alphas = _dense(rng)
+        d, _ = case.scene.clearances(case.arm, case.T, alphas)
+        inside = arcs.free.contains(alphas)
+        assert d[inside].min(initial=np.inf) >= MARGIN - TOL
+        assert (_arc_minima(case.scene, case.arm, case.T, ~arcs.free) < MARGIN).all()
+        assert arcs.free.isclose(case.arcs.free, 4e-6), f"{arcs.free} vs {case.arcs.free}"
+        checked += 1
+    assert checked >= 150
+
+
+def test_hint_of_the_wrong_type_is_invalid_input():
+    arm = rs.Arm.iiwa14()
+    T = arm.fk(np.full(7, 0.3))
+    scene = rs.Scene([rs.Sphere(0.05, [0.4, 0.0, 0.9])])
+    with pytest.raises(rs.InvalidInput, match="hint"):
+        scene.obstacle_arcs(arm, T, 0.02, hint=rs.ArcSet.full())
+
+
 def test_free_arcs_against_the_independent_reference(certified):
     """The same certificate checked with the reference distances instead of scene.clearances
     (fewer samples: the box line search is slow)."""
