@@ -85,6 +85,12 @@ def _build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="run benchmark suites and print median timings")
     bench.add_argument("suites", nargs="*", help="suites to run (default: all)")
     bench.add_argument("--quick", action="store_true", help="fewer repetitions, for a smoke test")
+    bench.add_argument(
+        "--compare",
+        action="store_true",
+        help="with the trajectory suite: compare resolve with the baselines (grid DP, "
+        "pseudo-inverse, fixed and greedy α) on four problems, instead of timing it alone",
+    )
     return parser
 
 
@@ -235,6 +241,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "arcs":
             return _run_arcs(args)
         if args.command == "bench":
+            if args.compare:
+                if args.suites != ["trajectory"]:
+                    raise InvalidInput(
+                        f"--compare: expected the suite 'trajectory' alone, got {args.suites}"
+                    )
+                from .compare import run_compare
+
+                return run_compare(quick=args.quick)
             from .bench import run
 
             return run(args.suites, quick=args.quick)

@@ -679,82 +679,11 @@ def _wind_into_limits(arm: Arm, q: np.ndarray) -> np.ndarray:
 
 
 def _verify(arm, P, t, e1, cfg, alpha, scene, options, feasibility, cost, iterations, timings):
-    from .ik import ik_batch
+    # The α → q → exact check path is shared with the baselines (resolver.verify).
+    from .verify import check_alpha
 
-    res = ik_batch(arm, P, alpha, cfg, e1=e1)
-    if not res.ok.all():
-        k = int(np.flatnonzero(~res.ok)[0])
-        return _failure(
-            arm,
-            P,
-            t,
-            Status.UNREACHABLE,
-            f"waypoint {k}: {res.reason[k]}",
-            timings,
-            cfg,
-            feasibility,
-        )
-    q = _wind_into_limits(arm, res.q)
-    fk_error = float(np.abs(arm.fk(q) - P).max())
-    position = float(np.maximum(np.maximum(arm.lower - q, q - arm.upper), 0.0).max())
-    step = np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]
-    velocity = float(np.maximum(step - arm.velocity, 0.0).max())
-    acc_violation = 0.0
-    if arm.acceleration is not None:
-        acc = np.abs(cost.accelerations(q))
-        acc_violation = float(np.maximum(acc - arm.acceleration, 0.0).max())
-    clearance = np.full(len(P), math.inf)
-    if scene is not None and len(scene):
-        # From the joint values through FK: independent of the α geometry that built the arcs.
-        clearance = scene.clearance_along(arm, q)
-    clear_violation = (
-        float(np.maximum(options.obstacle_margin - clearance, 0.0).max()) if scene else 0.0
-    )
-    signs = np.sign(q[:, [1, 3, 5]])
-    own = np.array([cfg.shoulder, cfg.elbow, cfg.wrist])
-    flips = int(((signs != own) & (np.abs(q[:, [1, 3, 5]]) > 1e-9)).any(axis=1).sum())
-    violations = Violations(
-        fk=fk_error,
-        position=position,
-        velocity=velocity,
-        acceleration=acc_violation,
-        clearance=clear_violation,
-        config_changes=flips,
-    )
-    ok = (
-        fk_error <= CHECK_TOL
-        and position <= CHECK_TOL
-        and velocity <= CHECK_TOL
-        and acc_violation <= CHECK_TOL
-        and clear_violation <= CHECK_TOL
-        and flips == 0
-    )
-    qd, qdd = _finite_differences(q, t)
-    margin = np.minimum(q - arm.lower, arm.upper - q).min(axis=1)
-    circle_elbows = arm.joint_points(q)[1]
-    value = cost.value(q, alpha)
-    status = Status.SOLVED if ok else Status.CHECK_FAILED
-    report = _report(
-        arm, cfg, t, alpha, q, margin, clearance, violations, status, value, iterations
-    )
-    return Resolution(
-        ok=ok,
-        status=status,
-        q=q,
-        qd=qd,
-        qdd=qdd,
-        t=t,
-        alpha=alpha,
-        elbow=circle_elbows,
-        config=cfg,
-        clearance=clearance,
-        joint_margin=margin,
-        feasibility=feasibility,
-        report=report,
-        violations=violations,
-        iterations=iterations,
-        timings=timings,
-        cost=value,
+    return check_alpha(
+        arm, P, t, alpha, e1, cfg, scene, options, feasibility, cost, iterations, timings
     )
 
 

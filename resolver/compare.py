@@ -1,0 +1,360 @@
+"""``resolver bench trajectory --compare``: resolve against the baselines, in one process.
+
+Every method runs on the same problem in the configuration ``resolve`` chose, and is measured
+by the same exact check (:mod:`resolver.verify`) and the same objective (:class:`PathCost` with
+``resolve``'s targets). Times are wall-clock medians over ``repeats`` runs and include
+everything a method needs to produce its joints: ``resolve`` and the grid DP and greedy build
+their own feasibility maps; the fixed-α and pseudo-inverse baselines need none, and their
+measurement setup is built once, outside the timing.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .arm import Arm
+from .baselines import ProblemSetup, fixed_alpha, greedy, grid_dp, pseudo_inverse, setup_problem
+from .config import Config
+from .errors import ResolverError
+from .scene import Scene
+from .trajectory import CHECK_TOL, Resolution, ResolveOptions, resolve
+
+PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
+"""The curated problem files of the source tree (absent from an installed wheel)."""
+
+
+@dataclass(frozen=True)
+class Case:
+    """One problem of the comparison: arm, TCP poses (N, 4, 4) in the base frame (m), times
+    (N,) in s, scene, configuration (or ``"auto"``) and options."""
+
+    name: str
+    arm: Arm
+    poses: np.ndarray
+    times: np.ndarray
+    scene: Scene | None = None
+    config: Config | int | str = "auto"
+    options: ResolveOptions = field(default_factory=ResolveOptions)
+
+
+@dataclass(frozen=True)
+class CompareRow:
+    """One method on one problem.
+
+    Attributes:
+        problem, method: names.
+        ok: the exact check passed.
+        status: the result's status.
+        position: (waypoints outside the position limits, worst excess in rad).
+        velocity: (steps over a speed limit, worst excess in rad/s), by finite differences.
+        fk: the largest TCP position error of fk(q) from the poses, m.
+        clearance: the minimum clearance, m (inf without a scene).
+        acceleration_sq: Σ_k ‖q̈_k‖², rad²/s⁴, second differences at the interior waypoints.
+        jerk_sq: Σ_k ‖q⃛_k‖², rad²/s⁶, differences of those.
+        peak_speed: max over joints and steps of |q̇| / limit.
+        seconds: wall-clock time, s.
+        cost: the objective of ``resolve`` (PathCost) at the result.
+        cost_ratio, time_ratio: cost and time over those of the grid DP.
+        note: why a method was skipped or failed, or its status detail.
+    """
+
+    problem: str
+    method: str
+    ok: bool
+    status: str
+    position: tuple[int, float]
+    velocity: tuple[int, float]
+    fk: float
+    clearance: float
+    acceleration_sq: float
+    jerk_sq: float
+    peak_speed: float
+    seconds: float
+    cost: float
+    cost_ratio: float = math.nan
+    time_ratio: float = math.nan
+    note: str = ""
+
+
+DP_METHOD = "DP-360"
+
+
+def _timed(fn: Callable[[], Resolution], repeats: int) -> tuple[Resolution, float]:
+    """The last result of ``repeats`` calls and their median wall-clock time, s."""
+    started = time.perf_counter()
+    result = fn()
+    times = [time.perf_counter() - started]
+    for _ in range(repeats - 1):
+        started = time.perf_counter()
+        result = fn()
+        times.append(time.perf_counter() - started)
+    return result, float(np.median(times))
+
+
+def _row(
+    case: Case, method: str, res: Resolution, seconds: float, setup: ProblemSetup, note: str = ""
+) -> CompareRow:
+    q, t, arm = res.q, res.t, case.arm
+    nan = math.nan
+    if not np.isfinite(q).all():
+        first = res.report.split("\n")[1] if "\n" in res.report else res.report
+        return CompareRow(
+            case.name,
+            method,
+            False,
+            res.status.value,
+            position=(0, nan),
+            velocity=(0, nan),
+            fk=nan,
+            clearance=nan,
+            acceleration_sq=nan,
+            jerk_sq=nan,
+            peak_speed=nan,
+            seconds=seconds,
+            cost=nan,
+            note=note or first.strip(),
+        )
+    over = np.maximum(arm.lower - q, q - arm.upper).max(axis=1)
+    speed = np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]
+    fast = (speed - arm.velocity).max(axis=1)
+    acc = setup.cost.accelerations(q)
+    jerk = np.diff(acc, axis=0) / np.diff(t[1:-1])[:, None]
+    drift = float(np.linalg.norm(arm.fk(q)[:, :3, 3] - case.poses[:, :3, 3], axis=1).max())
+    return CompareRow(
+        problem=case.name,
+        method=method,
+        ok=res.ok,
+        status=res.status.value,
+        position=(int((over > CHECK_TOL).sum()), float(max(over.max(), 0.0))),
+        velocity=(int((fast > CHECK_TOL).sum()), float(max(fast.max(), 0.0))),
+        fk=drift,
+        clearance=float(res.clearance.min()),
+        acceleration_sq=float((acc * acc).sum()),
+        jerk_sq=float((jerk * jerk).sum()),
+        peak_speed=float((speed / arm.velocity).max()),
+        seconds=seconds,
+        cost=setup.cost.value(q, res.alpha),
+        note=note,
+    )
+
+
+def compare_case(case: Case, *, bins: int = 360, repeats: int = 1) -> tuple[list[CompareRow], str]:
+    """Run every method on one problem.
+
+    Args:
+        case: the problem.
+        bins: the grid DP's α grid size.
+        repeats: timed runs per method (the median is reported), ≥ 1.
+
+    Returns:
+        The rows, in the order of the table, and a note ('' or why methods were skipped).
+    """
+    from . import trajectory
+
+    repeats = max(1, int(repeats))
+    arm, P, t, scene, options = case.arm, case.poses, case.times, case.scene, case.options
+    rows: list[tuple[str, Resolution, float, str]] = []
+
+    def run_resolve(solver: str) -> Resolution:
+        return resolve(arm, P, t, scene=scene, config=case.config, solver=solver, options=options)
+
+    osqp, osqp_time = _timed(lambda: run_resolve("osqp"), repeats)
+    rows.append(("resolve osqp", osqp, osqp_time, ""))
+    notes = []
+    if "casadi" in trajectory.SOLVERS:
+        try:
+            casadi, casadi_time = _timed(lambda: run_resolve("casadi"), repeats)
+            rows.append(("resolve casadi", casadi, casadi_time, ""))
+        except (ResolverError, ImportError, RuntimeError) as exc:
+            notes.append(f"resolve casadi failed: {exc}")
+    else:
+        notes.append("resolve casadi skipped: 'casadi' is not in resolver.trajectory.SOLVERS")
+    if osqp.config is None:
+        notes.append(f"baselines skipped: resolve found no configuration ({osqp.status.value})")
+        setup = setup_problem(arm, P, t, config=0, scene=scene, options=options)
+        return [_row(case, m, r, s, setup, n) for m, r, s, n in rows], "; ".join(notes)
+    cfg = osqp.config
+    shared = {"scene": scene, "options": options}
+    setup = setup_problem(arm, P, t, config=cfg, **shared)
+
+    def dp() -> Resolution:
+        return grid_dp(arm, P, t, config=cfg, bins=bins, scene=scene, options=options)
+
+    dp_res, dp_time = _timed(dp, repeats)
+    dp_label = DP_METHOD if bins == 360 else f"DP-{bins}"
+    rows.append((dp_label, dp_res, dp_time, ""))
+    start = next((r.q[0] for r in (osqp, dp_res) if np.isfinite(r.q[0]).all()), None)
+    if start is None:
+        start = arm.ik(P[0], 0.0, cfg)  # transported α = fixed α at the first pose
+    baselines: list[tuple[str, Callable[[], Resolution]]] = [
+        ("pseudo-inverse", lambda: pseudo_inverse(arm, P, t, start, **shared, setup=setup)),
+        ("fixed α = 0", lambda: fixed_alpha(arm, P, t, config=cfg, **shared, setup=setup)),
+        ("greedy", lambda: greedy(arm, P, t, config=cfg, **shared)),
+    ]
+    for method, fn in baselines:
+        rows.append((method, *_timed(fn, repeats), ""))
+    out = [_row(case, m, r, s, setup, n) for m, r, s, n in rows]
+    reference = next(r for r in out if r.method == dp_label)
+    out = [_ratios(r, reference) for r in out]
+    return out, "; ".join(notes)
+
+
+def _ratios(row: CompareRow, reference: CompareRow) -> CompareRow:
+    from dataclasses import replace
+
+    cost = row.cost / reference.cost if reference.cost > 0 else math.nan
+    return replace(row, cost_ratio=cost, time_ratio=row.seconds / reference.seconds)
+
+
+def standard_cases(quick: bool = False) -> tuple[list[Case], list[str]]:
+    """The four problems of the comparison, and notes on any that are missing.
+
+    The benchmark line (:func:`resolver.bench.line_path`, N = 1,000 over 10 s, or 200 with
+    ``quick``) with and without :func:`resolver.bench.workcell`, and the problem files
+    ``fig8_wrist_vertical`` and ``window_between_boxes``.
+    """
+    from .bench import line_path, workcell
+    from .problem import load_problem
+
+    arm = Arm.iiwa14()
+    N = 200 if quick else 1000
+    poses, times = line_path(arm, N, 10.0)
+    cases = [
+        Case(f"line N={N}", arm, poses, times, config=0),
+        Case(f"line N={N} + workcell", arm, poses, times, scene=workcell(), config=0),
+    ]
+    notes = []
+    for name in ("fig8_wrist_vertical", "window_between_boxes"):
+        path = PROBLEMS / f"{name}.yaml"
+        if not path.exists():
+            notes.append(f"{name} skipped: {path} not found")
+            continue
+        problem = load_problem(path)
+        cases.append(
+            Case(
+                name,
+                problem.arm,
+                problem.poses,
+                problem.times,
+                problem.scene,
+                problem.config,
+                problem.options,
+            )
+        )
+    return cases, notes
+
+
+def _number(value: float, width: int, spec: str) -> str:
+    if not math.isfinite(value):
+        return f"{'—' if math.isnan(value) else '∞':>{width}}"
+    return f"{value:>{width}{spec}}"
+
+
+COLUMNS = (
+    ("method", 15),
+    ("ok", 4),
+    ("pos viol", 13),
+    ("vel viol", 13),
+    ("FK m", 8),
+    ("min clr m", 10),
+    ("Σ‖q̈‖²", 9),
+    ("Σ‖jerk‖²", 9),
+    ("|q̇|/lim", 9),
+    ("time s", 8),
+    ("cost", 9),
+    ("cost/DP", 8),
+    ("time/DP", 8),
+)
+
+
+def format_table(rows: Sequence[CompareRow]) -> str:
+    """The rows as a plain-text table, one block per problem, each with the target's verdict.
+
+    Position violations are given as waypoints (worst excess in degrees), velocity violations
+    as steps (worst excess in rad/s).
+    """
+    header = " ".join(
+        f"{name:>{width}}" if i else f"{name:<{width}}" for i, (name, width) in enumerate(COLUMNS)
+    )
+    lines = []
+    for problem in dict.fromkeys(r.problem for r in rows):
+        block = [r for r in rows if r.problem == problem]
+        lines += ["", f"== {problem} ==", header]
+        for r in block:
+            cells = [f"{r.method:<15}", f"{'yes' if r.ok else 'no':>4}"]
+            for count, worst, scale in (
+                (*r.position, math.degrees(1.0)),
+                (*r.velocity, 1.0),
+            ):
+                if math.isnan(worst):
+                    text = "—"
+                else:
+                    text = f"{count} ({worst * scale:.2g})" if count else "0"
+                cells.append(f"{text:>13}")
+            cells += [
+                _number(r.fk, 8, ".1e"),
+                _number(r.clearance, 10, ".4f"),
+                _number(r.acceleration_sq, 9, ".3g"),
+                _number(r.jerk_sq, 9, ".3g"),
+                _number(r.peak_speed, 9, ".3f"),
+                _number(r.seconds, 8, ".3f"),
+                _number(r.cost, 9, ".3g"),
+                _number(r.cost_ratio, 8, ".3g"),
+                _number(r.time_ratio, 8, ".3g"),
+            ]
+            line = " ".join(cells)
+            if r.note:
+                line += f"  {r.note}"
+            lines.append(line)
+        lines.append(_verdict(block))
+    return "\n".join(lines)
+
+
+def _verdict(block: Sequence[CompareRow]) -> str:
+    osqp = next((r for r in block if r.method == "resolve osqp"), None)
+    dp = next((r for r in block if r.method.startswith("DP-")), None)
+    if osqp is None or dp is None or not math.isfinite(osqp.cost_ratio):
+        return "target: not assessed (resolve or the grid DP has no result)"
+    checks = {
+        f"cost ≤ {dp.method}": osqp.cost_ratio <= 1.0,
+        "no violations": osqp.ok,
+        f"time ≤ 0.1 × {dp.method}": osqp.time_ratio <= 0.1,
+    }
+    parts = [f"{name} {'meets' if met else 'MISSES'}" for name, met in checks.items()]
+    return (
+        f"target for resolve osqp: {', '.join(parts)} (cost ratio {osqp.cost_ratio:.3f}, "
+        f"time ratio {osqp.time_ratio:.3f})"
+    )
+
+
+def run_compare(quick: bool = False) -> int:
+    """Print the comparison of every method on the standard problems; returns 0."""
+    import platform
+
+    print(
+        f"machine: {platform.machine()}, {platform.processor() or 'cpu'}, "
+        f"Python {platform.python_version()}, numpy {np.__version__}"
+    )
+    cases, notes = standard_cases(quick)
+    repeats = 1 if quick else 3
+    print(
+        f"times: median of {repeats} run(s), s. pos viol: waypoints outside the position limits "
+        "(worst, °); vel viol: steps over a speed limit (worst excess, rad/s); costs are "
+        "resolve's objective"
+    )
+    rows = []
+    for case in cases:
+        found, note = compare_case(case, repeats=repeats)
+        rows += found
+        if note:
+            notes.append(f"{case.name}: {note}")
+    print(format_table(rows))
+    for note in notes:
+        print(f"note: {note}")
+    return 0
