@@ -27,7 +27,7 @@ import numpy as np
 from .config import Config, as_config
 from .errors import InvalidInput
 from .limits import path_functions
-from .qp import CostWeights, PathCost
+from .qp import PathCost
 from .trajectory import (
     Corridor,
     CorridorBreak,
@@ -123,17 +123,8 @@ def setup_problem(
             corridor = find_corridor(feasibility, steps, None)
         except CorridorBreak:
             corridor = None
-    weights = CostWeights(
-        joints=np.asarray(options.joint_weights, dtype=float),
-        velocity=options.velocity_weight,
-        preference=(
-            options.centering_weight
-            if options.preference == "smooth"
-            else options.preference_weight
-        ),
-    )
     targets = None if corridor is None else _targets(arm, P, e1, corridor, options)
-    cost = PathCost(t, weights, targets)
+    cost = PathCost(t, options.cost_weights(t), targets)
     return ProblemSetup(P, t, cfg, scene, options, e1, feasibility, corridor, steps, cost)
 
 

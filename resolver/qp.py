@@ -1,8 +1,9 @@
 """Smoothing of α(t) by sequential quadratic programming with OSQP.
 
 Variables are the redundancy angles α_k of the N waypoints (rad). Each iteration linearises the
-closed-form joints q_k(α_k) ≈ q_k + g_k δ_k (Gauss-Newton, g_k = dq/dα) and solves a banded QP
-in the steps δ:
+closed-form joints q_k(α_k) ≈ q_k + g_k δ_k (Gauss-Newton, g_k = dq/dα), adds the curvature of
+q_k(α_k) (diagonal, since q_k depends on α_k alone: Newton's Hessian at the cost of one more
+closed form) and solves a banded QP in the steps δ:
 
     minimise  Σ_k ‖W^½ (dt̄² a_k)‖² + ε Σ_k ‖W^½ dt̄ v_k‖² + λ Σ_k (α_k − target_k)²
     subject to corridor bounds lo_k ≤ α_k ≤ hi_k, a trust region |δ_k| ≤ ρ,
@@ -170,8 +171,10 @@ class SmoothingQP:
         hi: np.ndarray,
         radius: float,
         tighten: np.ndarray,
+        h: np.ndarray | None = None,
     ):
-        """One QP for the step δ at α, given q(α) (unwrapped) and g = dq/dα.
+        """One QP for the step δ at α, given q(α) (unwrapped), g = dq/dα and optionally
+        h = d²q/dα², which adds the curvature of q(α) to the Gauss-Newton model.
 
         Returns (δ or None, OSQP status string).
         """
@@ -211,11 +214,25 @@ class SmoothingQP:
         off1 += 2.0 * e * (V[0] * w * V[1]).sum(1)
         lin[:-1] += 2.0 * e * (V[0] * w * vel0).sum(1)
         lin[1:] += 2.0 * e * (V[1] * w * vel0).sum(1)
+        if h is not None:
+            # Newton's term Σ_i ∂F/∂q_ki · q''_ki: each q_k depends on α_k alone, so it is
+            # diagonal. Gauss-Newton alone models the nearly flat directions of the
+            # smoothness cost (a shift of the whole profile) so poorly that the SQP crawls
+            # along them. Only its positive part is kept, so P stays positive semi-definite.
+            h = np.clip(np.nan_to_num(h, nan=0.0), -(MAX_SLOPE**2), MAX_SLOPE**2)
+            grad_q = np.zeros((N, 7))
+            wr = 2.0 * s * s * w * acc0
+            grad_q[:-2] += c.cm[:, None] * wr
+            grad_q[1:-1] += c.c0[:, None] * wr
+            grad_q[2:] += c.cp[:, None] * wr
+            wu = 2.0 * e * w * vel0 * (s / c.dt)[:, None]
+            grad_q[:-1] -= wu
+            grad_q[1:] += wu
+            curvature = (grad_q * h).sum(1)
         if c.lam:
             diag += 2.0 * c.lam
             lin += 2.0 * c.lam * (alpha - c.targets)
         diag += 1e-12 * max(1.0, float(diag.max()))  # P stays definite where q is flat in α
-        p_data = np.concatenate([diag, off1, off2])[self._p_perm]
 
         dq0 = np.diff(q, axis=0)
         vlim = self.vmax[None, :] * c.dt[:, None] - tighten[: self._m_vel].reshape(N - 1, 7)
@@ -236,11 +253,25 @@ class SmoothingQP:
         # Most steps touch no constraint: then the QP's solution is the Newton step of the
         # banded (pentadiagonal) system, exact and far cheaper than OSQP's iterations, which
         # also stall in the nearly flat directions of a smoothness cost.
-        step = _box_qp(diag, off1, off2, lin, lower[:N], upper[:N])
-        if step is not None:
-            rows = self._rows_times(a_data, step)
-            if (rows >= lower - 1e-12).all() and (rows <= upper + 1e-12).all():
-                return step, "solved (banded active set)"
+        # With q(α)'s curvature the model is Newton's, but it may be indefinite: then its
+        # positive part only, which keeps P positive semi-definite for OSQP as well.
+        models = (
+            [diag]
+            if h is None
+            else [
+                diag + np.maximum(curvature, -0.5 * diag),
+                diag + np.maximum(curvature, 0.0),
+            ]
+        )
+        for model in models:
+            step = _box_qp(model, off1, off2, lin, lower[:N], upper[:N])
+            if step is not None:
+                rows = self._rows_times(a_data, step)
+                if (rows >= lower - 1e-12).all() and (rows <= upper + 1e-12).all():
+                    return step, "solved (banded active set)"
+                break
+        diag = models[-1]
+        p_data = np.concatenate([diag, off1, off2])[self._p_perm]
         a_data = np.concatenate(a_data)[self._a_perm]
         if not self._ready:
             P = sp.csc_matrix((p_data, *self._p_indices()), shape=(N, N))
@@ -396,7 +427,7 @@ def _iterate(
     while iterations < max_iterations:
         iterations += 1
         g = functions.dq(alpha)
-        step, qp_status = qp.solve(q, g, alpha, lo, hi, radius, tighten)
+        step, qp_status = qp.solve(q, g, alpha, lo, hi, radius, tighten, functions.ddq(alpha))
         if step is None:
             status = "infeasible" if "infeasible" in qp_status else "solver_error"
             break

@@ -54,6 +54,9 @@ class Status(Enum):
     CHECK_FAILED = "exact check failed"
 
 
+CENTERING_WEIGHT = 1e-2
+
+
 @dataclass(frozen=True)
 class ResolveOptions:
     """Settings of :func:`resolve`.
@@ -66,10 +69,12 @@ class ResolveOptions:
         joint_weights: (7,) weights of the joints in the smoothness cost.
         velocity_weight: the small velocity term ε.
         preference_weight: λ, the pull towards the preferred α (for elbow_up or a target).
-        centering_weight: with ``"smooth"``, the pull towards the middle of the corridor. A
-            smoothness cost hardly changes when the whole α profile shifts, so without it the
-            optimum is nearly undetermined; with it, of equally smooth paths the one farthest
-            from the corridor's edges wins.
+        centering_weight: with ``"smooth"``, the pull towards the middle of the corridor, per
+            (rad/s²)² of the acceleration term: it enters the cost times s⁴ (s the mean time
+            step), like the accelerations, so it stays a tie-breaker at every sampling rate.
+            A smoothness cost hardly changes when the whole α profile shifts, so without it
+            the optimum is nearly undetermined; with it, of equally smooth paths the one
+            farthest from the corridor's edges wins.
         tolerance: SQP step tolerance, rad.
         max_iterations: SQP iteration cap.
         qp_eps: OSQP's absolute and relative tolerance.
@@ -81,7 +86,7 @@ class ResolveOptions:
     joint_weights: tuple[float, ...] = (1.0,) * 7
     velocity_weight: float = 1e-4
     preference_weight: float = 1e-2
-    centering_weight: float = 1e-6
+    centering_weight: float = CENTERING_WEIGHT
     tolerance: float = 1e-7
     max_iterations: int = 30
     qp_eps: float = 1e-7
@@ -126,6 +131,25 @@ class ResolveOptions:
                 raise InvalidInput(
                     f"ResolveOptions.{name}: expected a positive number, got {value!r}"
                 )
+
+    def cost_weights(self, times: np.ndarray) -> CostWeights:
+        """The weights of the smoothing objective for waypoint times (N,) in s.
+
+        The acceleration and velocity terms are scaled by powers of the mean time step s (see
+        :class:`resolver.qp.PathCost`). A target preference keeps its weight λ as given, so
+        that it dominates; the centering pull of ``"smooth"`` is scaled by s⁴ like the
+        accelerations, so that it only breaks ties however finely the path is sampled.
+        """
+        if self.preference == "smooth":
+            scale = float(np.mean(np.diff(times)))
+            preference = self.centering_weight * scale**4
+        else:
+            preference = self.preference_weight
+        return CostWeights(
+            joints=np.asarray(self.joint_weights, dtype=float),
+            velocity=self.velocity_weight,
+            preference=preference,
+        )
 
 
 @dataclass(frozen=True)
@@ -580,16 +604,7 @@ def _resolve_config(
     stage = time.perf_counter()
     functions = path_functions(arm, P, cfg, e1)
     targets = _targets(arm, P, e1, corridor, options)
-    weights = CostWeights(
-        joints=np.asarray(options.joint_weights, dtype=float),
-        velocity=options.velocity_weight,
-        preference=(
-            options.centering_weight
-            if options.preference == "smooth"
-            else options.preference_weight
-        ),
-    )
-    cost = PathCost(t, weights, targets)
+    cost = PathCost(t, options.cost_weights(t), targets)
     alpha0 = _initial_alpha(corridor, targets, alpha_start)
     lo, hi = corridor.lo.copy(), corridor.hi.copy()
     if alpha_start is not None:

@@ -167,7 +167,7 @@ def _brute_force(poses, times, setup, bins, margin):
     cost = (w * (acc * s * s) ** 2).sum(axis=(1, 2))
     cost += options.velocity_weight * (w * (vel * s) ** 2).sum(axis=(1, 2))
     targets = setup.cost.targets
-    cost += options.centering_weight * (wrap(grid[seqs] - targets) ** 2).sum(axis=1)
+    cost += options.centering_weight * s**4 * (wrap(grid[seqs] - targets) ** 2).sum(axis=1)
     cost = np.where(feasible, cost, np.inf)
     best = int(np.argmin(cost))
     return cost[best], grid[seqs[best]], in_limits.sum(), feasible.sum()
@@ -303,7 +303,9 @@ def test_comparison_on_a_tiny_problem():
     dp = next(r for r in rows if r.method == "DP-360")
     assert dp.cost_ratio == 1.0 and dp.time_ratio == 1.0
     osqp = rows[0]
-    assert osqp.ok and osqp.position == (0, 0.0) and osqp.velocity == (0, 0.0)
+    # No violation beyond the checker's 1e-9; a limit met exactly may show rounding.
+    assert osqp.ok and osqp.position[0] == 0 and osqp.velocity[0] == 0
+    assert osqp.position[1] <= 1e-9 and osqp.velocity[1] <= 1e-9
     assert osqp.cost_ratio <= 1.0 + 1e-9
     fixed = next(r for r in rows if r.method == "fixed α = 0")
     assert fixed.position[0] == 50  # joint 3 past its limit at every waypoint

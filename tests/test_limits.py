@@ -128,6 +128,33 @@ def test_joint_functions_match_ik_and_their_derivative():
         np.testing.assert_array_equal(functions.q(0.3), functions.q(np.array([0.3]))[0])
 
 
+def test_path_functions_second_derivative_matches_finite_differences():
+    """PathFunctions.ddq against central differences of its own dq and, independently, of the
+    IK joint values (second differences of q, unwrapped)."""
+    from resolver.limits import path_functions
+
+    arm = CUSTOM
+    rng = np.random.default_rng(8)
+    Q = rng.uniform(arm.lower, arm.upper, (400, 7)) * 0.9
+    poses = arm.fk(Q)
+    for cfg in (0, 5):
+        functions = path_functions(arm, poses, cfg)
+        alphas = rng.uniform(-math.pi, math.pi, len(poses))
+        ddq = functions.ddq(alphas)
+        h = 1e-5
+        from_dq = (functions.dq(alphas + h) - functions.dq(alphas - h)) / (2 * h)
+        H = 1e-4
+        grid = [alphas - H, alphas, alphas + H]
+        q = [arm.ik_batch(poses, a, cfg).q for a in grid]
+        turn = lambda x: (x + math.pi) % TWO_PI - math.pi  # noqa: E731
+        from_ik = (turn(q[2] - q[1]) - turn(q[1] - q[0])) / H**2
+        # Away from the vertical tangents of acos and the near-singular swings of atan2.
+        regular = np.isfinite(ddq) & (np.abs(ddq) < 50.0)
+        assert regular.mean() > 0.9
+        assert np.abs(from_dq - ddq)[regular].max() <= 1e-5 * max(1.0, np.abs(ddq).max())
+        assert np.abs(from_ik - ddq)[regular].max() <= 1e-3
+
+
 def test_all_eight_share_work_but_equal_single_calls():
     arm = rs.Arm.iiwa7()
     rng = np.random.default_rng(11)

@@ -171,10 +171,11 @@ def _dp_case(arm, poses, t, options, config=0):
         for a in np.linspace(lo[k], hi[k], 7):
             assert a in w.arcs
     # The same objective, with targets computed here: the corridor's middle for "smooth"
-    # (weight: centering_weight), the highest elbow clipped into the corridor for elbow_up.
+    # (weight: centering_weight times the mean step to the 4th, like the accelerations), the
+    # highest elbow clipped into the corridor for elbow_up.
     centre = 0.5 * (lo + hi)
     if options.preference == "smooth":
-        targets, lam = centre, options.centering_weight
+        targets, lam = centre, options.centering_weight * float(np.mean(np.diff(t))) ** 4
     else:
         top = highest_elbow_alpha(arm, poses, res.feasibility.e1)
         targets = np.clip(centre + wrap(top - centre), lo, hi)
