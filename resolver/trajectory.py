@@ -39,7 +39,7 @@ if TYPE_CHECKING:
 
 TWO_PI = 2.0 * math.pi
 CHECK_TOL = 1e-9
-SOLVERS = ("osqp",)
+SOLVERS = ("osqp", "casadi")
 
 
 class Status(Enum):
@@ -448,7 +448,8 @@ def resolve(
             the best feasible one.
         q_start: optional (7,) start joint values; they fix the configuration and the first α,
             and the first pose must equal ``fk(q_start)`` within 1e-6.
-        solver: ``"osqp"`` (sequential QP); the only backend so far.
+        solver: ``"osqp"`` (sequential QP) or ``"casadi"`` (the OSQP result refined by IPOPT
+            on the exact closed form, :mod:`resolver.nlp`; the OSQP α is kept if IPOPT fails).
         options: :class:`ResolveOptions`.
 
     Returns:
@@ -631,6 +632,27 @@ def _resolve_config(
     alpha = result.alpha
     status_detail = result.status
     timings["smoothing"] = timings.get("smoothing", 0.0) + time.perf_counter() - stage
+    nlp_note = ""
+    if solver == "casadi" and result.status != "infeasible":
+        # IPOPT on the exact closed form, warm-started from the SQP's α (resolver.nlp).
+        from .nlp import clearance_slots, refine
+
+        stage = time.perf_counter()
+        slots = None
+        if scene is not None and len(scene):
+            slots = clearance_slots(arm, P, e1, scene, options.obstacle_margin)
+        nlp = refine(
+            functions, cost, lo, hi, alpha, arm.velocity, arm.acceleration, arm.lower,
+            arm.upper, options.joint_margin, slots,
+        )  # fmt: skip
+        timings["nlp"] = timings.get("nlp", 0.0) + time.perf_counter() - stage
+        if nlp.status == "converged":
+            alpha = nlp.alpha
+        status_detail = f"{result.status}; IPOPT {nlp.status} ({nlp.return_status})"
+        kept = "" if nlp.status == "converged" else "; kept the OSQP α"
+        nlp_note = (
+            f"\n  IPOPT: {nlp.status} ({nlp.return_status}), {nlp.iterations} iterations{kept}"
+        )
 
     stage = time.perf_counter()
     resolution = _verify(
@@ -642,7 +664,7 @@ def _resolve_config(
         return _too_fast(arm, P, t, resolution, functions, corridor, timings)
     if not resolution.ok and status_detail not in ("converged",):
         return _replace(resolution, report=resolution.report + f"\nsolver: {status_detail}")
-    return resolution
+    return _replace(resolution, report=resolution.report + nlp_note) if nlp_note else resolution
 
 
 def _targets(arm, P, e1, corridor, options):

@@ -1,0 +1,207 @@
+"""The CasADi / IPOPT backend: exact results, the same objective as OSQP's, caching, failures."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from trajectory_helpers import (
+    TOL,
+    Solid,
+    check_trajectory,
+    clearance,
+    elbow_on_circle,
+    point_segment,
+    segment_segment,
+    shoulder_wrist,
+)
+
+import resolver as rs
+from resolver import nlp
+from resolver.bench import line_path
+from resolver.circle import circle_axes
+from resolver.limits import path_functions
+from resolver.qp import CostWeights, PathCost
+
+IIWA = rs.Arm.iiwa14()
+SOLIDS = [
+    Solid("sphere", "lamp", radius=0.08, p0=(0.15, 0.0, 0.93)),
+    Solid("sphere", "ball", radius=0.06, p0=(0.0, 0.35, 0.75)),
+    Solid("capsule", "pole", radius=0.03, p0=(0.25, 0.55, 0.0), p1=(0.25, 0.55, 1.0)),
+    Solid("capsule", "post", radius=0.02, p0=(0.9, 0.5, 0.1), p1=(0.9, 0.5, 0.9)),
+]
+
+
+def _acceleration_arm() -> rs.Arm:
+    """The iiwa with acceleration limits 1.5× the peaks of the limit-free OSQP path."""
+    poses, t = line_path(IIWA, 60, 6.0)
+    q = rs.resolve(IIWA, poses, t, config=0).q
+    acc = PathCost(t, CostWeights(np.ones(7), 0.0, 0.0), None).accelerations(q)
+    return dataclasses.replace(IIWA, acceleration=1.5 * np.abs(acc).max(axis=0))
+
+
+def _second_differences(q: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Interior accelerations by the three-point rule on non-uniform times."""
+    h0, h1 = np.diff(t)[:-1, None], np.diff(t)[1:, None]
+    return 2.0 * (h0 * q[2:] - (h0 + h1) * q[1:-1] + h1 * q[:-2]) / (h0 * h1 * (h0 + h1))
+
+
+@pytest.mark.parametrize(
+    ("case", "options"),
+    [
+        ("limits", None),
+        ("scene", None),
+        ("acceleration", None),
+        ("limits", rs.ResolveOptions(max_iterations=1)),  # IPOPT finishes an unconverged SQP
+        ("scene", rs.ResolveOptions(max_iterations=1, preference="elbow_up")),
+    ],
+)
+def test_casadi_passes_the_exact_check_and_is_no_worse_than_osqp(case, options):
+    arm = _acceleration_arm() if case == "acceleration" else IIWA
+    poses, t = line_path(arm, 60, 6.0)
+    solids = SOLIDS if case == "scene" else None
+    scene = rs.Scene([s.to_resolver() for s in solids]) if solids else None
+    osqp = rs.resolve(arm, poses, t, scene=scene, config=0, options=options)
+    res = rs.resolve(arm, poses, t, scene=scene, config=0, options=options, solver="casadi")
+    check_trajectory(arm, res, poses, t, solids, margin=0.02)
+    assert "IPOPT: converged" in res.report, res.report
+    assert "nlp" in res.timings
+    if solids:
+        assert clearance(arm, res.q, solids).min() >= 0.02 - TOL
+    if arm.acceleration is not None:
+        excess = np.abs(_second_differences(res.q, t)) - arm.acceleration
+        assert excess.max() <= TOL
+    assert osqp.ok
+    assert res.cost <= osqp.cost * (1.0 + 1e-9)
+    if options is None:
+        assert res.cost >= 0.99 * osqp.cost
+    else:  # an unconverged SQP leaves room that IPOPT takes, down to the converged SQP's cost
+        assert res.cost < osqp.cost * (1.0 - 1e-6)
+        settled = dataclasses.replace(options, max_iterations=30)
+        converged = rs.resolve(arm, poses, t, scene=scene, config=0, options=settled)
+        assert abs(res.cost - converged.cost) <= 0.01 * converged.cost
+
+
+def test_the_casadi_objective_equals_path_cost_at_random_alpha():
+    rng = np.random.default_rng(3)
+    poses, _ = line_path(IIWA, 40, 4.0)
+    t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.05, 0.15, 39))])
+    functions = path_functions(IIWA, poses, 2)
+    targets = rng.uniform(-1.0, 1.0, 40)
+    weights = CostWeights(joints=rng.uniform(0.5, 2.0, 7), velocity=1e-3, preference=1e-2)
+    cost = PathCost(t, weights, targets)
+    for _ in range(5):
+        alpha = -1.0 + np.cumsum(rng.normal(0.0, 0.05, 40))
+        expected = cost.value(np.unwrap(functions.q(alpha), axis=0), alpha)
+        value = nlp.objective(functions, cost, alpha, IIWA.lower, IIWA.upper)
+        assert value == pytest.approx(expected, rel=1e-9, abs=0.0)
+
+
+def test_the_clearance_rows_are_the_squared_link_distances():
+    poses, t = line_path(IIWA, 30, 3.0)
+    N = len(poses)
+    e1 = rs.transport_reference(circle_axes(IIWA, poses), IIWA.circle(poses[0]).e1)
+    slots = nlp.clearance_slots(IIWA, poses, e1, rs.Scene([s.to_resolver() for s in SOLIDS]), 0.02)
+    assert slots.counts == (2, 2) and set(slots.names) == {"lamp", "ball", "pole", "post"}
+    functions = path_functions(IIWA, poses, 0, e1)
+    cost = PathCost(t, CostWeights(np.ones(7), 1e-4, 0.0), None)
+    alpha = np.random.default_rng(5).uniform(-np.pi, np.pi, N)
+    p = nlp.parameters(functions, cost, alpha, IIWA.lower, IIWA.upper, slots)
+    rows = nlp._ROWS + 3 * 2 + 6 * 2
+    data = p[: N * rows].reshape(N, rows).T
+    sigma = np.tile(functions.cosine_sign[:, None], (1, N))
+    _, sq = nlp._waypoint_function(2, 2).map(N)(alpha[None, :], data, sigma)
+    sq = np.asarray(sq).T  # (N, 2·2 spheres + 2·2·5 capsule candidates)
+    S, W, _, _, _ = shoulder_wrist(IIWA, poses)
+    E = elbow_on_circle(IIWA, poses, e1, alpha)
+    links = [(S, E), (E, W)]
+    checked = 0
+    for solid in SOLIDS:
+        for j in range(2):
+            if solid.kind == "sphere":
+                at = np.isfinite(slots.sphere_bounds[:, j, 0])
+                at &= (slots.spheres[:, j] == solid.p0).all(axis=1)
+            else:
+                at = np.isfinite(slots.capsule_bounds[:, j, 0])
+                at &= (slots.capsules[:, j] == [solid.p0, solid.p1]).all(axis=(1, 2))
+            for li, (p0, p1) in enumerate(links):
+                if solid.kind == "sphere":
+                    found = np.sqrt(sq[at, 2 * j + li])
+                    expected = point_segment(np.asarray(solid.p0), p0[at], p1[at])
+                else:
+                    start = 4 + 10 * j + 5 * li
+                    found = np.sqrt(sq[at, start : start + 5].min(axis=1))
+                    expected = segment_segment(p0[at], p1[at], solid.p0, solid.p1)
+                np.testing.assert_allclose(found, expected, rtol=0.0, atol=1e-12)
+            checked += int(at.sum())
+    assert checked >= N  # the broad phase keeps every obstacle near somewhere
+
+
+def test_the_solver_is_built_once_per_structure_and_reused():
+    nlp.clear_cache()
+    poses, t = line_path(IIWA, 50, 5.0)
+    first = rs.resolve(IIWA, poses, t, config=0, solver="casadi")
+    size, builds = nlp.cache_info()
+    # Another path of the same length, with other times: same structure, new parameters.
+    other = poses.copy()
+    other[:, 2, 3] += 0.05
+    second = rs.resolve(IIWA, other, 1.2 * t, config=0, solver="casadi")
+    assert first.ok and second.ok
+    assert nlp.cache_info() == (size, builds)
+    assert not np.allclose(first.alpha, second.alpha)
+
+
+def test_an_unknown_solver_raises_invalid_input_listing_casadi():
+    poses, t = line_path(IIWA, 10, 1.0)
+    with pytest.raises(rs.InvalidInput, match=r"solver.*casadi.*'ipopt'"):
+        rs.resolve(IIWA, poses, t, solver="ipopt")
+
+
+@pytest.mark.parametrize("bad", [dict(max_iterations=-1), dict(tolerance=0.0), dict(hessian="x")])
+def test_bad_nlp_options_raise_invalid_input_naming_the_field(bad):
+    with pytest.raises(rs.InvalidInput, match=f"NLPOptions.{next(iter(bad))}"):
+        nlp.NLPOptions(**bad)
+
+
+def _capture_refine(monkeypatch, options: nlp.NLPOptions | None = None) -> dict:
+    """Make resolve call nlp.refine with ``options`` and record the warm start and result."""
+    original = nlp.refine
+    seen: dict = {}
+
+    def spy(*args, **kwargs):
+        seen["warm"] = np.array(args[4])
+        seen["result"] = original(*args, **{**kwargs, "options": options})
+        return seen["result"]
+
+    monkeypatch.setattr(nlp, "refine", spy)
+    return seen
+
+
+def test_an_ipopt_failure_keeps_the_osqp_alpha_with_a_clear_status(monkeypatch):
+    poses, t = line_path(IIWA, 40, 4.0)
+    seen = _capture_refine(monkeypatch, nlp.NLPOptions(max_iterations=0))
+    res = rs.resolve(IIWA, poses, t, config=0, solver="casadi")
+    result = seen["result"]
+    assert result.status == "max_iterations"
+    assert result.return_status == "Maximum_Iterations_Exceeded"
+    np.testing.assert_array_equal(result.alpha, seen["warm"])
+    check_trajectory(IIWA, res, poses, t)
+    assert "IPOPT: max_iterations (Maximum_Iterations_Exceeded)" in res.report
+    assert "kept the OSQP α" in res.report
+    np.testing.assert_array_equal(res.alpha, seen["warm"])
+
+
+def test_a_casadi_exception_becomes_a_solver_error(monkeypatch):
+    poses, t = line_path(IIWA, 40, 4.0)
+    seen = _capture_refine(monkeypatch)
+
+    def broken(key):
+        raise RuntimeError("Error in Function::call for 'resolver_alpha'")
+
+    monkeypatch.setattr(nlp, "_solver_for", broken)
+    res = rs.resolve(IIWA, poses, t, config=0, solver="casadi")
+    assert seen["result"].status == "solver_error"
+    assert "RuntimeError" in seen["result"].return_status
+    check_trajectory(IIWA, res, poses, t)
+    assert "IPOPT: solver_error" in res.report
