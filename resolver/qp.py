@@ -29,6 +29,12 @@ import scipy.sparse as sp
 from .errors import InvalidInput
 from .limits import PathFunctions
 
+BANDED = "solved (banded active set)"
+"""Status of a step that the banded active-set solver found, with no speed row binding."""
+
+EXTRAPOLATION = (2.0, 4.0, 8.0, 16.0, 32.0)
+"""Multiples of an accepted step tried along its direction (see :func:`_iterate`)."""
+
 MAX_SLOPE = 1e2
 """|dq/dα| is clipped here: the linearisation is meaningless past it (near q2 or q6 = 0)."""
 
@@ -268,7 +274,7 @@ class SmoothingQP:
             if step is not None:
                 rows = self._rows_times(a_data, step)
                 if (rows >= lower - 1e-12).all() and (rows <= upper + 1e-12).all():
-                    return step, "solved (banded active set)"
+                    return step, BANDED
                 break
         diag = models[-1]
         p_data = np.concatenate([diag, off1, off2])[self._p_perm]
@@ -435,9 +441,23 @@ def _iterate(
         trial, trial_q, trial_excess = merit(trial_alpha)
         small = float(np.abs(step).max()) < tolerance
         if trial <= current + 1e-12 * abs(current) or small:
+            start = alpha
             alpha, current, q, excess = trial_alpha, trial, trial_q, trial_excess
             if float(np.abs(step).max()) >= 0.9 * radius:
                 radius = min(2.0 * radius, 2.0)
+            if not small and qp_status == BANDED:
+                # Where q(α) curves the model the wrong way the QP must be made convex, which
+                # overestimates the curvature and shortens every step: go further along the
+                # accepted direction while the exact merit keeps falling. Not when speed or
+                # acceleration rows shaped the step (OSQP's steps): they bind along it.
+                for factor in EXTRAPOLATION:
+                    if factor * float(np.abs(step).max()) > radius:
+                        break
+                    far = np.clip(start + factor * step, lo, hi)
+                    value, far_q, far_excess = merit(far)
+                    if not value < current:
+                        break
+                    alpha, current, q, excess = far, value, far_q, far_excess
         else:
             radius *= 0.25
         if small or radius < 1e-9:
