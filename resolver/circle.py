@@ -13,6 +13,7 @@ maps one axis onto the next, so α stays smooth and no pose is singular.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -163,20 +164,32 @@ def transport_reference(axes: np.ndarray, e1_start: np.ndarray) -> np.ndarray:
     if norm < 1e-9:
         raise InvalidInput("e1_start: expected a vector not parallel to the first axis")
     out[0] = e / norm
-    for k in range(1, len(axes)):
-        a, b = axes[k - 1], axes[k]
-        c = float(a @ b)
-        if c < -1.0 + 1e-12:
-            raise InvalidInput(
-                f"axes[{k}]: the shoulder-wrist axis reverses between waypoints {k - 1} and {k}; "
-                "sample the path more finely"
-            )
-        v = np.cross(a, b)
-        e = out[k - 1]
+    cosines = np.einsum("ki,ki->k", axes[:-1], axes[1:])
+    if (cosines < -1.0 + 1e-12).any():
+        k = int(np.argmax(cosines < -1.0 + 1e-12)) + 1
+        raise InvalidInput(
+            f"axes[{k}]: the shoulder-wrist axis reverses between waypoints {k - 1} and {k}; "
+            "sample the path more finely"
+        )
+    crosses = np.cross(axes[:-1], axes[1:])
+    # The recursion is sequential, so it runs on plain floats: numpy costs microseconds per
+    # call on 3-vectors, which adds up over thousands of waypoints.
+    ex, ey, ez = out[0].tolist()
+    for k, (c, (vx, vy, vz), (bx, by, bz)) in enumerate(
+        zip(cosines.tolist(), crosses.tolist(), axes[1:].tolist(), strict=True), start=1
+    ):
         # Rodrigues for the rotation taking a to b, written without normalising v.
-        e = e * c + np.cross(v, e) + v * (v @ e) / (1.0 + c)
-        e = e - (e @ b) * b
-        out[k] = e / np.linalg.norm(e)
+        ve = (vx * ex + vy * ey + vz * ez) / (1.0 + c)
+        ex, ey, ez = (
+            ex * c + (vy * ez - vz * ey) + vx * ve,
+            ey * c + (vz * ex - vx * ez) + vy * ve,
+            ez * c + (vx * ey - vy * ex) + vz * ve,
+        )
+        eb = ex * bx + ey * by + ez * bz
+        ex, ey, ez = ex - eb * bx, ey - eb * by, ez - eb * bz
+        norm = math.sqrt(ex * ex + ey * ey + ez * ez)
+        ex, ey, ez = ex / norm, ey / norm, ez / norm
+        out[k] = (ex, ey, ez)
     return out
 
 
