@@ -20,6 +20,8 @@ from .pose import pose_from_quaternion
 
 ARMS = {"iiwa14": Arm.iiwa14, "iiwa7": Arm.iiwa7}
 EXIT_OK, EXIT_INFEASIBLE, EXIT_BAD_INPUT = 0, 1, 2
+PROGRESS_FROM = 500
+"""Problems with at least this many waypoints get a progress bar on stderr."""
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -164,13 +166,8 @@ def _run_solve(args: argparse.Namespace) -> int:
         problem = replace(problem, solver=args.solver)
     print(f"{problem.name}: {problem.description}")
     print(f"{len(problem.times)} waypoints over {problem.times[-1] - problem.times[0]:.3f} s")
-    if len(problem.times) > 500:
-        from rich.console import Console
-
-        with Console(stderr=True).status("resolving…"):
-            res = problem.solve()
-    else:
-        res = problem.solve()
+    long = len(problem.times) >= PROGRESS_FROM
+    res = _solve_with_progress(problem) if long else problem.solve()
     print(res.report)
     for path in args.output:
         print(f"wrote {write_result(res, path, arm=problem.arm)}")
@@ -180,6 +177,26 @@ def _run_solve(args: argparse.Namespace) -> int:
         summary_figure(res, problem.arm, scene=problem.scene, path=args.plot)
         print(f"wrote {args.plot}")
     return EXIT_OK if res.ok else EXIT_INFEASIBLE
+
+
+def _solve_with_progress(problem):
+    """Solve with a rich progress bar on stderr: one bar per stage and configuration."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+    columns = ("{task.description}", BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
+    with Progress(*columns, console=Console(stderr=True), transient=False) as bar:
+        tasks: dict[str, tuple[int, int]] = {}
+
+        def report(stage: str, done: int, total: int) -> None:
+            if stage not in tasks:
+                tasks[stage] = (bar.add_task(stage, total=total), total)
+            bar.update(tasks[stage][0], completed=done, total=total)
+
+        res = problem.solve(progress=report)
+        for task, total in tasks.values():
+            bar.update(task, completed=total)  # the stages after the map report no steps
+    return res
 
 
 def _run_check(args: argparse.Namespace) -> int:

@@ -64,7 +64,7 @@ from .config import Config
 from .errors import InvalidInput
 from .pose import pose_from_quaternion, pose_rows
 from .scene import Box, Capsule, Cylinder, Mesh, Obstacle, Plane, Scene, Sphere
-from .trajectory import Resolution, ResolveOptions, Status, resolve
+from .trajectory import Progress, Resolution, ResolveOptions, Status, resolve
 
 SCHEMA_VERSION = 1
 FILE = "(file)"
@@ -841,8 +841,8 @@ class Problem:
     expect: Expectation
     source: Path | None = None
 
-    def solve(self) -> Resolution:
-        """Run :func:`resolver.resolve` on the problem."""
+    def solve(self, progress: Progress | None = None) -> Resolution:
+        """Run :func:`resolver.resolve` on the problem; ``progress`` as there."""
         return resolve(
             self.arm,
             self.poses,
@@ -852,6 +852,7 @@ class Problem:
             q_start=self.q_start,
             solver=self.solver,
             options=self.options,
+            progress=progress,
         )
 
 

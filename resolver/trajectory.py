@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import TYPE_CHECKING
@@ -40,6 +41,11 @@ if TYPE_CHECKING:
 TWO_PI = 2.0 * math.pi
 CHECK_TOL = 1e-9
 SOLVERS = ("osqp", "casadi")
+PROGRESS_UPDATES = 100
+"""How many times per feasibility map a progress callback hears of it."""
+
+Progress = Callable[[str, int, int], None]
+"""A progress callback: (stage, done, total), e.g. ("feasibility, Config(...)", 500, 2000)."""
 
 
 class Status(Enum):
@@ -295,11 +301,16 @@ def build_feasibility(
     scene: Scene | None,
     options: ResolveOptions,
     offsets: np.ndarray,
+    progress: Progress | None = None,
 ) -> FeasibilityMap:
     """Joint-limit arcs ∩ certified obstacle arcs at every waypoint, in transported α."""
     waypoints = []
     previous = None  # the last waypoint's obstacle arcs seed the next certification
+    N = len(poses)
+    every = max(1, N // PROGRESS_UPDATES)
     for k, T in enumerate(poses):
+        if progress is not None and k % every == 0:
+            progress(f"feasibility, {config}", k, N)
         breakdown = joint_arcs(arm, T, config, options.joint_margin, e1=e1[k])
         joints = breakdown.arcs
         causes = {f"joint {j + 1}": ~s for j, s in enumerate(breakdown.per_joint) if not s.is_full}
@@ -317,6 +328,8 @@ def build_feasibility(
                     f"obstacles {names} forbid the arcs the joint limits leave"
                 )
         waypoints.append(Waypoint(arcs, joints, causes, reason))
+    if progress is not None:
+        progress(f"feasibility, {config}", N, N)
     return FeasibilityMap(config, tuple(waypoints), e1)
 
 
@@ -435,6 +448,7 @@ def resolve(
     q_start: np.ndarray | None = None,
     solver: str = "osqp",
     options: ResolveOptions | None = None,
+    progress: Progress | None = None,
 ) -> Resolution:
     """A smooth joint trajectory that follows every pose exactly, in one configuration, inside
     the joint position and velocity limits and clear of the scene's obstacles.
@@ -451,6 +465,9 @@ def resolve(
         solver: ``"osqp"`` (sequential QP) or ``"casadi"`` (the OSQP result refined by IPOPT
             on the exact closed form, :mod:`resolver.nlp`; the OSQP α is kept if IPOPT fails).
         options: :class:`ResolveOptions`.
+        progress: optional callback ``(stage, done, total)``, called about a hundred times
+            while each configuration's feasibility map is built (the long stage) and once as
+            each later stage starts (``"smoothing, …"``, ``"exact check, …"``).
 
     Returns:
         A :class:`Resolution`; ``ok`` is True only when the exact check passed. Infeasible and
@@ -470,6 +487,11 @@ def resolve(
 
     if scene is not None and not isinstance(scene, Scene):
         raise InvalidInput(f"scene: expected a Scene or None, got {type(scene).__name__}")
+    if progress is not None and not callable(progress):
+        raise InvalidInput(
+            f"progress: expected a callable (stage, done, total) or None, got "
+            f"{type(progress).__name__}"
+        )
     P, t = _check_inputs(arm, poses, times)
     configs = _candidate_configs(arm, config, q_start, P)
     alpha_start_fixed = None
@@ -492,8 +514,9 @@ def resolve(
     attempts = []
     for cfg in configs:
         attempt = _resolve_config(
-            arm, P, t, e1, offsets, cfg, scene, options, alpha_start_fixed, solver, timings
-        )
+            arm, P, t, e1, offsets, cfg, scene, options, alpha_start_fixed, solver, timings,
+            progress,
+        )  # fmt: skip
         attempts.append(attempt)
         if attempt.ok and not (isinstance(config, str) and config == "auto"):
             break
@@ -572,10 +595,10 @@ def _max_alpha_steps(arm: Arm, P: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 
 def _resolve_config(
-    arm, P, t, e1, offsets, cfg, scene, options, alpha_start_fixed, solver, timings
+    arm, P, t, e1, offsets, cfg, scene, options, alpha_start_fixed, solver, timings, progress=None
 ):
     stage = time.perf_counter()
-    feasibility = build_feasibility(arm, P, cfg, e1, scene, options, offsets)
+    feasibility = build_feasibility(arm, P, cfg, e1, scene, options, offsets, progress)
     timings["feasibility"] = timings.get("feasibility", 0.0) + time.perf_counter() - stage
     empty = [k for k, w in enumerate(feasibility.waypoints) if w.arcs.is_empty]
     if empty:
@@ -603,6 +626,8 @@ def _resolve_config(
     timings["corridor"] = timings.get("corridor", 0.0) + time.perf_counter() - stage
 
     stage = time.perf_counter()
+    if progress is not None:
+        progress(f"smoothing, {cfg}", 0, 1)
     functions = path_functions(arm, P, cfg, e1)
     targets = _targets(arm, P, e1, corridor, options)
     cost = PathCost(t, options.cost_weights(t), targets)
@@ -655,6 +680,8 @@ def _resolve_config(
         )
 
     stage = time.perf_counter()
+    if progress is not None:
+        progress(f"exact check, {cfg}", 0, 1)
     resolution = _verify(
         arm, P, t, e1, cfg, alpha, scene, options, feasibility, cost, result.iterations, timings
     )

@@ -42,6 +42,21 @@ def test_solve_writes_outputs_and_a_plot(tmp_path, capsys):
     assert figure.stat().st_size > 10_000
 
 
+def test_long_problems_show_progress_on_stderr(tmp_path, capsys, monkeypatch):
+    """A problem past the threshold gets rich progress bars, one per stage, on stderr; the
+    report still goes to stdout. The threshold is lowered so a small problem qualifies."""
+    import resolver.cli as cli
+
+    monkeypatch.setattr(cli, "PROGRESS_FROM", 10)
+    code = main(["solve", str(PROBLEMS / "fig8_wrist_vertical.yaml")])
+    captured = capsys.readouterr()
+    assert code == 0
+    assert "resolve: solved" in captured.out
+    for stage in ("feasibility", "smoothing", "exact check"):
+        assert stage in captured.err, captured.err
+    assert "resolve: solved" not in captured.err
+
+
 def test_solve_of_the_infeasible_problem_exits_1_with_its_cause(capsys):
     code = main(["solve", str(PROBLEMS / "infeasible_blocked_reach.yaml")])
     printed = capsys.readouterr().out

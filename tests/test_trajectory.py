@@ -734,3 +734,25 @@ def test_fig8_with_iiwa_limits_is_solved_when_a_solution_exists():
     check_trajectory(arm, witness, poses, t)
     assert res.ok, res.report
     check_trajectory(arm, res, poses, t)
+
+
+def test_progress_reports_each_stage_up_to_its_total():
+    arm = rs.Arm.iiwa14()
+    poses, times = line_path(arm, 300, 3.0)
+    calls = []
+    res = rs.resolve(arm, poses, times, config=0, progress=lambda *c: calls.append(c))
+    assert res.ok
+    stages = [stage for stage, _, _ in calls]
+    feasibility = [(done, total) for stage, done, total in calls if stage.startswith("feas")]
+    assert feasibility[0] == (0, 300) and feasibility[-1] == (300, 300)
+    done = [d for d, _ in feasibility]
+    assert done == sorted(done) and 10 <= len(done) <= 110
+    assert any(s.startswith("smoothing") for s in stages)
+    assert stages[-1].startswith("exact check")
+
+
+def test_progress_must_be_callable():
+    arm = rs.Arm.iiwa14()
+    poses, times = line_path(arm, 10, 1.0)
+    with pytest.raises(rs.InvalidInput, match="progress"):
+        rs.resolve(arm, poses, times, config=0, progress="yes")
