@@ -42,6 +42,7 @@ from .trajectory import (
     _targets,
     build_feasibility,
     find_corridor,
+    start_joints,
 )
 from .verify import arm_angles, diagnosis, measure, transported_reference
 
@@ -354,21 +355,10 @@ def pseudo_inverse(
     """
     from scipy.spatial.transform import Rotation
 
-    from .arm import _q_floats
-
     k_null = _finite(gain, "gain", 0.0)
     k_pose = _finite(feedback, "feedback", 0.0)
     P, t = _check_inputs(arm, poses, times)
-    try:
-        q = np.array(_q_floats(q_start))
-    except InvalidInput as exc:
-        raise InvalidInput(f"q_start: {exc}") from None
-    mismatch = float(np.abs(arm.fk(q) - P[0]).max())
-    if mismatch > 1e-6:
-        raise InvalidInput(
-            f"q_start: fk(q_start) differs from poses[0] by {mismatch:.3g} (max entry), "
-            "expected ≤ 1e-6"
-        )
+    q = start_joints(arm, q_start, P[0])
     cfg = arm.config_of(q)
     started = time.perf_counter()
     dt = np.diff(t)

@@ -529,20 +529,30 @@ def resolve(
     return best
 
 
+def start_joints(arm: Arm, q_start: object, first_pose: np.ndarray) -> np.ndarray:
+    """q_start (7,) as floats, checked to reach the first pose within 1e-6.
+
+    Raises:
+        InvalidInput: q_start is malformed, or ``fk(q_start)`` misses the first pose.
+    """
+    from .arm import _q_floats
+
+    try:
+        q0 = np.array(_q_floats(q_start))
+    except InvalidInput as exc:
+        raise InvalidInput(f"q_start: {exc}") from None
+    mismatch = float(np.abs(arm.fk(q0) - first_pose).max())
+    if mismatch > 1e-6:
+        raise InvalidInput(
+            f"q_start: fk(q_start) differs from poses[0] by {mismatch:.3g} (max entry), "
+            "expected ≤ 1e-6"
+        )
+    return q0
+
+
 def _candidate_configs(arm: Arm, config, q_start, P) -> list[Config]:
     if q_start is not None:
-        from .arm import _q_floats
-
-        try:
-            q0 = np.array(_q_floats(q_start))
-        except InvalidInput as exc:
-            raise InvalidInput(f"q_start: {exc}") from None
-        mismatch = float(np.abs(arm.fk(q0) - P[0]).max())
-        if mismatch > 1e-6:
-            raise InvalidInput(
-                f"q_start: fk(q_start) differs from poses[0] by {mismatch:.3g} (max entry), "
-                "expected ≤ 1e-6"
-            )
+        q0 = start_joints(arm, q_start, P[0])
         own = arm.config_of(q0)
         explicit = not (isinstance(config, str) and config == "auto")
         if explicit and as_config(config, "config") != own:
