@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import TYPE_CHECKING
@@ -158,6 +158,34 @@ class ResolveOptions:
         )
 
 
+class _Causes(Mapping):
+    """The forbidden arcs of one waypoint by cause, the joints' complements taken on first
+    use: most maps are built for the corridor and never read cause by cause."""
+
+    def __init__(self, per_joint: tuple[ArcSet, ...], obstacles: dict[str, ArcSet]) -> None:
+        self._per_joint = per_joint
+        self._obstacles = obstacles
+        self._all: dict[str, ArcSet] | None = None
+
+    def _items(self) -> dict[str, ArcSet]:
+        if self._all is None:
+            joints = {f"joint {j + 1}": ~s for j, s in enumerate(self._per_joint) if not s.is_full}
+            self._all = {**joints, **self._obstacles}
+        return self._all
+
+    def __getitem__(self, key: str) -> ArcSet:
+        return self._items()[key]
+
+    def __iter__(self):
+        return iter(self._items())
+
+    def __len__(self) -> int:
+        return len(self._items())
+
+    def __repr__(self) -> str:
+        return repr(self._items())
+
+
 @dataclass(frozen=True)
 class Waypoint:
     """The feasibility of one waypoint.
@@ -171,7 +199,7 @@ class Waypoint:
 
     arcs: ArcSet
     joint_arcs: ArcSet
-    forbidden_by: dict[str, ArcSet]
+    forbidden_by: Mapping[str, ArcSet]
     reason: str
 
 
@@ -313,7 +341,7 @@ def build_feasibility(
             progress(f"feasibility, {config}", k, N)
         breakdown = joint_arcs(arm, T, config, options.joint_margin, e1=e1[k])
         joints = breakdown.arcs
-        causes = {f"joint {j + 1}": ~s for j, s in enumerate(breakdown.per_joint) if not s.is_full}
+        causes: dict[str, ArcSet] = {}  # the obstacles'; _Causes adds the joints' on demand
         reason = breakdown.reason
         arcs = joints
         if not joints.is_empty and scene is not None and len(scene):
@@ -327,7 +355,7 @@ def build_feasibility(
                 reason = obstacle.fixed_collision or (
                     f"obstacles {names} forbid the arcs the joint limits leave"
                 )
-        waypoints.append(Waypoint(arcs, joints, causes, reason))
+        waypoints.append(Waypoint(arcs, joints, _Causes(breakdown.per_joint, causes), reason))
     if progress is not None:
         progress(f"feasibility, {config}", N, N)
     return FeasibilityMap(config, tuple(waypoints), e1)
