@@ -86,11 +86,12 @@ DP_METHOD = "DP-360"
 
 
 def _timed(fn: Callable[[], Resolution], repeats: int) -> tuple[Resolution, float]:
-    """The last result of ``repeats`` calls and their median wall-clock time, s."""
-    started = time.perf_counter()
+    """The last result of ``repeats`` calls and their median wall-clock time, s, after one
+    untimed warm-up call (imports, caches and CasADi's solver build are not timed; the
+    README states the cold-start costs on their own)."""
     result = fn()
-    times = [time.perf_counter() - started]
-    for _ in range(repeats - 1):
+    times = []
+    for _ in range(repeats):
         started = time.perf_counter()
         result = fn()
         times.append(time.perf_counter() - started)
@@ -344,7 +345,8 @@ def run_compare(quick: bool = False) -> int:
     cases, notes = standard_cases(quick)
     repeats = 1 if quick else 3
     print(
-        f"times: median of {repeats} run(s), s. pos viol: waypoints outside the position limits "
+        f"times: median of {repeats} run(s) after a warm-up run, s. pos viol: waypoints outside "
+        "the position limits "
         "(worst, °); vel viol: steps over a speed limit (worst excess, rad/s); costs are "
         "resolve's objective"
     )
