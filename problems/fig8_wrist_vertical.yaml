@@ -4,7 +4,7 @@ description: >-
   The seed paper's Fig. 8 on an iiwa 14: the hand turns from pointing forward to pointing
   straight up while the elbow stays as high as the constraints allow (preference elbow_up).
   Joint 6 is limited to ±90° (the seed's eq. 20), so part way the highest elbow would bend the
-  wrist too far: q6 rides its limit and the elbow drops by about 0.34 m.
+  wrist too far: q6 rides its limit and the elbow ends about 0.34 m lower than it started.
 arm:
   preset: iiwa14
   lower_deg: {6: -90}
