@@ -29,6 +29,7 @@ from . import distance as dist
 from .arcs import ArcSet
 from .collision import MOVING_LINKS, SELF_PAIRS, fixed_capsules
 from .errors import InvalidInput, ResolverError
+from .pose import as_pose_array
 from .validate import finite_number
 
 if TYPE_CHECKING:
@@ -516,6 +517,27 @@ class Scene:
             )
         return _PoseContext(self, arm, T).obstacle_arcs(margin, hint)
 
+    def obstacle_arcs_along(
+        self, arm: Arm, poses: np.ndarray, margin: float = 0.0
+    ) -> list[ObstacleArcs]:
+        """:meth:`obstacle_arcs` at each of N TCP poses (N, 4, 4), certified the same way but
+        computed together: every refinement round evaluates all poses' undecided intervals in
+        one vectorised call, so the cost per pose is the arithmetic, not numpy's per-call
+        overhead. Poses where a link that does not move with α comes within the margin, and
+        scenes with meshes or arms with self-collision pairs, take the single-pose route.
+
+        Raises:
+            Unreachable: a pose is out of reach (naming its index).
+        """
+        from .errors import Unreachable
+
+        margin = _margin(margin)
+        P = as_pose_array(poses, "poses")
+        try:
+            return _PathArcs(self, arm, P, margin).run()
+        except Unreachable as exc:
+            raise Unreachable(f"poses[{getattr(exc, 'index', '?')}]: {exc}") from None
+
     def clearance_along(self, arm: Arm, q: np.ndarray) -> np.ndarray:
         """Signed minimum clearance (m) of all the arm's capsules at each of N joint vectors
         q (N, 7), computed from forward kinematics (not from α), vectorised over N."""
@@ -564,6 +586,156 @@ class Scene:
             obj = fcl.CollisionObject(geometry, fcl.Transform(pose[:3, :3], pose[:3, 3]))
             self._fcl_objects[index] = obj
         return obj
+
+
+class _PathArcs:
+    """The batched computation behind :meth:`Scene.obstacle_arcs_along`."""
+
+    def __init__(self, scene: Scene, arm: Arm, poses: np.ndarray, margin: float) -> None:
+        from .circle import MIN_WRIST_DISTANCE, REACH_TOL, flange_arrays
+        from .errors import Unreachable
+        from .kinematics import ARRAY_OPS, circle_geometry, reference_basis
+
+        self.scene, self.arm, self.poses, self.margin = scene, arm, poses, margin
+        self.model = arm.collision
+        rows = flange_arrays(arm, poses)
+        n, L, a, R, (far, near) = circle_geometry(ARRAY_OPS, arm._lengths, rows)
+        bad = ~((far >= -REACH_TOL) & (near >= -REACH_TOL) & (L >= MIN_WRIST_DISTANCE))
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            try:
+                arm.circle(poses[k])  # raises with the single-pose message
+            except Unreachable as exc:
+                exc.index = k
+                raise
+        e1, e2 = reference_basis(ARRAY_OPS, n, arm._reference, arm._fallback)
+        self.axis = np.stack(n, -1)
+        self.e1, self.e2 = np.stack(e1, -1), np.stack(e2, -1)
+        S = arm.shoulder
+        self.R = np.asarray(R, dtype=float)
+        self.center = S + np.asarray(a)[:, None] * self.axis
+        self.wrist = S + np.asarray(L)[:, None] * self.axis
+        flange = np.stack(rows, -1).reshape(-1, 3, 4)
+        self.flange_rotation, self.flange_position = flange[:, :, :3], flange[:, :, 3]
+        self.circles = _Circles(
+            self.center,
+            self.R[:, None] * self.e1,
+            self.R[:, None] * self.e2,
+            np.broadcast_to(S, self.center.shape),
+            self.wrist,
+            self.R,
+        )
+
+    def run(self) -> list[ObstacleArcs]:
+        scene, N = self.scene, len(self.poses)
+        if not len(scene):
+            return [ObstacleArcs(ArcSet.full(), {}, "", (), 0) for _ in range(N)]
+        single = self.model.self_collision or any(
+            not (o.exact or isinstance(o, Cylinder)) for o in scene.obstacles
+        )
+        alone = np.ones(N, dtype=bool) if single else self._fixed_links_close()
+        pose, index = self._near(~alone)
+        evaluator = _BatchEvaluator(scene, self.model, self.circles, pose, index)
+        out: list[ObstacleArcs | None] = [None] * N
+        forbidden = _certify(evaluator, self.margin)
+        starts = np.searchsorted(pose, np.arange(N + 1))
+        for k in np.flatnonzero(~alone):
+            lo, hi = starts[k], starts[k + 1]
+            forbidden_by = {}
+            free = ArcSet.full()
+            for f in range(lo, hi):
+                if forbidden[f]:
+                    arcs = ArcSet._from_intervals(forbidden[f])
+                    forbidden_by[evaluator.names[f]] = arcs
+                    free = free - arcs
+            names = tuple(evaluator.names[lo:hi])
+            out[k] = ObstacleArcs(free, forbidden_by, "", names, int(evaluator.queries[k]))
+        for k in np.flatnonzero(alone):
+            out[k] = scene.obstacle_arcs(self.arm, self.poses[k], self.margin)
+        return out
+
+    def _fixed_links_close(self) -> np.ndarray:
+        """Per pose, whether a link that does not move with α may be within the margin of an
+        obstacle, from lower bounds (cylinders through their enveloping capsule): those poses
+        take the single-pose route, which finds the exact witness for the report."""
+        scene, model, margin = self.scene, self.model, self.margin
+        N, count = len(self.poses), len(scene)
+        p, Rf = self.flange_position, self.flange_rotation
+        links = [
+            (np.zeros((N, 3)), np.tile([0.0, 0.0, self.arm.d_bs], (N, 1)), model.base),
+            (self.wrist, p, model.hand),
+        ]
+        for tool in model.tool:
+            links.append((p + Rf @ np.array(tool.p0), p + Rf @ np.array(tool.p1), tool.radius))
+        close = np.zeros(N, dtype=bool)
+        for p0, p1, radius in links:
+            k = np.repeat(np.arange(N), count)
+            o = np.tile(np.arange(count), N)
+            a, b = p0[k], p1[k]
+            gap = dist.segment_point_distance(a, b, scene._centers[o]) - scene._radii[o]
+            keep = np.flatnonzero(~(gap - radius >= margin))
+            k, o, a, b = k[keep], o[keep], a[keep], b[keep]
+            d = np.full(keep.size, np.inf)
+            kinds = scene._kind_of[o]
+            for kind in set(kinds):
+                pick = np.flatnonzero(kinds == kind)
+                if kind == "fcl":  # cylinders here: their enveloping capsule
+                    ends = np.array([scene.obstacles[i].axis_segment() for i in o[pick]])
+                    reach = np.array([scene.obstacles[i].radius for i in o[pick]])
+                    d[pick] = (
+                        dist.segment_segment_distance(a[pick], b[pick], ends[:, 0], ends[:, 1])
+                        - reach
+                    )
+                else:
+                    d[pick] = _exact_distances(
+                        kind, scene._params[kind], o[pick], a[pick], b[pick], signed=False
+                    )
+            close[k[d - radius < margin]] = True
+        return close
+
+    def _near(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(pose, obstacle) pairs that some α could bring within the margin, sorted by pose and
+        obstacle: the broad phase of :meth:`_PoseContext.near`, for all poses at once."""
+        scene, model, margin = self.scene, self.model, self.margin
+        ks = np.flatnonzero(poses)
+        S = self.arm.shoulder
+        center, R, W = self.center[ks], self.R[ks], self.wrist[ks]
+        rho = np.maximum.reduce(
+            [np.linalg.norm(S - center, axis=1), np.linalg.norm(W - center, axis=1), R]
+        )
+        radius = max(model.upper_arm, model.forearm)
+        gap = np.linalg.norm(scene._centers[None] - center[:, None], axis=2) - scene._radii
+        k, o = np.nonzero(~(gap > (rho + radius + margin)[:, None]))
+        if not k.size:
+            return np.empty(0, np.int64), np.empty(0, np.int64)
+        pose = ks[k]
+        c = scene._centers[o]
+        rel = c - self.center[pose]
+        # The meridian through each centre: the nearest point of both cones the links sweep.
+        alpha = np.arctan2((rel * self.e2[pose]).sum(1), (rel * self.e1[pose]).sum(1))
+        E = self.center[pose] + self.R[pose, None] * (
+            np.cos(alpha)[:, None] * self.e1[pose] + np.sin(alpha)[:, None] * self.e2[pose]
+        )
+        Sk = np.broadcast_to(S, E.shape)
+        to_cones = np.minimum(
+            dist.segment_point_distance(Sk, E, c),
+            dist.segment_point_distance(E, self.wrist[pose], c),
+        )
+        bound = to_cones - scene._radii[o] - radius
+        planes = np.flatnonzero(~np.isfinite(scene._radii[o]))
+        for j in planes:
+            obstacle = scene.obstacles[o[j]]
+            nrm, kk = obstacle.normal, pose[j]
+            axis = self.axis[kk]
+            lowest = min(
+                float(S @ nrm),
+                float(self.wrist[kk] @ nrm),
+                float(self.center[kk] @ nrm)
+                - self.R[kk] * float(np.linalg.norm(nrm - (nrm @ axis) * axis)),
+            )
+            bound[j] = lowest - obstacle.offset - radius
+        keep = bound < margin
+        return pose[keep], o[keep]
 
 
 def _finite_angle(alpha: object) -> float:
@@ -907,100 +1079,102 @@ class _PoseContext:
             return ObstacleArcs(
                 ArcSet.empty(), {fixed.obstacle: ArcSet.full()}, reason, names, self.queries
             )
-        evaluator = _BatchEvaluator(self, near, margin)
+        evaluator = _BatchEvaluator.at_pose(self, near)
         forbidden_by: dict[str, ArcSet] = {}
         free = ArcSet.full()
         seeds = _hint_angles(evaluator.names, hint)
-        certified = self._certify(evaluator, margin, seeds)
+        certified = _certify(evaluator, margin, seeds)
         for name, forbidden in zip(evaluator.names, certified, strict=True):
             if forbidden:
                 arcs = ArcSet._from_intervals(forbidden)
                 forbidden_by[name] = arcs
                 free = free - arcs
-        self.queries += evaluator.queries
+        self.queries += int(evaluator.queries[0])
         return ObstacleArcs(free, forbidden_by, "", names, self.queries)
 
-    def _certify(
-        self, evaluator: _BatchEvaluator, margin: float, seeds: list[np.ndarray] | None = None
-    ) -> list[list]:
-        """Forbidden intervals per function (obstacle or self pair), by certified splitting,
-        merged into sorted disjoint lists within [−π, π].
 
-        All functions are refined together, so each round costs one vectorised evaluation.
-        Values are lower bounds of the clearance (FCL ones less ``FCL_ALLOWANCE``, which pads
-        those obstacles), so "clear" is proven and "too close" holds for the padded obstacle.
-        """
-        count = len(evaluator.names)
-        if count == 0:
-            return []
-        found: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
-        L = max(self.R, 1e-12)
-        edges = np.linspace(-math.pi, math.pi, INITIAL_SAMPLES + 1)
-        knots = [edges] * count
-        if seeds is not None:
-            knots = [np.unique(np.concatenate([edges, extra])) for extra in seeds]
-        sizes = np.array([k.size for k in knots])
-        fids = np.repeat(np.arange(count), sizes)
-        angles = np.concatenate(knots)
-        values = evaluator.lower_bounds(fids, angles)
-        # Intervals as parallel arrays: function id, ends, and the values at both ends.
-        inner = np.ones(angles.size, dtype=bool)
-        inner[np.cumsum(sizes) - 1] = False  # no interval from one function's π to the next
-        fid = fids[inner]
-        a = angles[inner]
-        b = angles[1:][inner[:-1]]
-        va, vb = values[inner], values[1:][inner[:-1]]
-        steps = np.arange(1, SPLIT) / SPLIT
-        budget = MAX_EVALUATIONS
-        while fid.size:
-            width = b - a
-            clear = 0.5 * (va + vb - L * width) >= margin
-            close = 0.5 * (va + vb + L * width) < margin
-            colliding_end = (va < margin) | (vb < margin)
-            close |= colliding_end & (width <= ARC_TOL) & ~clear
-            # Both ends clear and the interval tiny: the dip inside is below R·GRAZE_TOL/2.
-            clear |= ~colliding_end & (width <= GRAZE_TOL)
-            split = ~(clear | close)
-            bracket = split & ((va < margin) != (vb < margin)) & (width > 4.0 * CROSSING_STEP)
-            uniform = split & ~bracket
-            budget -= int(uniform.sum()) * (SPLIT - 1) + int(bracket.sum()) * 2 * (GRADED + 1)
-            if budget < 0:
-                close |= split  # out of budget: what is undecided counts as too close
-                split[:] = uniform[:] = bracket[:] = False
-            found.append((fid[close], a[close], b[close]))
-            if not split.any():
-                break
-            groups = []
-            for pick, inner_of in ((uniform, None), (bracket, margin)):
-                if pick.any():
-                    fa, aa, bb, vaa, vbb = fid[pick], a[pick], b[pick], va[pick], vb[pick]
-                    if inner_of is None:
-                        inner = aa[:, None] + (bb - aa)[:, None] * steps
-                    else:
-                        inner = _graded_points(aa, bb, vaa - inner_of, vbb - inner_of)
-                    groups.append((fa, aa, bb, vaa, vbb, inner))
-            news = evaluator.lower_bounds(
-                np.concatenate([np.repeat(g[0], g[5].shape[1]) for g in groups]),
-                np.concatenate([g[5].ravel() for g in groups]),
-            )
-            parts, start = [], 0
-            for fa, aa, bb, vaa, vbb, inner in groups:
-                new = news[start : start + inner.size].reshape(inner.shape)
-                start += inner.size
-                knots = np.column_stack([aa, inner, bb])
-                vals = np.column_stack([vaa, new, vbb])
-                pieces = inner.shape[1] + 1
-                parts.append(
-                    (
-                        np.repeat(fa, pieces),
-                        knots[:, :-1].ravel(),
-                        knots[:, 1:].ravel(),
-                        vals[:, :-1].ravel(),
-                        vals[:, 1:].ravel(),
-                    )
+def _certify(
+    evaluator: _BatchEvaluator, margin: float, seeds: list[np.ndarray] | None = None
+) -> list[list]:
+    """Forbidden intervals per function (obstacle or self pair), by certified splitting,
+    merged into sorted disjoint lists within [−π, π].
+
+    All functions are refined together, so each round costs one vectorised evaluation.
+    Values are lower bounds of the clearance (FCL ones less ``FCL_ALLOWANCE``, which pads
+    those obstacles), so "clear" is proven and "too close" holds for the padded obstacle.
+    """
+    count = len(evaluator.names)
+    if count == 0:
+        return []
+    found: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    lipschitz = evaluator.lipschitz  # per function: the circle's radius at its pose
+    edges = np.linspace(-math.pi, math.pi, INITIAL_SAMPLES + 1)
+    knots = [edges] * count
+    if seeds is not None:
+        knots = [np.unique(np.concatenate([edges, extra])) for extra in seeds]
+    sizes = np.array([k.size for k in knots])
+    fids = np.repeat(np.arange(count), sizes)
+    angles = np.concatenate(knots)
+    values = evaluator.lower_bounds(fids, angles)
+    # Intervals as parallel arrays: function id, ends, and the values at both ends.
+    inner = np.ones(angles.size, dtype=bool)
+    inner[np.cumsum(sizes) - 1] = False  # no interval from one function's π to the next
+    fid = fids[inner]
+    a = angles[inner]
+    b = angles[1:][inner[:-1]]
+    va, vb = values[inner], values[1:][inner[:-1]]
+    steps = np.arange(1, SPLIT) / SPLIT
+    budget = MAX_EVALUATIONS * evaluator.poses
+    while fid.size:
+        width = b - a
+        swing = lipschitz[fid] * width
+        clear = 0.5 * (va + vb - swing) >= margin
+        close = 0.5 * (va + vb + swing) < margin
+        colliding_end = (va < margin) | (vb < margin)
+        close |= colliding_end & (width <= ARC_TOL) & ~clear
+        # Both ends clear and the interval tiny: the dip inside is below R·GRAZE_TOL/2.
+        clear |= ~colliding_end & (width <= GRAZE_TOL)
+        split = ~(clear | close)
+        bracket = split & ((va < margin) != (vb < margin)) & (width > 4.0 * CROSSING_STEP)
+        uniform = split & ~bracket
+        budget -= int(uniform.sum()) * (SPLIT - 1) + int(bracket.sum()) * 2 * (GRADED + 1)
+        if budget < 0:
+            close |= split  # out of budget: what is undecided counts as too close
+            split[:] = uniform[:] = bracket[:] = False
+        found.append((fid[close], a[close], b[close]))
+        if not split.any():
+            break
+        groups = []
+        for pick, inner_of in ((uniform, None), (bracket, margin)):
+            if pick.any():
+                fa, aa, bb, vaa, vbb = fid[pick], a[pick], b[pick], va[pick], vb[pick]
+                if inner_of is None:
+                    inner = aa[:, None] + (bb - aa)[:, None] * steps
+                else:
+                    inner = _graded_points(aa, bb, vaa - inner_of, vbb - inner_of)
+                groups.append((fa, aa, bb, vaa, vbb, inner))
+        news = evaluator.lower_bounds(
+            np.concatenate([np.repeat(g[0], g[5].shape[1]) for g in groups]),
+            np.concatenate([g[5].ravel() for g in groups]),
+        )
+        parts, start = [], 0
+        for fa, aa, bb, vaa, vbb, inner in groups:
+            new = news[start : start + inner.size].reshape(inner.shape)
+            start += inner.size
+            knots = np.column_stack([aa, inner, bb])
+            vals = np.column_stack([vaa, new, vbb])
+            pieces = inner.shape[1] + 1
+            parts.append(
+                (
+                    np.repeat(fa, pieces),
+                    knots[:, :-1].ravel(),
+                    knots[:, 1:].ravel(),
+                    vals[:, :-1].ravel(),
+                    vals[:, 1:].ravel(),
                 )
-            fid, a, b, va, vb = (np.concatenate(column) for column in zip(*parts, strict=True))
-        return _merge_per_function(count, found)
+            )
+        fid, a, b, va, vb = (np.concatenate(column) for column in zip(*parts, strict=True))
+    return _merge_per_function(count, found)
 
 
 def _hint_angles(names: Sequence[str], hint: ObstacleArcs | None) -> list[np.ndarray] | None:
@@ -1052,36 +1226,78 @@ def _merge_per_function(count: int, found) -> list[list[tuple[float, float]]]:
     fid = np.concatenate([f for f, _, _ in found])
     a = np.concatenate([x for _, x, _ in found])
     b = np.concatenate([x for _, _, x in found])
+    # Splitting can leave zero-width pieces (repeated knots); they carry no measure, and
+    # without them the pieces of one function are a partition of [−π, π] that never overlaps.
+    keep = b > a
+    fid, a, b = fid[keep], a[keep], b[keep]
     if not fid.size:
         return out
     order = np.lexsort((a, fid))
     fid, a, b = fid[order], a[order], b[order]
-    # Angles lie in [−π, π], so an offset of 8 rad per function keeps the running maximum of
-    # the ends from leaking across functions.
-    shift = 8.0 * fid
-    reach = np.maximum.accumulate(b + shift) - shift
+    # So a run continues while each piece starts where the previous one ended.
     starts = np.ones(fid.size, dtype=bool)
-    starts[1:] = (fid[1:] != fid[:-1]) | (a[1:] - reach[:-1] > ArcSet.TOL)
+    starts[1:] = (fid[1:] != fid[:-1]) | (a[1:] - b[:-1] > ArcSet.TOL)
     first = np.flatnonzero(starts)
     last = np.append(first[1:], fid.size) - 1
-    for f, lo, hi in zip(fid[first].tolist(), a[first].tolist(), reach[last].tolist(), strict=True):
+    for f, lo, hi in zip(fid[first].tolist(), a[first].tolist(), b[last].tolist(), strict=True):
         out[f].append((lo, hi))
     return out
+
+
+@dataclass(frozen=True)
+class _Circles:
+    """The α-independent geometry of P poses, rows in the base frame (m): the circle's centre,
+    its reference vectors scaled by the radius (R e1, R e2), the shoulder and the wrist."""
+
+    center: np.ndarray
+    re1: np.ndarray
+    re2: np.ndarray
+    shoulder: np.ndarray
+    wrist: np.ndarray
+    radius: np.ndarray
+
+    @classmethod
+    def of(cls, circle) -> _Circles:
+        R = circle.radius
+        return cls(
+            circle.center[None],
+            (R * circle.e1)[None],
+            (R * circle.e2)[None],
+            circle.shoulder[None],
+            circle.wrist[None],
+            np.array([R]),
+        )
 
 
 class _BatchEvaluator:
     """Clearance lower bounds of the moving links to many (function, α) rows at once.
 
-    Functions are the near obstacles, then the moving self-collision pairs. Every function
+    A function is one obstacle (or moving self-collision pair) at one pose. Every function
     that is a distance to a segment (capsules, cylinders through their enveloping capsule, the
     fixed links of the self pairs) shares one vectorised segment-segment call per evaluation;
     spheres, boxes and planes get one call per kind, and only meshes go through FCL.
+
+    Attributes:
+        names: per function, the obstacle's (or self pair's) name.
+        pose: per function, the index of its pose.
+        lipschitz: per function, the rate (m/rad) at which its clearance can change with α:
+            the circle's radius, since no point of the moving links moves faster.
+        poses: how many poses the functions belong to.
     """
 
-    def __init__(self, ctx: _PoseContext, near: Sequence[int], margin: float):
-        self.ctx = ctx
-        self.indices = list(near)
-        obstacles = [ctx.scene.obstacles[i] for i in self.indices]
+    def __init__(
+        self,
+        scene: Scene,
+        model,
+        circles: _Circles,
+        pose: np.ndarray,
+        indices: Sequence[int],
+        self_pairs: Sequence[tuple[str, str, tuple]] = (),
+        ctx: _PoseContext | None = None,
+    ):
+        self.ctx = ctx  # the single-pose context, for FCL (meshes); None on paths
+        self.indices = list(indices)
+        obstacles = [scene.obstacles[i] for i in self.indices]
         self.names = [o.name for o in obstacles]
         kinds = []
         # Per function: the segment (a, b) and radius of segment-like ones, and which of the
@@ -1099,48 +1315,67 @@ class _BatchEvaluator:
                 reach[f] = o.radius
             else:
                 kinds.append(o.kind if o.exact else "fcl")
+        pose = list(np.asarray(pose, dtype=np.int64))
+        for name, moving, (q0, q1, rq) in self_pairs:
+            self.names.append(name)
+            kinds.append("segment")
+            ends = np.concatenate([ends, np.array([[q0, q1]])])
+            reach = np.append(reach, rq)
+            links = np.concatenate([links, np.array([[link == moving for link in MOVING_LINKS]])])
+            pose.append(0)
+        self.pose = np.array(pose, dtype=np.int64)
         self.allowance = np.array([FCL_ALLOWANCE if k == "fcl" else 0.0 for k in kinds])
-        model = ctx.model
-        fixed = {name: (p0, p1, r) for name, p0, p1, r in ctx.fixed}
-        if model.self_collision:
-            for a, b in SELF_PAIRS:
-                if a in MOVING_LINKS or b in MOVING_LINKS:
-                    moving, other = (a, b) if a in MOVING_LINKS else (b, a)
-                    q0, q1, rq = fixed[other]
-                    self.names.append(f"self:{a}~{b}")
-                    kinds.append("segment")
-                    ends = np.concatenate([ends, np.array([[q0, q1]])])
-                    reach = np.append(reach, rq)
-                    own = np.array([[link == moving for link in MOVING_LINKS]])
-                    links = np.concatenate([links, own])
-            self.allowance = np.concatenate(
-                [self.allowance, np.zeros(len(self.names) - len(obstacles))]
-            )
         self.kind_names = sorted(set(kinds))
         self.kind_of = np.array([self.kind_names.index(k) for k in kinds], dtype=np.int64)
         self.ends, self.reach, self.links = ends, reach, links
         self.radii = np.array([model.radius(link) for link in MOVING_LINKS])
-        self.params = ctx.scene._params
+        self.params = scene._params
         self.global_index = np.array(self.indices, dtype=np.int64)
-        self.queries = 0
+        self.circles = circles
+        self.lipschitz = np.maximum(circles.radius[self.pose], 1e-12)
+        self.poses = len(circles.radius)
+        self.queries = np.zeros(self.poses, dtype=np.int64)
+
+    @classmethod
+    def at_pose(cls, ctx: _PoseContext, near: Sequence[int]) -> _BatchEvaluator:
+        """The near obstacles and, if enabled, the moving self pairs of one pose."""
+        fixed = {name: (p0, p1, r) for name, p0, p1, r in ctx.fixed}
+        pairs = []
+        if ctx.model.self_collision:
+            for a, b in SELF_PAIRS:
+                if a in MOVING_LINKS or b in MOVING_LINKS:
+                    moving, other = (a, b) if a in MOVING_LINKS else (b, a)
+                    pairs.append((f"self:{a}~{b}", moving, fixed[other]))
+        return cls(
+            ctx.scene,
+            ctx.model,
+            _Circles.of(ctx.circle),
+            np.zeros(len(near), dtype=np.int64),
+            near,
+            pairs,
+            ctx,
+        )
 
     def lower_bounds(self, fid: np.ndarray, alphas: np.ndarray) -> np.ndarray:
         """Lower bounds (m) of the clearance of rows (function id, α): exact values, and FCL
         values less their allowance."""
-        ctx = self.ctx
         K = fid.size
-        self.queries += 2 * K
-        circle = ctx.circle
+        pose = self.pose[fid]
+        if self.poses == 1:
+            self.queries[0] += 2 * K
+        else:
+            self.queries += 2 * np.bincount(pose, minlength=self.poses)
+        c = self.circles
         # Both moving links stacked: rows 0..K-1 the upper arm S-E, rows K..2K-1 the forearm E-W.
         p0 = np.empty((2 * K, 3))
         p1 = np.empty((2 * K, 3))
         E = p1[:K]
-        np.multiply(np.cos(alphas)[:, None], circle.radius * circle.e1, out=E)
-        E += np.sin(alphas)[:, None] * (circle.radius * circle.e2)
-        E += circle.center
-        p0[:K] = ctx.S
+        np.multiply(np.cos(alphas)[:, None], c.re1[pose], out=E)
+        E += np.sin(alphas)[:, None] * c.re2[pose]
+        E += c.center[pose]
+        p0[:K] = c.shoulder[pose]
         p0[K:] = E
-        p1[K:] = ctx.W
+        p1[K:] = c.wrist[pose]
         link = np.zeros(2 * K, dtype=np.int64)
         link[K:] = 1
         fid2 = np.concatenate([fid, fid])

@@ -36,12 +36,14 @@ from .qp import CostWeights, PathCost, smooth, unwrap_q
 
 if TYPE_CHECKING:
     from .arm import Arm
-    from .scene import Scene
+    from .scene import ObstacleArcs, Scene
 
 TWO_PI = 2.0 * math.pi
 CHECK_TOL = 1e-9
 SOLVERS = ("osqp", "casadi")
 PROGRESS_UPDATES = 100
+OBSTACLE_CHUNK = 250
+"""Waypoints whose obstacle arcs are certified together (see Scene.obstacle_arcs_along)."""
 """How many times per feasibility map a progress callback hears of it."""
 
 Progress = Callable[[str, int, int], None]
@@ -331,33 +333,50 @@ def build_feasibility(
     offsets: np.ndarray,
     progress: Progress | None = None,
 ) -> FeasibilityMap:
-    """Joint-limit arcs ∩ certified obstacle arcs at every waypoint, in transported α."""
-    waypoints = []
-    previous = None  # the last waypoint's obstacle arcs seed the next certification
+    """Joint-limit arcs ∩ certified obstacle arcs at every waypoint, in transported α.
+
+    Progress counts waypoints twice when there are obstacles: once for the joint arcs, once
+    for the obstacle arcs, which are certified in chunks of ``OBSTACLE_CHUNK`` waypoints.
+    """
     N = len(poses)
-    every = max(1, N // PROGRESS_UPDATES)
+    stage = f"feasibility, {config}"
+    obstacles = scene is not None and len(scene) > 0
+    total = 2 * N if obstacles else N
+    every = max(1, total // PROGRESS_UPDATES)
+    joints = []
     for k, T in enumerate(poses):
         if progress is not None and k % every == 0:
-            progress(f"feasibility, {config}", k, N)
-        breakdown = joint_arcs(arm, T, config, options.joint_margin, e1=e1[k])
-        joints = breakdown.arcs
+            progress(stage, k, total)
+        joints.append(joint_arcs(arm, T, config, options.joint_margin, e1=e1[k]))
+    obstacle_arcs: dict[int, ObstacleArcs] = {}
+    if obstacles:
+        todo = [k for k, breakdown in enumerate(joints) if not breakdown.arcs.is_empty]
+        for start in range(0, len(todo), OBSTACLE_CHUNK):
+            if progress is not None:
+                progress(stage, N + start * N // max(len(todo), 1), total)
+            chunk = todo[start : start + OBSTACLE_CHUNK]
+            found = scene.obstacle_arcs_along(arm, poses[chunk], options.obstacle_margin)
+            obstacle_arcs.update(zip(chunk, found, strict=True))
+    waypoints = []
+    for k, breakdown in enumerate(joints):
         causes: dict[str, ArcSet] = {}  # the obstacles'; _Causes adds the joints' on demand
         reason = breakdown.reason
-        arcs = joints
-        if not joints.is_empty and scene is not None and len(scene):
-            obstacle = scene.obstacle_arcs(arm, T, options.obstacle_margin, hint=previous)
-            previous = obstacle
+        arcs = breakdown.arcs
+        obstacle = obstacle_arcs.get(k)
+        if obstacle is not None:
             for name, forbidden in obstacle.forbidden_by.items():
                 causes[name] = _shift(forbidden, offsets[k])
-            arcs = joints & _shift(obstacle.free, offsets[k])
+            arcs = arcs & _shift(obstacle.free, offsets[k])
             if arcs.is_empty:
                 names = ", ".join(repr(n) for n in obstacle.forbidden_by)
                 reason = obstacle.fixed_collision or (
                     f"obstacles {names} forbid the arcs the joint limits leave"
                 )
-        waypoints.append(Waypoint(arcs, joints, _Causes(breakdown.per_joint, causes), reason))
+        waypoints.append(
+            Waypoint(arcs, breakdown.arcs, _Causes(breakdown.per_joint, causes), reason)
+        )
     if progress is not None:
-        progress(f"feasibility, {config}", N, N)
+        progress(stage, total, total)
     return FeasibilityMap(config, tuple(waypoints), e1)
 
 

@@ -8,6 +8,7 @@ checks the certificates in both directions.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -447,6 +448,78 @@ def test_hinted_certification_is_as_sound_as_without(certified):
         assert arcs.free.isclose(case.arcs.free, 4e-6), f"{arcs.free} vs {case.arcs.free}"
         checked += 1
     assert checked >= 150
+
+
+def _path_scene(rng, arm, poses, count=8):
+    """Obstacles of every kind around the elbow circles of a few of the poses, a floor, and
+    (to exercise the single-pose route) one sphere at a fixed link of one pose."""
+    specs = []
+    for j in range(count):
+        ref = RefArm(arm, poses[int(rng.integers(len(poses)))])
+        kind = ("sphere", "box", "capsule", "cylinder")[j % 4]
+        specs.append(random_spec(rng, kind, point_near_moving_links(ref, rng, 0.2)))
+    obstacles = [make_obstacle(spec, f"{spec[0]}{j}") for j, spec in enumerate(specs)]
+    obstacles.append(rs.Plane([0.0, 0.0, 1.0], -0.4, name="floor"))
+    wrist = arm.circle(poses[0]).wrist
+    obstacles.append(rs.Sphere(0.03, wrist + np.array([0.0, 0.0, 0.05]), name="at_the_hand"))
+    return rs.Scene(obstacles)
+
+
+def test_obstacle_arcs_along_a_path_equal_the_single_pose_ones():
+    """The batched path computation gives each pose the arcs, causes and fixed-link verdict
+    of the single-pose one (the same samples, so to rounding), and stays certified on dense
+    sampling."""
+    rng = np.random.default_rng(31)
+    checked = fixed = 0
+    for trial in range(6):
+        _, arm = _arm(rng)
+        q0 = rng.uniform(arm.lower, arm.upper) * 0.7
+        step = rng.normal(0.0, 0.004, 7)  # rad per waypoint: a smooth joint-space path
+        poses = arm.fk(q0 + np.arange(40)[:, None] * step)
+        scene = _path_scene(rng, arm, poses)
+        along = scene.obstacle_arcs_along(arm, poses, MARGIN)
+        assert len(along) == len(poses)
+        for k, T in enumerate(poses):
+            alone = scene.obstacle_arcs(arm, T, MARGIN)
+            got = along[k]
+            assert got.free.isclose(alone.free, 1e-9), (trial, k, got.free, alone.free)
+            assert got.forbidden_by.keys() == alone.forbidden_by.keys()
+            assert got.fixed_collision == alone.fixed_collision
+            assert got.near == alone.near
+            fixed += bool(got.fixed_collision)
+            if k % 8 == 0 and not got.fixed_collision:
+                alphas = _dense(rng, 2048)
+                d, _ = scene.clearances(arm, T, alphas)
+                inside = got.free.contains(alphas)
+                assert d[inside].min(initial=np.inf) >= MARGIN - TOL
+            checked += 1
+    assert checked == 240
+    assert fixed >= 1  # the sphere at the hand took the single-pose route somewhere
+
+
+def test_obstacle_arcs_along_meshes_and_self_collision_take_the_single_pose_route():
+    arm = rs.Arm.iiwa14()
+    poses = arm.fk(np.radians([[10, 50, 0, -80, 0, 40, 0], [12, 50, 0, -80, 0, 40, 0]]))
+    circle = arm.circle(poses[0])
+    vertices, faces = box_mesh([0.1, 0.1, 0.1])
+    mesh_pose = np.eye(4)
+    mesh_pose[:3, 3] = circle.elbow(0.5) + 0.1 * circle.axis
+    scene = rs.Scene([rs.Mesh(vertices, faces, mesh_pose, convex=True, name="crate")])
+    for model_arm in (arm, dataclasses.replace(arm, collision=dataclasses.replace(
+        arm.collision, self_collision=True))):  # fmt: skip
+        along = scene.obstacle_arcs_along(model_arm, poses, MARGIN)
+        for k, T in enumerate(poses):
+            alone = scene.obstacle_arcs(model_arm, T, MARGIN)
+            assert along[k].free.isclose(alone.free, 1e-9)
+
+
+def test_obstacle_arcs_along_names_the_unreachable_pose():
+    arm = rs.Arm.iiwa14()
+    poses = arm.fk(np.zeros((3, 7)))
+    poses[2, :3, 3] = [3.0, 0.0, 0.5]
+    scene = rs.Scene([rs.Sphere(0.05, [0.5, 0.0, 0.5])])
+    with pytest.raises(rs.Unreachable, match=r"poses\[2\]"):
+        scene.obstacle_arcs_along(arm, poses, MARGIN)
 
 
 def test_hint_of_the_wrong_type_is_invalid_input():
