@@ -1313,6 +1313,11 @@ class _BatchEvaluator:
                 kinds.append("segment")
                 ends[f] = o.axis_segment()
                 reach[f] = o.radius
+            elif isinstance(o, Sphere):
+                # A sphere is a capsule of zero length: one call fewer per evaluation.
+                kinds.append("segment")
+                ends[f] = (o.center, o.center)
+                reach[f] = o.radius
             else:
                 kinds.append(o.kind if o.exact else "fcl")
         pose = list(np.asarray(pose, dtype=np.int64))
@@ -1360,22 +1365,25 @@ class _BatchEvaluator:
         """Lower bounds (m) of the clearance of rows (function id, α): exact values, and FCL
         values less their allowance."""
         K = fid.size
-        pose = self.pose[fid]
         if self.poses == 1:
+            pose = None
             self.queries[0] += 2 * K
         else:
+            pose = self.pose[fid]
             self.queries += 2 * np.bincount(pose, minlength=self.poses)
         c = self.circles
+        # One pose broadcasts its row; several gather theirs.
+        at = 0 if self.poses == 1 else pose
         # Both moving links stacked: rows 0..K-1 the upper arm S-E, rows K..2K-1 the forearm E-W.
         p0 = np.empty((2 * K, 3))
         p1 = np.empty((2 * K, 3))
         E = p1[:K]
-        np.multiply(np.cos(alphas)[:, None], c.re1[pose], out=E)
-        E += np.sin(alphas)[:, None] * c.re2[pose]
-        E += c.center[pose]
-        p0[:K] = c.shoulder[pose]
+        np.multiply(np.cos(alphas)[:, None], c.re1[at], out=E)
+        E += np.sin(alphas)[:, None] * c.re2[at]
+        E += c.center[at]
+        p0[:K] = c.shoulder[at]
         p0[K:] = E
-        p1[K:] = c.wrist[pose]
+        p1[K:] = c.wrist[at]
         link = np.zeros(2 * K, dtype=np.int64)
         link[K:] = 1
         fid2 = np.concatenate([fid, fid])
