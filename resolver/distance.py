@@ -84,16 +84,42 @@ def segment_segment_distance(
 ) -> np.ndarray:
     """Distances only between K segment pairs, as :func:`segment_segment` (the hot-path form).
 
-    The same five candidates (the common perpendicular, clamped, and the best point against
-    each end) are ranked by the quadratic form of the squared distance, scalars only; the
-    distance itself is then taken from the winner's residual vector, so it keeps full
-    precision near contact. Plain ufuncs throughout: on the few hundred rows of a
-    certification round, numpy's Python-level wrappers would cost more than the arithmetic.
+    The squared distance is a convex quadratic over (s, t) ∈ [0, 1]²: from the lines' common
+    perpendicular, clamp s, let t follow, and if t leaves [0, 1] clamp it and let s follow;
+    that reaches the minimum. It needs the perpendicular to be well defined, so pairs within
+    about 1e-3 rad of parallel take the five candidates of :func:`_five_candidates` instead.
+    The distance comes from the residual vector, so it keeps full precision near contact.
+    Plain ufuncs throughout: on the few hundred rows of a certification round, numpy's
+    Python-level wrappers would cost more than the arithmetic.
     """
     add, mul, lo, hi = np.add.reduce, np.multiply, np.maximum, np.minimum
     u, v, w = p1 - p0, q1 - q0, p0 - q0
     a, b, c = add(mul(u, u), -1), add(mul(u, v), -1), add(mul(v, v), -1)
     d, e = add(mul(u, w), -1), add(mul(v, w), -1)
+    denom = a * c - b * b
+    ok = denom > 1e-6 * a * c
+    safe_a = np.where(a > 0.0, a, 1.0)
+    safe_c = np.where(c > 0.0, c, 1.0)
+    # Against a point (c = 0) the best s is the projection; a point p (a = 0) has s = 0.
+    s = np.where(c > 0.0, (b * e - c * d) / np.where(ok, denom, 1.0), -d / safe_a)
+    s = hi(lo(s, 0.0), 1.0)
+    ok |= (a == 0.0) | (c == 0.0)
+    t = (b * s + e) / safe_c
+    t_clamped = hi(lo(t, 0.0), 1.0)
+    s = np.where(t == t_clamped, s, hi(lo((b * t_clamped - d) / safe_a, 0.0), 1.0))
+    r = w + s[..., None] * u - t_clamped[..., None] * v
+    out = np.sqrt(add(mul(r, r), -1))
+    if not ok.all():
+        bad = ~ok
+        out[bad] = _five_candidates(u[bad], v[bad], w[bad], a[bad], b[bad], c[bad], d[bad], e[bad])
+    return out
+
+
+def _five_candidates(u, v, w, a, b, c, d, e) -> np.ndarray:
+    """Segment-segment distances from the five candidates of :func:`segment_segment` (the
+    clamped perpendicular and the best point against each end), ranked by the quadratic
+    form of the squared distance; robust for nearly parallel and degenerate pairs."""
+    lo, hi = np.maximum, np.minimum
     denom = a * c - b * b
     ok = denom > 0.0
     safe_a = np.where(a > 0.0, a, 1.0)
@@ -113,7 +139,7 @@ def segment_segment_distance(
     rows = np.arange(a.size).reshape(a.shape)
     s, t = s[best, rows], t[best, rows]
     r = w + s[..., None] * u - t[..., None] * v
-    return np.sqrt(add(mul(r, r), -1))
+    return np.sqrt(np.add.reduce(r * r, -1))
 
 
 def segment_box(p0: np.ndarray, p1: np.ndarray, half: np.ndarray, signed: bool = True):
