@@ -47,7 +47,7 @@ GRAZE_TOL = 1e-9
 clear on the samples alone; the clearance inside then dips at most R·GRAZE_TOL/2 below them."""
 
 INITIAL_SAMPLES = 24
-SPLIT = 6
+SPLIT = 4
 GRADED = 8
 """Samples on each side of an estimated free/forbidden transition, spaced geometrically from
 ``CROSSING_STEP`` out to the interval's ends."""
@@ -1161,9 +1161,11 @@ def _certify(
         for fa, aa, bb, vaa, vbb, inner in groups:
             new = news[start : start + inner.size].reshape(inner.shape)
             start += inner.size
-            knots = np.column_stack([aa, inner, bb])
-            vals = np.column_stack([vaa, new, vbb])
             pieces = inner.shape[1] + 1
+            knots = np.empty((aa.size, pieces + 1))  # column_stack costs more at this size
+            knots[:, 0], knots[:, 1:-1], knots[:, -1] = aa, inner, bb
+            vals = np.empty_like(knots)
+            vals[:, 0], vals[:, 1:-1], vals[:, -1] = vaa, new, vbb
             parts.append(
                 (
                     np.repeat(fa, pieces),
