@@ -184,12 +184,17 @@ def _from_alpha(
         report = f"waypoint {k}: {res.reason[k]}"
         failed = _failure(arm, P, t, Status.UNREACHABLE, report, timings, cfg, setup.feasibility)
         return _labelled(method, arm, setup, failed)
+    return _checked(method, arm, setup, _commanded(arm, res.q), alpha, timings, stage)
+
+
+def _checked(method, arm, setup, q, alpha, timings, stage) -> Resolution:
+    """The shared exact check of joint values q (N, 7) at α, labelled with the method."""
     result = measure(
         arm,
-        P,
-        t,
-        _commanded(arm, res.q),
-        cfg,
+        setup.poses,
+        setup.times,
+        q,
+        setup.config,
         alpha,
         setup.scene,
         setup.options,
@@ -388,22 +393,7 @@ def pseudo_inverse(
     setup = _use_setup(arm, P, t, cfg, scene, options, setup)
     stage = time.perf_counter()
     alpha = _near_targets(arm_angles(arm, P, Q, setup.e1), setup)
-    res = measure(
-        arm,
-        P,
-        t,
-        Q,
-        cfg,
-        alpha,
-        setup.scene,
-        setup.options,
-        setup.feasibility,
-        setup.cost,
-        0,
-        timings,
-    )
-    timings["check"] = time.perf_counter() - stage
-    return _labelled("pseudo-inverse", arm, setup, res)
+    return _checked("pseudo-inverse", arm, setup, Q, alpha, timings, stage)
 
 
 # ---------------------------------------------------------------- grid dynamic programming
