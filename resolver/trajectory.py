@@ -880,6 +880,12 @@ def _failure(arm, P, t, status, report, timings, cfg=None, feasibility=None) -> 
     )
 
 
+def _degrees_within_tolerance(angle: float) -> float:
+    """An angle in degrees for a report, where a joint sitting on its limit to within the
+    check's tolerance reads 0 rather than −0.000."""
+    return 0.0 if -CHECK_TOL <= angle <= 0.0 else math.degrees(angle)
+
+
 def _report(arm, cfg, t, alpha, q, margin, clearance, violations, status, cost, iterations) -> str:
     qd = np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]
     peak = (qd / arm.velocity).max(axis=0)
@@ -890,7 +896,7 @@ def _report(arm, cfg, t, alpha, q, margin, clearance, violations, status, cost, 
         f"{t[-1] - t[0]:.3f} s",
         f"  α from {math.degrees(alpha.min()):.2f}° to {math.degrees(alpha.max()):.2f}°, "
         f"smoothness cost {cost:.6g}, {iterations} SQP iterations",
-        f"  joint margin ≥ {math.degrees(margin.min()):.3f}° (joint {tightest})",
+        f"  joint margin ≥ {_degrees_within_tolerance(margin.min()):.3f}° (joint {tightest})",
         "  peak |q̇| / limit per joint: " + " ".join(f"{p:.2f}" for p in peak),
     ]
     if np.isfinite(clearance).any():
