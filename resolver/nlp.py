@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 import time
 from collections import OrderedDict
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -56,6 +57,8 @@ CACHE_SIZE = 8
 CANDIDATES = 5
 """Point-pair candidates per link-capsule distance (see :func:`_segment_segment_candidates`)."""
 STATUSES = ("converged", "rejected", "max_iterations", "infeasible", "solver_error")
+NEIGHBOUR_ARC = 0.1
+"""rad: obstacles whose forbidden arcs come this close to the corridor get exact constraints."""
 
 # Rows of the per-waypoint data matrix (rows × N).
 _TAN = 0  # 4 joints × (numerator, denominator) × (sin, cos, 1), turned by the reference
@@ -190,7 +193,12 @@ def clear_cache() -> None:
 
 
 def clearance_slots(
-    arm: Arm, poses: np.ndarray, e1: np.ndarray, scene: Scene | None, margin: float
+    arm: Arm,
+    poses: np.ndarray,
+    e1: np.ndarray,
+    scene: Scene | None,
+    margin: float,
+    relevant: Mapping[str, np.ndarray] | None = None,
 ) -> ClearanceSlots:
     """The sphere and capsule obstacles of ``scene`` near each waypoint's moving links.
 
@@ -203,6 +211,9 @@ def clearance_slots(
         poses: (N, 4, 4) TCP poses, base frame, m.
         e1: (N, 3) the transported reference of α.
         margin: clearance to keep, m.
+        relevant: optional per obstacle name an (N,) mask of the waypoints where its
+            constraints are wanted (see :func:`corridor_neighbours`); obstacles not named get
+            none. Without it, every near waypoint gets them.
     """
     from .circle import flange_arrays
     from .kinematics import ARRAY_OPS, circle_geometry
@@ -229,6 +240,8 @@ def clearance_slots(
             continue
         centre, bound = o.bounding_sphere()
         near = np.linalg.norm(centre - M, axis=1) - bound - rho - links.max() < margin + 1e-3
+        if relevant is not None:
+            near &= relevant.get(o.name, np.zeros(N, dtype=bool))
         if not near.any():
             continue
         names.append(o.name)
@@ -256,6 +269,28 @@ def clearance_slots(
     capsules, capsule_bounds = pad(kinds["capsule"], (2, 3))
     capsules = _separate_padding_ends(capsules)
     return ClearanceSlots(geometry, spheres, sphere_bounds, capsules, capsule_bounds, tuple(names))
+
+
+def corridor_neighbours(
+    feasibility, lo: np.ndarray, hi: np.ndarray, within: float = NEIGHBOUR_ARC
+) -> dict[str, np.ndarray]:
+    """Per obstacle name, the waypoints where its forbidden arcs come within ``within`` rad
+    of the corridor [lo_k, hi_k] (transported α).
+
+    The corridor lies inside every obstacle's certified free arcs, so inside the variable
+    bounds no obstacle constraint can bind; only the obstacles that shape the corridor's
+    edges are worth stating exactly, and leaving out the rest keeps the solver small (each
+    constraint slot at every waypoint costs seconds of building at N = 1,000).
+    """
+    out: dict[str, np.ndarray] = {}
+    N = len(feasibility.waypoints)
+    for k, waypoint in enumerate(feasibility.waypoints):
+        for name, forbidden in waypoint.forbidden_by.items():
+            if name.startswith("joint ") or forbidden.is_empty:
+                continue
+            if min(forbidden.distance(lo[k]), forbidden.distance(hi[k])) <= within:
+                out.setdefault(name, np.zeros(N, dtype=bool))[k] = True
+    return out
 
 
 def _separate_padding_ends(capsules: np.ndarray) -> np.ndarray:

@@ -717,12 +717,13 @@ def _resolve_config(
     nlp_note = ""
     if solver == "casadi" and result.status != "infeasible":
         # IPOPT on the exact closed form, warm-started from the SQP's α (resolver.nlp).
-        from .nlp import clearance_slots, refine
+        from .nlp import clearance_slots, corridor_neighbours, refine
 
         stage = time.perf_counter()
         slots = None
         if scene is not None and len(scene):
-            slots = clearance_slots(arm, P, e1, scene, options.obstacle_margin)
+            near_edges = corridor_neighbours(feasibility, lo, hi)
+            slots = clearance_slots(arm, P, e1, scene, options.obstacle_margin, near_edges)
         nlp = refine(
             functions, cost, lo, hi, alpha, arm.velocity, arm.acceleration, arm.lower,
             arm.upper, options.joint_margin, slots,

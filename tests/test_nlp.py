@@ -19,6 +19,7 @@ from trajectory_helpers import (
 
 import resolver as rs
 from resolver import nlp
+from resolver import trajectory as tj
 from resolver.bench import line_path
 from resolver.circle import circle_axes
 from resolver.limits import path_functions
@@ -205,3 +206,33 @@ def test_a_casadi_exception_becomes_a_solver_error(monkeypatch):
     assert "RuntimeError" in seen["result"].return_status
     check_trajectory(IIWA, res, poses, t)
     assert "IPOPT: solver_error" in res.report
+
+
+def test_obstacles_that_shape_the_corridor_get_exact_constraints_and_the_rest_none():
+    """corridor_neighbours marks (obstacle, waypoint) where the obstacle's forbidden arcs come
+    within NEIGHBOUR_ARC of the corridor, checked here by sampling the forbidden sets; only
+    those obstacles get slots, and the casadi result still passes the independent check."""
+    poses, t = line_path(IIWA, 40, 4.0)
+    scene = rs.Scene([s.to_resolver() for s in SOLIDS])
+    res = rs.resolve(IIWA, poses, t, scene=scene, config=0)
+    assert res.ok
+    feasibility = res.feasibility
+    corridor = tj.find_corridor(feasibility, tj._max_alpha_steps(IIWA, poses, t), None)
+    lo, hi = corridor.lo, corridor.hi
+    marked = nlp.corridor_neighbours(feasibility, lo, hi)
+    assert marked and all(mask.any() for mask in marked.values())
+    offsets = np.linspace(-nlp.NEIGHBOUR_ARC, nlp.NEIGHBOUR_ARC, 401)
+    for k, waypoint in enumerate(feasibility.waypoints):
+        for name in ("lamp", "ball", "pole", "post"):
+            forbidden = waypoint.forbidden_by.get(name)
+            probes = np.concatenate([lo[k] + offsets, hi[k] + offsets])
+            touches = forbidden is not None and bool(forbidden.contains(probes).any())
+            got = bool(marked.get(name, np.zeros(len(poses), bool))[k])
+            # Sampling at 5e-4 rad can miss a touch the exact distance sees, never the reverse.
+            assert got or not touches, (k, name)
+    e1 = feasibility.e1
+    slots = nlp.clearance_slots(IIWA, poses, e1, scene, 0.02, marked)
+    assert set(slots.names) <= set(marked)
+    fine = rs.resolve(IIWA, poses, t, scene=scene, config=0, solver="casadi")
+    check_trajectory(IIWA, fine, poses, t, SOLIDS, 0.02)
+    assert fine.cost <= res.cost * (1.0 + 1e-9)
