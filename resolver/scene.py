@@ -529,14 +529,8 @@ class Scene:
         Raises:
             Unreachable: a pose is out of reach (naming its index).
         """
-        from .errors import Unreachable
-
         margin = _margin(margin)
-        P = as_pose_array(poses, "poses")
-        try:
-            return _PathArcs(self, arm, P, margin).run()
-        except Unreachable as exc:
-            raise Unreachable(f"poses[{getattr(exc, 'index', '?')}]: {exc}") from None
+        return _PathArcs(self, arm, as_pose_array(poses, "poses"), margin).run()
 
     def clearance_along(self, arm: Arm, q: np.ndarray) -> np.ndarray:
         """Signed minimum clearance (m) of all the arm's capsules at each of N joint vectors
@@ -604,10 +598,9 @@ class _PathArcs:
         if bad.any():
             k = int(np.flatnonzero(bad)[0])
             try:
-                arm.circle(poses[k])  # raises with the single-pose message
+                arm.circle(poses[k])  # the single-pose message says how far out of reach
             except Unreachable as exc:
-                exc.index = k
-                raise
+                raise Unreachable(f"poses[{k}]: {exc}") from None
         e1, e2 = reference_basis(ARRAY_OPS, n, arm._reference, arm._fallback)
         self.axis = np.stack(n, -1)
         self.e1, self.e2 = np.stack(e1, -1), np.stack(e2, -1)

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
+from conftest import wrap
 from trajectory_helpers import (
     TOL,
     Solid,
@@ -26,6 +28,7 @@ from resolver.limits import path_functions
 from resolver.qp import CostWeights, PathCost
 
 IIWA = rs.Arm.iiwa14()
+TAU = 2.0 * math.pi
 SOLIDS = [
     Solid("sphere", "lamp", radius=0.08, p0=(0.15, 0.0, 0.93)),
     Solid("sphere", "ball", radius=0.06, p0=(0.0, 0.35, 0.75)),
@@ -209,8 +212,8 @@ def test_a_casadi_exception_becomes_a_solver_error(monkeypatch):
 
 
 def test_obstacles_that_shape_the_corridor_get_exact_constraints_and_the_rest_none():
-    """corridor_neighbours marks (obstacle, waypoint) where the obstacle's forbidden arcs come
-    within NEIGHBOUR_ARC of the corridor, checked here by sampling the forbidden sets; only
+    """corridor_neighbours marks exactly the (obstacle, waypoint) pairs whose forbidden arcs
+    come within NEIGHBOUR_ARC of the corridor, checked here from the arcs' end points; only
     those obstacles get slots, and the casadi result still passes the independent check."""
     poses, t = line_path(IIWA, 40, 4.0)
     scene = rs.Scene([s.to_resolver() for s in SOLIDS])
@@ -221,15 +224,23 @@ def test_obstacles_that_shape_the_corridor_get_exact_constraints_and_the_rest_no
     lo, hi = corridor.lo, corridor.hi
     marked = nlp.corridor_neighbours(feasibility, lo, hi)
     assert marked and all(mask.any() for mask in marked.values())
-    offsets = np.linspace(-nlp.NEIGHBOUR_ARC, nlp.NEIGHBOUR_ARC, 401)
+
+    def gap(arcs: rs.ArcSet, angle: float) -> float:
+        # Circular distance from angle to the arcs, from their end points.
+        best = math.inf
+        for a, b in arcs.arcs:
+            if (angle - a) % TAU <= (b - a) % TAU:
+                return 0.0
+            best = min(best, abs(wrap(angle - a)), abs(wrap(angle - b)))
+        return best
+
     for k, waypoint in enumerate(feasibility.waypoints):
         for name in ("lamp", "ball", "pole", "post"):
             forbidden = waypoint.forbidden_by.get(name)
-            probes = np.concatenate([lo[k] + offsets, hi[k] + offsets])
-            touches = forbidden is not None and bool(forbidden.contains(probes).any())
+            near = forbidden is not None and min(gap(forbidden, lo[k]), gap(forbidden, hi[k]))
+            expected = bool(near is not False and near <= nlp.NEIGHBOUR_ARC)
             got = bool(marked.get(name, np.zeros(len(poses), bool))[k])
-            # Sampling at 5e-4 rad can miss a touch the exact distance sees, never the reverse.
-            assert got or not touches, (k, name)
+            assert got == expected, (k, name, near)
     e1 = feasibility.e1
     slots = nlp.clearance_slots(IIWA, poses, e1, scene, 0.02, marked)
     assert set(slots.names) <= set(marked)

@@ -121,6 +121,14 @@ def _check_witness(ref, spec, alpha, c: rs.Clearance, expected: dict[str, float]
         assert excess.max() <= 1e-9 and excess.max() >= -1e-9  # on the boundary
 
 
+def _check_scalar_query(scene, arm, T, ref, spec, alpha):
+    """The scalar clearance at one α equals the nearest link's closed form, with its witness."""
+    c = scene.clearance(arm, T, alpha)
+    per_link = {k: float(v[0]) for k, v in ref.link_clearances(spec, [alpha]).items()}
+    assert abs(float(c) - min(per_link.values())) <= TOL
+    _check_witness(ref, spec, alpha, c, per_link)
+
+
 @pytest.mark.parametrize("kind", ["sphere", "capsule"])
 def test_clearance_matches_closed_forms(kind):
     """scene.clearances and scene.clearance against the reference over all capsules (base,
@@ -138,12 +146,7 @@ def test_clearance_matches_closed_forms(kind):
         moving = ref.moving(alphas)
         axis = np.minimum(*(ref_axis_distance(spec, p0, p1) for _, p0, p1, _ in moving))
         deep += int((axis < 0.0).sum())
-        # The scalar query with its witness, at the placement's first near α.
-        alpha = float(alphas[6])
-        c = scene.clearance(arm, T, alpha)
-        per_link = {k: float(v[0]) for k, v in ref.link_clearances(spec, [alpha]).items()}
-        assert abs(float(c) - min(per_link.values())) <= TOL
-        _check_witness(ref, spec, alpha, c, per_link)
+        _check_scalar_query(scene, arm, T, ref, spec, float(alphas[6]))
     assert worst <= TOL, f"max |clearance − closed form| = {worst:.3g} m"
     assert samples >= 3800
     assert penetrating >= 400, penetrating
@@ -168,11 +171,7 @@ def test_clearance_matches_closed_forms_for_boxes():
         worst = max(worst, float(np.abs(d - expected).max()))
         samples += alphas.size
         penetrating += int((expected < 0.0).sum())
-        alpha = float(alphas[6])
-        c = scene.clearance(arm, T, alpha)
-        per_link = {k: float(v[0]) for k, v in ref.link_clearances(spec, [alpha]).items()}
-        assert abs(float(c) - min(per_link.values())) <= TOL
-        _check_witness(ref, spec, alpha, c, per_link)
+        _check_scalar_query(scene, arm, T, ref, spec, float(alphas[6]))
     assert worst <= TOL, f"max |clearance − closed form| = {worst:.3g} m"
     assert samples >= 2500
     assert penetrating >= 300, penetrating
@@ -258,18 +257,7 @@ def test_clearance_along_matches_closed_forms(name):
             tool=arm.collision.tool,
             self_collision=flag,
         )
-        a = rs.Arm(
-            d_bs=arm.d_bs,
-            d_se=arm.d_se,
-            d_ew=arm.d_ew,
-            d_wf=arm.d_wf,
-            signs=arm.signs,
-            lower=arm.lower,
-            upper=arm.upper,
-            velocity=arm.velocity,
-            tool=arm.tool,
-            collision=model,
-        )
+        a = dataclasses.replace(arm, collision=model)
         for _ in range(8):
             Q = rng.uniform(a.lower, a.upper, (64, 7))
             ref = RefArm(a, a.fk(Q[0]))

@@ -13,6 +13,7 @@ from trajectory_helpers import (
     alpha_of_q,
     box,
     clearance,
+    narrow_wrist_arm,
     shoulder_wrist,
     transported_references,
     wrist_bend,
@@ -24,22 +25,6 @@ from resolver.bench import line_path
 
 TAU = 2.0 * math.pi
 IIWA = rs.Arm.iiwa14()
-
-
-def narrow_wrist_arm() -> rs.Arm:
-    """|q6| ≤ 30°, everything else free."""
-    limits = np.array([TAU, TAU, TAU, TAU, TAU, math.radians(30), TAU])
-    return rs.Arm(
-        d_bs=IIWA.d_bs,
-        d_se=IIWA.d_se,
-        d_ew=IIWA.d_ew,
-        d_wf=IIWA.d_wf,
-        signs=IIWA.signs,
-        lower=-limits,
-        upper=limits,
-        velocity=IIWA.velocity,
-        name="narrow wrist",
-    )
 
 
 def widest_middle(arcs: rs.ArcSet) -> float:

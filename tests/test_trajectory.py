@@ -24,7 +24,9 @@ from trajectory_helpers import (
     dp_optimum,
     elbow_on_circle,
     highest_elbow_alpha,
+    iiwa_with_limits,
     link_segments,
+    narrow_wrist_arm,
     nearest_in_arcs,
     shoulder_wrist,
     wrist_bend,
@@ -41,32 +43,11 @@ TAU = 2.0 * math.pi
 IIWA = rs.Arm.iiwa14()
 
 
-def _arm(name: str, lower, upper) -> rs.Arm:
-    """The iiwa 14 geometry and speeds with other joint limits."""
-    return rs.Arm(
-        d_bs=IIWA.d_bs,
-        d_se=IIWA.d_se,
-        d_ew=IIWA.d_ew,
-        d_wf=IIWA.d_wf,
-        signs=IIWA.signs,
-        lower=lower,
-        upper=upper,
-        velocity=IIWA.velocity,
-        name=name,
-    )
-
-
 def fig8_arm() -> rs.Arm:
     """|q6| ≤ 90° as in the seed; q2, q4 as the iiwa; joints 1, 3, 5, 7 turn freely, so the
     wrist limit is the only one that cuts the circle."""
     limits = np.array([TAU, math.radians(120), TAU, math.radians(120), TAU, math.pi / 2, TAU])
-    return _arm("fig8", -limits, limits)
-
-
-def narrow_wrist_arm() -> rs.Arm:
-    """|q6| ≤ 30°, everything else free: one narrow feasible arc per pose."""
-    limits = np.array([TAU, TAU, TAU, TAU, TAU, math.radians(30), TAU])
-    return _arm("narrow wrist", -limits, limits)
+    return iiwa_with_limits("fig8", -limits, limits)
 
 
 def uneven_times(N: int, duration: float, seed: int) -> np.ndarray:
@@ -130,7 +111,7 @@ def test_the_exact_check_itself_catches_broken_trajectories():
     broken("clearance", solids=[probe])  # 0 m from the upper arm's capsule, margin 0.02 m
     upper = IIWA.upper.copy()
     upper[0] = res.q[:, 0].max() - 1e-3
-    limits = _arm("tight", IIWA.lower, upper)
+    limits = iiwa_with_limits("tight", IIWA.lower, upper)
     with pytest.raises(AssertionError, match="position limits"):
         check_trajectory(limits, res, poses, t)
 
@@ -714,7 +695,7 @@ def test_fig8_with_iiwa_limits_is_solved_when_a_solution_exists():
     from resolver.ik import ik_batch
 
     limits = np.radians([170.0, 120.0, 170.0, 120.0, 170.0, 90.0, 175.0])
-    arm = _arm("iiwa, |q6| ≤ 90°", -limits, limits)
+    arm = iiwa_with_limits("iiwa, |q6| ≤ 90°", -limits, limits)
     s = np.linspace(0.0, 1.0, 60)
     poses = np.repeat(np.eye(4)[None], 60, axis=0)
     for k, f in enumerate(s):

@@ -19,6 +19,30 @@ from conftest import poe_fk, poe_points, reference_circle, wrap
 
 import resolver as rs
 
+_IIWA = rs.Arm.iiwa14()
+
+
+def iiwa_with_limits(name: str, lower, upper) -> rs.Arm:
+    """The iiwa 14 geometry and speeds with other joint limits (rad), default collision model."""
+    return rs.Arm(
+        d_bs=_IIWA.d_bs,
+        d_se=_IIWA.d_se,
+        d_ew=_IIWA.d_ew,
+        d_wf=_IIWA.d_wf,
+        signs=_IIWA.signs,
+        lower=lower,
+        upper=upper,
+        velocity=_IIWA.velocity,
+        name=name,
+    )
+
+
+def narrow_wrist_arm() -> rs.Arm:
+    """|q6| ≤ 30°, everything else free: one narrow feasible arc per pose."""
+    limits = np.array([2 * math.pi] * 5 + [math.radians(30), 2 * math.pi])
+    return iiwa_with_limits("narrow wrist", -limits, limits)
+
+
 TOL = 1e-9
 """Tolerance of every exact check (m, rad, rad/s)."""
 
