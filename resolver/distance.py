@@ -142,10 +142,10 @@ def _five_candidates(u, v, w, a, b, c, d, e) -> np.ndarray:
     return np.sqrt(np.add.reduce(r * r, -1))
 
 
-def segment_box(p0: np.ndarray, p1: np.ndarray, half: np.ndarray, signed: bool = True):
+def segment_box(p0: np.ndarray, p1: np.ndarray, half: np.ndarray):
     """Signed distance from K segments to the box |x_i| ≤ half_i (box frame); half is (3,) or
-    one box per segment (K, 3). With ``signed=False`` a segment meeting the box gets 0, an
-    upper bound of its signed distance that is much cheaper than the depth.
+    one box per segment (K, 3). :func:`segment_box_distance` is the distance-only form that
+    gives 0, not minus the depth, to segments meeting the box.
 
     Outside, the squared distance along the segment, f(t), is a convex piecewise quadratic whose
     pieces change where a coordinate crosses a face plane, so f' is piecewise linear and
@@ -191,7 +191,7 @@ def segment_box(p0: np.ndarray, p1: np.ndarray, half: np.ndarray, signed: bool =
     t_out = np.minimum(leave.min(axis=1), 1.0)
     inside = t_in <= t_out
     dist = np.where(inside, 0.0, dist)
-    if signed and inside.any():
+    if inside.any():
         depth, seg_pt, box_pt = _box_penetration(p0[inside], d[inside], half[inside])
         dist[inside] = -depth
         on_segment[inside] = seg_pt
@@ -201,7 +201,8 @@ def segment_box(p0: np.ndarray, p1: np.ndarray, half: np.ndarray, signed: bool =
 
 def segment_box_distance(p0: np.ndarray, p1: np.ndarray, half: np.ndarray) -> np.ndarray:
     """Distances only from K segments to boxes (box frame, half sizes (K, 3)), 0 for segments
-    that meet the box: :func:`segment_box` with ``signed=False``, lean for hot paths."""
+    that meet the box (an upper bound of their signed distance, much cheaper than the depth):
+    lean, for hot paths."""
     d = p1 - p0
     K = p0.shape[0]
     knots = np.empty((K, 7))

@@ -171,10 +171,9 @@ def test_segment_box_separated_matches_convex_line_search():
     p0, p1, half = p0[~meets], p1[~meets], half[~meets]
     assert len(p0) >= 2000
     ref, _ = line_minimum(lambda x: point_box(x, half[:, None, :] if x.ndim == 3 else half), p0, p1)
-    for signed in (True, False):
-        d, on_seg, on_box = dist.segment_box(p0, p1, half, signed=signed)
-        err = np.abs(d - ref)
-        assert err.max() <= TOL, f"max error {err.max():.3g} m (signed={signed})"
+    d, on_seg, on_box = dist.segment_box(p0, p1, half)
+    err = np.abs(d - ref)
+    assert err.max() <= TOL, f"max error {err.max():.3g} m"
     lean = dist.segment_box_distance(p0, p1, half)
     assert np.abs(lean - ref).max() <= TOL, f"max error {np.abs(lean - ref).max():.3g} m (lean)"
     # Witnesses: on the segment, on the box, |d| apart, and on_box is on_seg's nearest box point.
@@ -230,8 +229,7 @@ def test_segment_box_penetration_matches_separating_axes():
     assert np.abs(norm(on_seg - on_box) - depth).max() <= 1e-12
     # The segment-side witness is a point of the segment.
     assert ref_point_segment(p0, p1, on_seg)[0].max() <= 1e-12
-    # signed=False and the distance-only form: 0 for every segment meeting the box.
-    assert np.abs(dist.segment_box(p0, p1, half, signed=False)[0]).max() <= 1e-15
+    # The distance-only form: 0 for every segment meeting the box.
     assert np.abs(dist.segment_box_distance(p0, p1, half)).max() <= 1e-15
 
 
