@@ -14,6 +14,7 @@ from .config import Config
 from .errors import Infeasible, InvalidInput, ResolverError, Unreachable
 from .ik import IKBatch, IKStatus
 from .limits import JointArcs, JointFunctions, seed_wrist_forbidden_arc
+from .nlp import NLPOptions
 from .pose import pose_from_quaternion
 from .problem import Problem, ProblemError, load_problem, parse_problem
 from .scene import (
@@ -52,6 +53,7 @@ __all__ = [
     "JointArcs",
     "JointFunctions",
     "Mesh",
+    "NLPOptions",
     "Obstacle",
     "ObstacleArcs",
     "Plane",

@@ -61,6 +61,8 @@ class CompareRow:
         seconds: wall-clock time, s.
         cost: the objective of ``resolve`` (PathCost) at the result.
         cost_ratio, time_ratio: cost and time over those of the grid DP.
+        first_seconds: wall-clock time of the untimed warm-up call, s; for CasADi it includes
+            building the solver, which that call starts from an empty cache.
         note: why a method was skipped or failed, or its status detail.
     """
 
@@ -79,32 +81,41 @@ class CompareRow:
     cost: float
     cost_ratio: float = math.nan
     time_ratio: float = math.nan
+    first_seconds: float = math.nan
     note: str = ""
 
 
 DP_METHOD = "DP-360"
 
 
-def _timed(fn: Callable[[], Resolution], repeats: int) -> tuple[Resolution, float]:
-    """The last result of ``repeats`` calls and their median wall-clock time, s, after one
-    untimed warm-up call (imports, caches and CasADi's solver build are not timed; the
-    README states the cold-start costs on their own)."""
+def _timed(fn: Callable[[], Resolution], repeats: int) -> tuple[Resolution, float, float]:
+    """The last result of ``repeats`` calls, their median wall-clock time and the time of the
+    warm-up call before them, s (imports, caches and CasADi's solver build fall in the
+    warm-up, which is reported on its own)."""
+    started = time.perf_counter()
     result = fn()
+    first = time.perf_counter() - started
     times = []
     for _ in range(repeats):
         started = time.perf_counter()
         result = fn()
         times.append(time.perf_counter() - started)
-    return result, float(np.median(times))
+    return result, float(np.median(times)), first
 
 
 def _row(
-    case: Case, method: str, res: Resolution, seconds: float, setup: ProblemSetup, note: str = ""
+    case: Case,
+    method: str,
+    res: Resolution,
+    seconds: float,
+    first: float,
+    setup: ProblemSetup,
+    note: str = "",
 ) -> CompareRow:
     q, t, arm = res.q, res.t, case.arm
     nan = math.nan
     if not np.isfinite(q).all():
-        first = res.report.split("\n")[1] if "\n" in res.report else res.report
+        headline = res.report.split("\n")[1] if "\n" in res.report else res.report
         return CompareRow(
             case.name,
             method,
@@ -119,7 +130,8 @@ def _row(
             peak_speed=nan,
             seconds=seconds,
             cost=nan,
-            note=note or first.strip(),
+            first_seconds=first,
+            note=note or headline.strip(),
         )
     over = np.maximum(arm.lower - q, q - arm.upper).max(axis=1)
     speed = np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]
@@ -141,6 +153,7 @@ def _row(
         peak_speed=float((speed / arm.velocity).max()),
         seconds=seconds,
         cost=setup.cost.value(q, res.alpha),
+        first_seconds=first,
         note=note,
     )
 
@@ -156,22 +169,23 @@ def compare_case(case: Case, *, bins: int = 360, repeats: int = 1) -> tuple[list
     Returns:
         The rows, in the order of the table, and a note ('' or why methods were skipped).
     """
-    from . import trajectory
+    from . import nlp, trajectory
 
     repeats = max(1, int(repeats))
     arm, P, t, scene, options = case.arm, case.poses, case.times, case.scene, case.options
-    rows: list[tuple[str, Resolution, float, str]] = []
+    rows: list[tuple[str, Resolution, float, float, str]] = []
 
     def run_resolve(solver: str) -> Resolution:
         return resolve(arm, P, t, scene=scene, config=case.config, solver=solver, options=options)
 
-    osqp, osqp_time = _timed(lambda: run_resolve("osqp"), repeats)
-    rows.append(("resolve osqp", osqp, osqp_time, ""))
+    osqp, *osqp_times = _timed(lambda: run_resolve("osqp"), repeats)
+    rows.append(("resolve osqp", osqp, *osqp_times, ""))
     notes = []
     if "casadi" in trajectory.SOLVERS:
         try:
-            casadi, casadi_time = _timed(lambda: run_resolve("casadi"), repeats)
-            rows.append(("resolve casadi", casadi, casadi_time, ""))
+            nlp.clear_cache()  # so the warm-up call pays for building the solver
+            casadi, *casadi_times = _timed(lambda: run_resolve("casadi"), repeats)
+            rows.append(("resolve casadi", casadi, *casadi_times, ""))
         except (ResolverError, ImportError, RuntimeError) as exc:
             notes.append(f"resolve casadi failed: {exc}")
     else:
@@ -179,7 +193,7 @@ def compare_case(case: Case, *, bins: int = 360, repeats: int = 1) -> tuple[list
     if osqp.config is None:
         notes.append(f"baselines skipped: resolve found no configuration ({osqp.status.value})")
         setup = setup_problem(arm, P, t, config=0, scene=scene, options=options)
-        return [_row(case, m, r, s, setup, n) for m, r, s, n in rows], "; ".join(notes)
+        return [_row(case, m, r, s, f, setup, n) for m, r, s, f, n in rows], "; ".join(notes)
     cfg = osqp.config
     shared = {"scene": scene, "options": options}
     setup = setup_problem(arm, P, t, config=cfg, **shared)
@@ -187,9 +201,9 @@ def compare_case(case: Case, *, bins: int = 360, repeats: int = 1) -> tuple[list
     def dp() -> Resolution:
         return grid_dp(arm, P, t, config=cfg, bins=bins, scene=scene, options=options)
 
-    dp_res, dp_time = _timed(dp, repeats)
+    dp_res, *dp_times = _timed(dp, repeats)
     dp_label = DP_METHOD if bins == 360 else f"DP-{bins}"
-    rows.append((dp_label, dp_res, dp_time, ""))
+    rows.append((dp_label, dp_res, *dp_times, ""))
     start = next((r.q[0] for r in (osqp, dp_res) if np.isfinite(r.q[0]).all()), None)
     if start is None:
         start = arm.ik(P[0], 0.0, cfg)  # transported α = fixed α at the first pose
@@ -200,7 +214,7 @@ def compare_case(case: Case, *, bins: int = 360, repeats: int = 1) -> tuple[list
     ]
     for method, fn in baselines:
         rows.append((method, *_timed(fn, repeats), ""))
-    out = [_row(case, m, r, s, setup, n) for m, r, s, n in rows]
+    out = [_row(case, m, r, s, f, setup, n) for m, r, s, f, n in rows]
     reference = next(r for r in out if r.method == dp_label)
     out = [_ratios(r, reference) for r in out]
     return out, "; ".join(notes)
@@ -268,6 +282,7 @@ COLUMNS = (
     ("Σ‖jerk‖²", 9),
     ("|q̇|/lim", 9),
     ("time s", 8),
+    ("first s", 8),
     ("cost", 9),
     ("cost/DP", 8),
     ("time/DP", 8),
@@ -278,7 +293,7 @@ def format_table(rows: Sequence[CompareRow]) -> str:
     """The rows as a plain-text table, one block per problem, each with the target's verdict.
 
     Position violations are given as waypoints (worst excess in degrees), velocity violations
-    as steps (worst excess in rad/s).
+    as steps (worst excess in rad/s); "first s" is the warm-up call's time.
     """
     header = " ".join(
         f"{name:>{width}}" if i else f"{name:<{width}}" for i, (name, width) in enumerate(COLUMNS)
@@ -305,6 +320,7 @@ def format_table(rows: Sequence[CompareRow]) -> str:
                 _number(r.jerk_sq, 9, ".3g"),
                 _number(r.peak_speed, 9, ".3f"),
                 _number(r.seconds, 8, ".3f"),
+                _number(r.first_seconds, 8, ".3f"),
                 _number(r.cost, 9, ".3g"),
                 _number(r.cost_ratio, 8, ".3g"),
                 _number(r.time_ratio, 8, ".3g"),
@@ -313,25 +329,38 @@ def format_table(rows: Sequence[CompareRow]) -> str:
             if r.note:
                 line += f"  {r.note}"
             lines.append(line)
-        lines.append(_verdict(block))
+        lines += _verdicts(block)
     return "\n".join(lines)
 
 
-def _verdict(block: Sequence[CompareRow]) -> str:
-    osqp = next((r for r in block if r.method == "resolve osqp"), None)
+def _verdicts(block: Sequence[CompareRow]) -> list[str]:
+    """The issue's targets for one problem: resolve with OSQP against the grid DP on cost,
+    violations and time (≤ 0.1×), and resolve with CasADi on time (≤ 1×, warm and on the
+    first call, which builds the solver)."""
+    found = {r.method: r for r in block}
+    osqp = found.get("resolve osqp")
     dp = next((r for r in block if r.method.startswith("DP-")), None)
     if osqp is None or dp is None or not math.isfinite(osqp.cost_ratio):
-        return "target: not assessed (resolve or the grid DP has no result)"
-    checks = {
-        f"cost ≤ {dp.method}": osqp.cost_ratio <= 1.0,
-        "no violations": osqp.ok,
-        f"time ≤ 0.1 × {dp.method}": osqp.time_ratio <= 0.1,
-    }
-    parts = [f"{name} {'meets' if met else 'MISSES'}" for name, met in checks.items()]
-    return (
-        f"target for resolve osqp: {', '.join(parts)} (cost ratio {osqp.cost_ratio:.3f}, "
-        f"time ratio {osqp.time_ratio:.3f})"
-    )
+        return ["target: not assessed (resolve or the grid DP has no result)"]
+
+    def verdict(met: bool) -> str:
+        return "meets" if met else "MISSES"
+
+    lines = [
+        f"target for resolve osqp: cost ≤ {dp.method} {verdict(osqp.cost_ratio <= 1.0)}, "
+        f"no violations {verdict(osqp.ok)}, time ≤ 0.1 × {dp.method} "
+        f"{verdict(osqp.time_ratio <= 0.1)} (cost ratio {osqp.cost_ratio:.3f}, time ratio "
+        f"{osqp.time_ratio:.3f})"
+    ]
+    casadi = found.get("resolve casadi")
+    if casadi is not None and math.isfinite(casadi.time_ratio):
+        first_ratio = casadi.first_seconds / dp.seconds
+        met = casadi.ok and casadi.time_ratio <= 1.0 and first_ratio <= 1.0
+        lines.append(
+            f"target for resolve casadi: passes and time ≤ 1 × {dp.method} {verdict(met)} "
+            f"(time ratio {casadi.time_ratio:.3f}, first call {first_ratio:.3f})"
+        )
+    return lines
 
 
 def run_compare(quick: bool = False) -> int:

@@ -25,8 +25,11 @@ self-collision rely on the corridor bounds alone.
 
 One ``nlpsol`` is built per problem structure (N, acceleration limits or not, obstacle slots per
 waypoint, IPOPT settings) and cached; everything else, the path included, is a parameter, so
-the same solver serves every path of that size. IPOPT's status is mapped onto a short status,
-and a converged result is re-checked in closed form before it replaces the warm start.
+the same solver serves every path of that size. The waypoint kernel is one small SX graph,
+mapped over the path in an MX graph, so its derivatives are formed once rather than once per
+waypoint (``NLPOptions.expand`` inlines everything instead). IPOPT's status is mapped onto a
+short status, and a converged result is re-checked in closed form before it replaces the warm
+start.
 """
 
 from __future__ import annotations
@@ -90,11 +93,17 @@ class NLPOptions:
             to 1 at the warm start).
         hessian: ``"exact"`` (second derivatives by algorithmic differentiation) or
             ``"limited-memory"`` (L-BFGS).
+        expand: inline the whole problem as one SX graph. IPOPT's iterations get about 20 %
+            faster, but building the solver takes 4 to 5 times longer (1.6 s instead of
+            0.35 s at N = 1,000 on a 2-core machine), so it pays only when one cached
+            solver serves many paths. By default the SX waypoint kernel is mapped in an MX
+            graph.
     """
 
     max_iterations: int = 100
     tolerance: float = 1e-7
     hessian: str = "exact"
+    expand: bool = False
 
     def __post_init__(self) -> None:
         if (
@@ -108,6 +117,8 @@ class NLPOptions:
         tol = self.tolerance
         if not isinstance(tol, (int, float)) or not math.isfinite(tol) or tol <= 0:
             raise InvalidInput(f"NLPOptions.tolerance: expected a positive number, got {tol!r}")
+        if not isinstance(self.expand, bool):
+            raise InvalidInput(f"NLPOptions.expand: expected True or False, got {self.expand!r}")
         if self.hessian not in ("exact", "limited-memory"):
             raise InvalidInput(
                 f"NLPOptions.hessian: expected 'exact' or 'limited-memory', got {self.hessian!r}"
@@ -385,16 +396,19 @@ def _waypoint_function(spheres: int, capsules: int):
 def _build(N: int, accel: bool, spheres: int, capsules: int, options: NLPOptions) -> _Compiled:
     """The nlpsol of one problem structure; all path data enter through the parameter p.
 
-    The waypoint kernel is mapped over the N waypoints; the finite differences, the objective
-    and the constraint vector are matrix expressions on its (7, N) output.
+    The SX waypoint kernel is mapped over the N waypoints inside an MX graph; the finite
+    differences, the objective and the constraint vector are matrix expressions on its (7, N)
+    output. Derivatives are then taken once on the kernel and mapped, which keeps the build
+    short; ``options.expand`` inlines the whole problem as one SX graph instead, for faster
+    IPOPT iterations at several times the build cost.
     """
     import casadi as ca
 
-    x = ca.SX.sym("alpha", N)
-    D = ca.SX.sym("data", _ROWS + 3 * spheres + 6 * capsules, N)
-    inv_dt = ca.SX.sym("inv_dt", 1, N - 1)
-    cm, c0, cp = (ca.SX.sym(name, 1, N - 2) for name in ("cm", "c0", "cp"))
-    G = ca.SX.sym("globals", _GLOBALS)
+    x = ca.MX.sym("alpha", N)
+    D = ca.MX.sym("data", _ROWS + 3 * spheres + 6 * capsules, N)
+    inv_dt = ca.MX.sym("inv_dt", 1, N - 1)
+    cm, c0, cp = (ca.MX.sym(name, 1, N - 2) for name in ("cm", "c0", "cp"))
+    G = ca.MX.sym("globals", _GLOBALS)
     alpha = x.T
     Q, sq = _waypoint_function(spheres, capsules).map(N)(alpha, D, ca.repmat(G[7:9], 1, N))
 
@@ -419,7 +433,7 @@ def _build(N: int, accel: bool, spheres: int, capsules: int, options: NLPOptions
         g.append(ca.vec(sq))
     p = ca.vertcat(ca.vec(D), inv_dt.T, cm.T, c0.T, cp.T, G)
     settings = {
-        "expand": True,
+        "expand": options.expand,
         "print_time": False,
         "error_on_fail": False,
         "ipopt.print_level": 0,

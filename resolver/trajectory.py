@@ -31,6 +31,7 @@ from .circle import circle_axes, transport_reference
 from .config import Config, as_config
 from .errors import Infeasible, InvalidInput, Unreachable
 from .limits import joint_arcs, path_functions
+from .nlp import NLPOptions
 from .pose import as_pose_array
 from .qp import CostWeights, PathCost, smooth, unwrap_q
 
@@ -86,6 +87,7 @@ class ResolveOptions:
         tolerance: SQP step tolerance, rad.
         max_iterations: SQP iteration cap.
         qp_eps: OSQP's absolute and relative tolerance.
+        nlp: IPOPT's settings for ``solver="casadi"`` (:class:`resolver.nlp.NLPOptions`).
     """
 
     joint_margin: float = 0.0
@@ -98,6 +100,7 @@ class ResolveOptions:
     tolerance: float = 1e-7
     max_iterations: int = 30
     qp_eps: float = 1e-7
+    nlp: NLPOptions = field(default_factory=NLPOptions)
 
     def __post_init__(self) -> None:
         for name in (
@@ -139,6 +142,10 @@ class ResolveOptions:
                 raise InvalidInput(
                     f"ResolveOptions.{name}: expected a positive number, got {value!r}"
                 )
+        if not isinstance(self.nlp, NLPOptions):
+            raise InvalidInput(
+                f"ResolveOptions.nlp: expected an NLPOptions, got {type(self.nlp).__name__}"
+            )
 
     def cost_weights(self, times: np.ndarray) -> CostWeights:
         """The weights of the smoothing objective for waypoint times (N,) in s.
@@ -726,7 +733,7 @@ def _resolve_config(
             slots = clearance_slots(arm, P, e1, scene, options.obstacle_margin, near_edges)
         nlp = refine(
             functions, cost, lo, hi, alpha, arm.velocity, arm.acceleration, arm.lower,
-            arm.upper, options.joint_margin, slots,
+            arm.upper, options.joint_margin, slots, options=options.nlp,
         )  # fmt: skip
         timings["nlp"] = timings.get("nlp", 0.0) + time.perf_counter() - stage
         if nlp.status == "converged":
@@ -896,7 +903,8 @@ def _report(arm, cfg, t, alpha, q, margin, clearance, violations, status, cost, 
         f"resolve: {status.value} — {arm.name}, {cfg}, {len(t)} waypoints over "
         f"{t[-1] - t[0]:.3f} s",
         f"  α from {math.degrees(alpha.min()):.2f}° to {math.degrees(alpha.max()):.2f}°, "
-        f"smoothness cost {cost:.6g}, {iterations} SQP iterations",
+        f"smoothness cost {cost:.6g}" + (f", {iterations} SQP iterations" if iterations else ""),
+        # Baselines and imported trajectories come without SQP iterations.
         f"  joint margin ≥ {_degrees_within_tolerance(margin.min()):.3f}° (joint {tightest})",
         "  peak |q̇| / limit per joint: " + " ".join(f"{p:.2f}" for p in peak),
     ]

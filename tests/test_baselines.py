@@ -58,6 +58,9 @@ def test_checker_reproduces_resolve(short_line, solved):
     assert res.ok and res.status is rs.Status.SOLVED
     assert res.violations == solved.violations
     assert res.cost == pytest.approx(solved.cost, rel=1e-12)
+    # Only the SQP's own result reports SQP iterations.
+    assert f"{solved.iterations} SQP iterations" in solved.report
+    assert "SQP" not in res.report
     # α measured from the joint values alone agrees with resolve's α.
     measured = verify.check_trajectory(ARM, poses, times, solved.q)
     assert np.abs(wrap(measured.alpha - solved.alpha)).max() < 1e-9
@@ -309,8 +312,11 @@ def test_comparison_on_a_tiny_problem():
     assert osqp.cost_ratio <= 1.0 + 1e-9
     fixed = next(r for r in rows if r.method == "fixed α = 0")
     assert fixed.position[0] == 50  # joint 3 past its limit at every waypoint
+    casadi = next(r for r in rows if r.method == "resolve casadi")
+    assert casadi.ok and casadi.first_seconds > 0.0
     table = compare.format_table(rows)
     assert "== tiny line ==" in table and "target for resolve osqp" in table
+    assert "target for resolve casadi" in table
     for name in methods:
         assert name in table
 

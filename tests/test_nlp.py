@@ -162,10 +162,39 @@ def test_an_unknown_solver_raises_invalid_input_listing_casadi():
         rs.resolve(IIWA, poses, t, solver="ipopt")
 
 
-@pytest.mark.parametrize("bad", [dict(max_iterations=-1), dict(tolerance=0.0), dict(hessian="x")])
+@pytest.mark.parametrize(
+    "bad", [dict(max_iterations=-1), dict(tolerance=0.0), dict(hessian="x"), dict(expand=1)]
+)
 def test_bad_nlp_options_raise_invalid_input_naming_the_field(bad):
     with pytest.raises(rs.InvalidInput, match=f"NLPOptions.{next(iter(bad))}"):
         nlp.NLPOptions(**bad)
+
+
+def test_resolve_options_take_only_nlp_options():
+    with pytest.raises(
+        rs.InvalidInput, match=r"ResolveOptions\.nlp: expected an NLPOptions, got dict"
+    ):
+        rs.ResolveOptions(nlp={"max_iterations": 5})
+
+
+def test_the_expanded_sx_problem_and_the_mapped_kernel_find_the_same_alpha():
+    """Inlining the whole problem as SX changes how derivatives are formed, not the problem:
+    from the same one-iteration SQP warm start both converge to the same optimum."""
+    poses, t = line_path(IIWA, 60, 6.0)
+    scene = rs.Scene([s.to_resolver() for s in SOLIDS])
+    results = []
+    for expand in (False, True):
+        options = rs.ResolveOptions(max_iterations=1, nlp=rs.NLPOptions(expand=expand))
+        results.append(rs.resolve(IIWA, poses, t, scene=scene, config=0, options=options,
+                                  solver="casadi"))  # fmt: skip
+    mapped, expanded = results
+    assert mapped.ok and expanded.ok
+    assert "IPOPT: converged" in mapped.report and "IPOPT: converged" in expanded.report
+    warm = rs.resolve(IIWA, poses, t, scene=scene, config=0,
+                      options=rs.ResolveOptions(max_iterations=1))  # fmt: skip
+    assert mapped.cost < warm.cost  # IPOPT did the work, not the warm start
+    np.testing.assert_allclose(mapped.alpha, expanded.alpha, atol=1e-6)
+    assert mapped.cost == pytest.approx(expanded.cost, rel=1e-6)
 
 
 def _capture_refine(monkeypatch, options: nlp.NLPOptions | None = None) -> dict:
