@@ -20,8 +20,12 @@ Obstacles: the corridor bounds already keep α on certified obstacle-free arcs (
 margin) of every obstacle kind. Sphere and Capsule obstacles near the path additionally get the
 exact squared-distance constraints above, from the upper-arm (S–E) and forearm (E–W) segments
 (for a capsule, one per candidate pair of closest points, see :func:`_segment_segment_candidates`),
-E(α) = M + R (cos α e1 + sin α e2) in the base frame; Box, Cylinder, Mesh and Plane obstacles and
-self-collision rely on the corridor bounds alone.
+E(α) = M + R (cos α e1 + sin α e2) in the base frame. Box, Cylinder, Mesh and Plane obstacles
+that shape the corridor's edges go through an outer loop (:class:`WitnessSource`): after each
+solve their clearance is measured at α, and where it falls below the margin it is linearised at
+the nearest obstacle's witness, d + d'·(α − α*) ≥ margin, and IPOPT runs again. The witnesses
+come from :meth:`resolver.scene.Scene.clearances`: closed forms for boxes and planes, python-fcl
+for cylinders and meshes. Self-collision relies on the corridor bounds alone.
 
 One ``nlpsol`` is built per problem structure (N, acceleration limits or not, obstacle slots per
 waypoint, IPOPT settings) and cached; everything else, the path included, is a parameter, so
@@ -62,6 +66,13 @@ CANDIDATES = 5
 STATUSES = ("converged", "rejected", "max_iterations", "infeasible", "solver_error")
 NEIGHBOUR_ARC = 0.1
 """rad: obstacles whose forbidden arcs come this close to the corridor get exact constraints."""
+WITNESS_ROUNDS = 4
+"""Re-solves the witness loop may add for the obstacles without exact constraints."""
+WITNESS_BAND = 5e-3
+"""m: waypoints this close to the margin get a linearised row once any waypoint is too close."""
+WITNESS_BACKOFF = 1e-6
+"""m: rows ask for this much more than the margin, so the linearisation error of the next
+solve (second order in its step) does not leave the true clearance just below the margin."""
 
 # Rows of the per-waypoint data matrix (rows × N).
 _TAN = 0  # 4 joints × (numerator, denominator) × (sin, cos, 1), turned by the reference
@@ -153,6 +164,78 @@ class ClearanceSlots:
 
 
 @dataclass(frozen=True)
+class LinearRows:
+    """Linearised clearance rows per waypoint, ``gradient[k, j] · α_k ≥ bound[k, j]``,
+    padded to the same count at every waypoint (padding: gradient 0, bound −inf).
+
+    Attributes:
+        gradient: (N, L) d(clearance)/dα at the linearisation point, m/rad.
+        bound: (N, L) the right-hand side, m.
+    """
+
+    gradient: np.ndarray
+    bound: np.ndarray
+
+    @property
+    def count(self) -> int:
+        return self.gradient.shape[1]
+
+    @classmethod
+    def none(cls, N: int) -> LinearRows:
+        return cls(np.zeros((N, 0)), np.zeros((N, 0)))
+
+    def plus(self, gradient: np.ndarray, bound: np.ndarray) -> LinearRows:
+        """These rows and one more per waypoint ((N,) each; −inf bounds for none)."""
+        return LinearRows(
+            np.column_stack([self.gradient, gradient]), np.column_stack([self.bound, bound])
+        )
+
+
+@dataclass(frozen=True)
+class WitnessSource:
+    """The obstacles that get no exact constraints (boxes, cylinders, planes, meshes), for the
+    outer loop of :func:`refine`: their clearance is measured at IPOPT's α and, where it falls
+    below the margin, linearised from the witness of the nearest obstacle
+    (:meth:`resolver.scene.Scene.clearances`) into rows for the next solve.
+
+    Attributes:
+        arm: the arm.
+        poses: (N, 4, 4) TCP poses, base frame, m.
+        offsets: (N,) the fixed-reference α of each waypoint minus its transported α, rad.
+        scene: a scene of those obstacles alone.
+        margin: clearance to keep, m.
+    """
+
+    arm: Arm
+    poses: np.ndarray
+    offsets: np.ndarray
+    scene: Scene
+    margin: float
+
+    def clearance(self, functions: PathFunctions, alpha: np.ndarray) -> np.ndarray:
+        """(N,) clearance (m) at transported α, through the joint values and FK."""
+        return self.scene.clearance_along(self.arm, functions.q(alpha))
+
+    def rows(
+        self, functions: PathFunctions, alpha: np.ndarray, clearance: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """One new row per waypoint whose clearance (N,) at α is within ``WITNESS_BAND`` of
+        the margin: (gradient (N,), bound (N,)), −inf bounds elsewhere."""
+        gradient = np.zeros(alpha.size)
+        bound = np.full(alpha.size, -np.inf)
+        for k in np.flatnonzero(clearance < self.margin + WITNESS_BAND):
+            at = alpha[k] + self.offsets[k]
+            value, slope = (
+                float(x[0]) for x in self.scene.clearances(self.arm, self.poses[k], [at])
+            )
+            # A fixed link (slope 0) or a self pair (no slope): α cannot help, leave it out.
+            if math.isfinite(slope) and abs(slope) > 1e-12:
+                gradient[k] = slope
+                bound[k] = self.margin + WITNESS_BACKOFF - value + slope * alpha[k]
+        return gradient, bound
+
+
+@dataclass(frozen=True)
 class NLPResult:
     """Outcome of :func:`refine`.
 
@@ -167,8 +250,9 @@ class NLPResult:
         iterations: IPOPT iterations.
         cost: the exact objective at ``alpha``.
         return_status: IPOPT's own return status, or the exception's message.
-        build_time: s spent building the solver (0 when it came from the cache).
+        build_time: s spent building solvers (0 when they came from the cache).
         solve_time: s spent in IPOPT.
+        witness_rounds: re-solves the witness loop added (see :class:`WitnessSource`).
     """
 
     alpha: np.ndarray
@@ -178,6 +262,7 @@ class NLPResult:
     return_status: str
     build_time: float = 0.0
     solve_time: float = 0.0
+    witness_rounds: int = 0
 
 
 @dataclass(frozen=True)
@@ -393,7 +478,9 @@ def _waypoint_function(spheres: int, capsules: int):
     return ca.Function("waypoint", [alpha, D, sigma], [ca.vertcat(*rows), ca.vertcat(*sq)])
 
 
-def _build(N: int, accel: bool, spheres: int, capsules: int, options: NLPOptions) -> _Compiled:
+def _build(
+    N: int, accel: bool, spheres: int, capsules: int, linear: int, options: NLPOptions
+) -> _Compiled:
     """The nlpsol of one problem structure; all path data enter through the parameter p.
 
     The SX waypoint kernel is mapped over the N waypoints inside an MX graph; the finite
@@ -431,7 +518,10 @@ def _build(N: int, accel: bool, spheres: int, capsules: int, options: NLPOptions
         g.append(ca.vec(acc[moving, :]))
     if spheres or capsules:
         g.append(ca.vec(sq))
-    p = ca.vertcat(ca.vec(D), inv_dt.T, cm.T, c0.T, cp.T, G)
+    lin = ca.MX.sym("linear", linear, N)
+    if linear:
+        g.append(ca.vec(lin * ca.repmat(alpha, linear, 1)))
+    p = ca.vertcat(ca.vec(D), inv_dt.T, cm.T, c0.T, cp.T, G, ca.vec(lin))
     settings = {
         "expand": options.expand,
         "print_time": False,
@@ -491,6 +581,7 @@ def parameters(
     joint_upper: np.ndarray,
     clearance: ClearanceSlots | None = None,
     objective_scale: float = 1.0,
+    linear: LinearRows | None = None,
 ) -> np.ndarray:
     """The parameter vector p of the solver for this path, with the atan2 references and the
     whole turns of the joints taken from the joint values at ``alpha0`` (rad)."""
@@ -535,6 +626,7 @@ def parameters(
             cost.c0,
             cost.cp,
             G,
+            np.zeros(0) if linear is None else linear.gradient.ravel(),
         ]
     )
 
@@ -549,12 +641,12 @@ def objective(
     """The CasADi objective at α (rad), references taken at α itself: equals
     ``cost.value(q, α)`` for the unwrapped q (a check of the graph against the numpy cost)."""
     alpha = np.asarray(alpha, dtype=float)
-    compiled, _ = _solver_for((alpha.size, False, 0, 0, NLPOptions()))
+    compiled, _ = _solver_for((alpha.size, False, 0, 0, 0, NLPOptions()))
     p = parameters(functions, cost, alpha, joint_lower, joint_upper)
     return float(compiled.objective(alpha, p))
 
 
-def _bounds(N, velocity, acceleration, lower, upper, clearance):
+def _bounds(N, velocity, acceleration, lower, upper, clearance, rows):
     moving = list(MOVING)
     lbg = [np.tile(lower[moving], N), np.tile(-velocity[moving], N - 1)]
     ubg = [np.tile(upper[moving], N), np.tile(velocity[moving], N - 1)]
@@ -567,6 +659,9 @@ def _bounds(N, velocity, acceleration, lower, upper, clearance):
         least = np.hstack([clearance.sphere_bounds.reshape(N, -1), capsules])
         lbg.append(least.ravel())
         ubg.append(np.full(least.size, np.inf))
+    if rows.count:
+        lbg.append(rows.bound.ravel())
+        ubg.append(np.full(rows.bound.size, np.inf))
     return np.concatenate(lbg), np.concatenate(ubg)
 
 
@@ -574,10 +669,13 @@ def _bounds(N, velocity, acceleration, lower, upper, clearance):
 
 
 def _exact_excess(
-    functions, cost, alpha, lo, hi, velocity, acceleration, lower, upper, clearance
+    functions, cost, alpha, lo, hi, velocity, acceleration, lower, upper, clearance, witnesses
 ) -> tuple[float, str]:
     """The largest violation of the NLP's constraints at α in closed form (numpy and
-    :mod:`resolver.distance`, not the CasADi graph), and which constraint it is."""
+    :mod:`resolver.distance`, not the CasADi graph), and which constraint it is.
+
+    ``witnesses``: None, or the :class:`WitnessSource` with its clearance (N,) at α, m.
+    """
     from . import distance as dist
 
     q = unwrapped_q(functions, alpha, lower, upper)
@@ -606,6 +704,9 @@ def _exact_excess(
                 need = np.sqrt(np.maximum(clearance.capsule_bounds[:, j, li], 0.0))
                 gap = max(gap, float(np.maximum(need - d, 0.0).max()))
         worst["clearance"] = gap
+    if witnesses is not None:
+        source, measured = witnesses  # the other obstacles and their clearance at α
+        worst["clearance of the other obstacles"] = float(max(np.max(source.margin - measured), 0))
     name = max(worst, key=worst.get)
     return worst[name], name
 
@@ -626,6 +727,7 @@ def refine(
     joint_margin: float = 0.0,
     clearance: ClearanceSlots | None = None,
     options: NLPOptions | None = None,
+    witnesses: WitnessSource | None = None,
 ) -> NLPResult:
     """Minimise the exact smoothing cost over α with IPOPT, from a feasible warm start.
 
@@ -640,6 +742,10 @@ def refine(
         joint_margin: rad kept from the joint limits.
         clearance: sphere and capsule constraints from :func:`clearance_slots`, or None.
         options: :class:`NLPOptions`.
+        witnesses: the other obstacles, for the outer loop: after each solve their clearance
+            is measured at α, and while some waypoint is closer than the margin, rows
+            linearised at the witnesses are added and IPOPT runs again from there, at most
+            ``WITNESS_ROUNDS`` times. Inside a certified corridor the first check passes.
 
     Returns:
         An :class:`NLPResult`; never raises for a solver failure (CasADi's exceptions become
@@ -662,46 +768,78 @@ def refine(
     q0 = unwrapped_q(functions, alpha0, joint_lower, joint_upper)
     cost0 = cost.value(q0, alpha0)
     counts = (0, 0) if clearance is None else clearance.counts
-    key = (N, acceleration is not None, *counts, options)
 
     def fallback(status: str, message: str, iterations=0, build=0.0, solve=0.0) -> NLPResult:
-        return NLPResult(alpha0, status, iterations, cost0, message, build, solve)
+        return NLPResult(alpha0, status, iterations, cost0, message, build, solve, rounds)
 
-    build_time = 0.0
-    try:
-        compiled, build_time = _solver_for(key)
-        p = parameters(
-            functions,
-            cost,
-            alpha0,
-            joint_lower,
-            joint_upper,
-            clearance,
-            1.0 / cost0 if cost0 > 1e-300 else 1.0,  # IPOPT's tolerances assume f of order 1
-        )
-        lbg, ubg = _bounds(N, velocity, acceleration, lower, upper, clearance)
-        started = time.perf_counter()
-        out = compiled.solver(x0=alpha0, p=p, lbx=lo, ubx=hi, lbg=lbg, ubg=ubg)
-        solve_time = time.perf_counter() - started
-        stats = compiled.solver.stats()
-    except RuntimeError as exc:  # CasADi reports its own and IPOPT's errors this way
-        return fallback("solver_error", f"{type(exc).__name__}: {exc}", build=build_time)
-    return_status = str(stats.get("return_status", "unknown"))
-    iterations = int(stats.get("iter_count", 0))
-    status = _IPOPT_STATUS.get(return_status, "solver_error")
-    if status != "converged":
-        return fallback(status, return_status, iterations, build_time, solve_time)
-    alpha = np.asarray(out["x"], dtype=float).ravel()
-    if not np.isfinite(alpha).all():
-        return fallback("rejected", f"{return_status}, but α is not finite", iterations,
-                        build_time, solve_time)  # fmt: skip
+    rows = LinearRows.none(N)
+    alpha, iterations, build_time, solve_time, rounds = alpha0, 0, 0.0, 0.0, 0
+    while True:
+        try:
+            compiled, built = _solver_for(
+                (N, acceleration is not None, *counts, rows.count, options)
+            )
+            build_time += built
+            p = parameters(
+                functions,
+                cost,
+                alpha0,
+                joint_lower,
+                joint_upper,
+                clearance,
+                1.0 / cost0 if cost0 > 1e-300 else 1.0,  # IPOPT's tolerances assume f of order 1
+                rows,
+            )
+            lbg, ubg = _bounds(N, velocity, acceleration, lower, upper, clearance, rows)
+            started = time.perf_counter()
+            out = compiled.solver(x0=alpha, p=p, lbx=lo, ubx=hi, lbg=lbg, ubg=ubg)
+            solve_time += time.perf_counter() - started
+            stats = compiled.solver.stats()
+        except RuntimeError as exc:  # CasADi reports its own and IPOPT's errors this way
+            return fallback("solver_error", f"{type(exc).__name__}: {exc}", iterations,
+                            build_time, solve_time)  # fmt: skip
+        return_status = str(stats.get("return_status", "unknown"))
+        iterations += int(stats.get("iter_count", 0))
+        status = _IPOPT_STATUS.get(return_status, "solver_error")
+        if status != "converged":
+            return fallback(status, return_status, iterations, build_time, solve_time)
+        alpha = np.asarray(out["x"], dtype=float).ravel()
+        if not np.isfinite(alpha).all():
+            return fallback("rejected", f"{return_status}, but α is not finite", iterations,
+                            build_time, solve_time)  # fmt: skip
+        if witnesses is None:
+            break
+        others = witnesses.clearance(functions, alpha)
+        short = float(np.max(witnesses.margin - others))
+        if short <= CHECK_TOL:
+            break
+        if rounds == WITNESS_ROUNDS:
+            message = (
+                f"{return_status}, but after {rounds} witness rounds the clearance is still "
+                f"{short:.3g} m below the margin"
+            )
+            return fallback("rejected", message, iterations, build_time, solve_time)
+        rows = rows.plus(*witnesses.rows(functions, alpha, others))
+        rounds += 1
     excess, name = _exact_excess(
-        functions, cost, alpha, lo, hi, velocity, acceleration, lower, upper, clearance
-    )
+        functions, cost, alpha, lo, hi, velocity, acceleration, lower, upper, clearance,
+        None if witnesses is None else (witnesses, others),
+    )  # fmt: skip
     value = cost.value(unwrapped_q(functions, alpha, joint_lower, joint_upper), alpha)
     if excess > CHECK_TOL:
         message = f"{return_status}, but the exact {name} check fails by {excess:.3g}"
         return fallback("rejected", message, iterations, build_time, solve_time)
-    if value > cost0:  # no better than the warm start (typically by rounding): keep that
-        return fallback("converged", return_status, iterations, build_time, solve_time)
-    return NLPResult(alpha, "converged", iterations, value, return_status, build_time, solve_time)
+    if value > cost0:
+        # No better than the warm start (typically by rounding): keep that if it is feasible.
+        at_start = (
+            None if witnesses is None else (witnesses, witnesses.clearance(functions, alpha0))
+        )
+        start_excess, _ = _exact_excess(
+            functions, cost, alpha0, lo, hi, velocity, acceleration, lower, upper, clearance,
+            at_start,
+        )  # fmt: skip
+        if start_excess <= CHECK_TOL:
+            return fallback("converged", return_status, iterations, build_time, solve_time)
+    return NLPResult(
+        alpha, "converged", iterations, value, return_status, build_time, solve_time, rounds
+    )

@@ -724,16 +724,26 @@ def _resolve_config(
     nlp_note = ""
     if solver == "casadi" and result.status != "infeasible":
         # IPOPT on the exact closed form, warm-started from the SQP's α (resolver.nlp).
-        from .nlp import clearance_slots, corridor_neighbours, refine
+        from .nlp import WitnessSource, clearance_slots, corridor_neighbours, refine
+        from .scene import Capsule, Scene, Sphere
 
         stage = time.perf_counter()
-        slots = None
+        slots = witnesses = None
         if scene is not None and len(scene):
+            margin = options.obstacle_margin
             near_edges = corridor_neighbours(feasibility, lo, hi)
-            slots = clearance_slots(arm, P, e1, scene, options.obstacle_margin, near_edges)
+            slots = clearance_slots(arm, P, e1, scene, margin, near_edges)
+            # α stays in the corridor, where only obstacles shaping its edges can come close.
+            others = [
+                o
+                for o in scene.obstacles
+                if not isinstance(o, (Sphere, Capsule)) and o.name in near_edges
+            ]
+            if others:
+                witnesses = WitnessSource(arm, P, offsets, Scene(others), margin)
         nlp = refine(
             functions, cost, lo, hi, alpha, arm.velocity, arm.acceleration, arm.lower,
-            arm.upper, options.joint_margin, slots, options=options.nlp,
+            arm.upper, options.joint_margin, slots, options=options.nlp, witnesses=witnesses,
         )  # fmt: skip
         timings["nlp"] = timings.get("nlp", 0.0) + time.perf_counter() - stage
         if nlp.status == "converged":

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,7 +21,7 @@ from trajectory_helpers import (
 )
 
 import resolver as rs
-from resolver import nlp
+from resolver import baselines, nlp
 from resolver import trajectory as tj
 from resolver.bench import line_path
 from resolver.circle import circle_axes
@@ -204,6 +205,7 @@ def _capture_refine(monkeypatch, options: nlp.NLPOptions | None = None) -> dict:
 
     def spy(*args, **kwargs):
         seen["warm"] = np.array(args[4])
+        seen["witnesses"] = kwargs.get("witnesses")
         seen["result"] = original(*args, **{**kwargs, "options": options})
         return seen["result"]
 
@@ -276,3 +278,78 @@ def test_obstacles_that_shape_the_corridor_get_exact_constraints_and_the_rest_no
     fine = rs.resolve(IIWA, poses, t, scene=scene, config=0, solver="casadi")
     check_trajectory(IIWA, fine, poses, t, SOLIDS, 0.02)
     assert fine.cost <= res.cost * (1.0 + 1e-9)
+
+
+def _grazed_box_problem():
+    """The benchmark line (60 waypoints), the corridor of the joint limits alone, and a 5 cm
+    cube beside the elbow's circle that the smooth α passes closer than the margin: at
+    waypoint 30 it sits 0.17 m along the elbow's tangent, and 7 waypoints come within 0.02 m."""
+    poses, t = line_path(IIWA, 60, 6.0)
+    free = rs.resolve(IIWA, poses, t, config=0)
+    setup = baselines.setup_problem(IIWA, poses, t, config=0)
+    functions = path_functions(IIWA, poses, setup.config, setup.e1)
+    elbow = IIWA.joint_points(free.q)[1][30]
+    circle = IIWA.circle(poses[30])
+    tangent = np.cross(circle.axis, elbow - circle.center)
+    pose = np.eye(4)
+    pose[:3, 3] = elbow + 0.17 * tangent / np.linalg.norm(tangent)
+    solid = Solid("box", "block", half=(0.025, 0.025, 0.025), pose=tuple(map(tuple, pose)))
+    source = nlp.WitnessSource(
+        IIWA, poses, tj._offsets(IIWA, poses, setup.e1), rs.Scene([solid.to_resolver()]), 0.02
+    )
+    args = (functions, setup.cost, setup.corridor.lo, setup.corridor.hi, free.alpha,
+            IIWA.velocity, None, IIWA.lower, IIWA.upper)  # fmt: skip
+    return free, functions, solid, source, args
+
+
+def test_the_witness_loop_moves_alpha_clear_of_an_obstacle_the_corridor_ignores():
+    free, functions, solid, source, args = _grazed_box_problem()
+    before = clearance(IIWA, free.q, [solid])
+    assert 0.0 < before.min() < 0.02 - 5e-3
+    plain = nlp.refine(*args)
+    result = nlp.refine(*args, witnesses=source)
+    assert plain.status == result.status == "converged"
+    assert result.witness_rounds >= 1
+    # Measured with the test's own box distance, from the joint values.
+    plain_q = nlp.unwrapped_q(functions, plain.alpha, IIWA.lower, IIWA.upper)
+    q = nlp.unwrapped_q(functions, result.alpha, IIWA.lower, IIWA.upper)
+    assert clearance(IIWA, plain_q, [solid]).min() < 0.02 - 5e-3  # nothing else moves α
+    assert clearance(IIWA, q, [solid]).min() >= 0.02 - 1e-9
+    speed = np.abs(np.diff(q, axis=0)) / np.diff(free.t)[:, None]
+    assert (speed <= IIWA.velocity + 1e-9).all()
+    assert result.cost > plain.cost  # moving away costs smoothness
+
+
+def test_a_witness_loop_out_of_rounds_is_rejected_and_keeps_the_warm_start(monkeypatch):
+    free, _, _, source, args = _grazed_box_problem()
+    monkeypatch.setattr(nlp, "WITNESS_ROUNDS", 0)
+    result = nlp.refine(*args, witnesses=source)
+    assert result.status == "rejected"
+    assert "after 0 witness rounds the clearance is still" in result.return_status
+    np.testing.assert_array_equal(result.alpha, np.clip(free.alpha, args[2], args[3]))
+
+
+def test_boxes_that_shape_the_corridor_are_watched_by_the_witness_loop(monkeypatch):
+    """Through resolve: the window's walls bound the corridor, so they go to the witness loop;
+    inside the certified corridor its first measurement finds them clear (no extra round)."""
+    problem = rs.load_problem(
+        Path(__file__).resolve().parent.parent / "problems" / "window_between_boxes.yaml"
+    )
+    seen = _capture_refine(monkeypatch)
+    solved = {}
+    for solver in ("osqp", "casadi"):
+        solved[solver] = rs.resolve(
+            problem.arm,
+            problem.poses,
+            problem.times,
+            scene=problem.scene,
+            config=problem.config,
+            options=problem.options,
+            solver=solver,
+        )
+    watched = seen["witnesses"]
+    assert sorted(o.name for o in watched.scene.obstacles) == ["left_wall", "right_wall"]
+    assert seen["result"].status == "converged" and seen["result"].witness_rounds == 0
+    assert solved["casadi"].ok and "IPOPT: converged" in solved["casadi"].report
+    assert solved["casadi"].cost <= solved["osqp"].cost * (1.0 + 1e-9)
+    assert solved["casadi"].clearance.min() >= problem.options.obstacle_margin - 1e-9
