@@ -50,6 +50,8 @@ if TYPE_CHECKING:
 
 TWO_PI = 2.0 * math.pi
 COSINE_JOINTS = (1, 5)
+TANGENT_JOINTS = (0, 2, 4, 6)
+"""Joints of the form atan2(N(α), D(α)); the cosine joints are σ acos(C(α)), joint 4 is fixed."""
 
 
 @dataclass(frozen=True)
@@ -313,6 +315,30 @@ def _nonnegative(a: float, b: float, c: float) -> list[tuple[float, float]]:
     return _centred(math.atan2(a, b), math.acos(ratio))
 
 
+def _nonnegative_rows(abc: np.ndarray) -> list[list[tuple[float, float]]]:
+    """:func:`_nonnegative` for N coefficient rows (N, 3) at once: the interval list of each."""
+    a, b, c = abc[:, 0], abc[:, 1], abc[:, 2]
+    r = np.hypot(a, b)
+    flat = r <= 1e-15 + 1e-12 * np.abs(c)
+    ratio = -c / np.where(flat, 1.0, r)
+    full = np.where(flat, c >= 0.0, ratio <= -1.0)
+    empty = np.where(flat, c < 0.0, ratio >= 1.0)
+    half = np.arccos(np.clip(ratio, -1.0, 1.0))
+    lo = (np.arctan2(a, b) - half + math.pi) % TWO_PI - math.pi
+    hi = lo + 2.0 * half
+    out: list[list[tuple[float, float]]] = []
+    for f, e, x, y in zip(full.tolist(), empty.tolist(), lo.tolist(), hi.tolist(), strict=True):
+        if f:
+            out.append(_FULL)
+        elif e:
+            out.append([])
+        elif y <= math.pi:
+            out.append([(x, y)])
+        else:
+            out.append([(-math.pi, y - TWO_PI), (x, math.pi)])
+    return out
+
+
 def _intersect(sets: list[list[tuple[float, float]]]) -> list[tuple[float, float]]:
     """Intersection of interval lists, by a sweep over their ends (each list is disjoint)."""
     need = len(sets)
@@ -573,6 +599,78 @@ def joint_arcs(
         functions = _functions(arm, coef, config)
         reason = _reason(arm, functions, list(per_joint), margin)
     return JointArcs(arcs=arcs, per_joint=per_joint, reason=reason)
+
+
+def joint_arcs_along(
+    arm: Arm,
+    poses: np.ndarray,
+    cfg: Config | int = 0,
+    margin: float = 0.0,
+    e1: np.ndarray | None = None,
+) -> list[JointArcs]:
+    """:func:`joint_arcs` at each of N TCP poses (N, 4, 4), α measured from ``e1`` (N, 3) or
+    the arm's reference: the sinusoids and the half-circle tests are computed for all poses at
+    once, and only the interval bookkeeping runs pose by pose.
+
+    Raises:
+        Unreachable: naming the first pose out of reach.
+        InvalidInput: a malformed configuration or margin.
+    """
+    config = as_config(cfg)
+    margin = _margin(margin)
+    windows = _windows(arm, margin)
+    functions = path_functions(arm, poses, config, e1)
+    N = functions.q4.size
+    sets: list[list] = []  # per joint, the N interval lists
+    for j in range(7):
+        if windows.empty[j] or windows.full[j]:
+            sets.append([[] if windows.empty[j] else _FULL] * N)
+        elif j == 3:
+            inside = (functions.q4 - windows.lo[3]) % TWO_PI <= windows.width[3]
+            sets.append([_FULL if x else [] for x in inside.tolist()])
+        elif j in TANGENT_JOINTS:
+            i = TANGENT_JOINTS.index(j)
+            num, den = functions.tangent[:, 2 * i], functions.tangent[:, 2 * i + 1]
+            lo, width = windows.lo[j], windows.width[j]
+            hi = lo + width
+            # As _tangent_set: atan2(N, D) is past lo and short of hi.
+            left = _nonnegative_rows(num * math.cos(lo) - den * math.sin(lo))
+            right = _nonnegative_rows(den * math.sin(hi) - num * math.cos(hi))
+            if width <= math.pi:
+                sets.append([_intersect([x, y]) for x, y in zip(left, right, strict=True)])
+            else:
+                sets.append([_union(x, y) for x, y in zip(left, right, strict=True)])
+        else:
+            # As _cosine_set: acos(C) in one of the joint's bands.
+            arg = functions.cosine[:, COSINE_JOINTS.index(j)]
+            sigma = config.shoulder if j == 1 else config.wrist
+            joint: list | None = None
+            for theta_lo, theta_hi in windows.bands[j][sigma]:
+                parts = []
+                if theta_hi < math.pi:
+                    parts.append(_nonnegative_rows(arg - np.array([0.0, 0.0, math.cos(theta_hi)])))
+                if theta_lo > 0.0:
+                    parts.append(_nonnegative_rows(np.array([0.0, 0.0, math.cos(theta_lo)]) - arg))
+                if not parts:
+                    band = [_FULL] * N
+                elif len(parts) == 1:
+                    band = parts[0]
+                else:
+                    band = [_intersect([x, y]) for x, y in zip(*parts, strict=True)]
+                joint = band if joint is None else [
+                    _union(x, y) if x else y for x, y in zip(joint, band, strict=True)
+                ]  # fmt: skip
+            sets.append(joint)
+    out = []
+    for k in range(N):
+        own = [per_pose[k] for per_pose in sets]
+        arcs = ArcSet._from_intervals(_intersect(own))
+        if arcs.is_empty:  # rare: the single-pose routine words the reason
+            reference = None if e1 is None else e1[k]
+            out.append(joint_arcs(arm, poses[k], config, margin, e1=reference))
+            continue
+        out.append(JointArcs(arcs, tuple(ArcSet._from_intervals(x) for x in own), ""))
+    return out
 
 
 def _margin(margin: object) -> float:

@@ -30,7 +30,7 @@ from .arcs import ArcSet
 from .circle import circle_axes, transport_reference
 from .config import Config, as_config
 from .errors import Infeasible, InvalidInput, Unreachable
-from .limits import joint_arcs, path_functions
+from .limits import joint_arcs_along, path_functions
 from .nlp import NLPOptions
 from .pose import as_pose_array
 from .qp import CostWeights, PathCost, smooth, unwrap_q
@@ -42,10 +42,10 @@ if TYPE_CHECKING:
 TWO_PI = 2.0 * math.pi
 CHECK_TOL = 1e-9
 SOLVERS = ("osqp", "casadi")
-PROGRESS_UPDATES = 100
+JOINT_CHUNK = 1000
+"""Waypoints whose joint-limit arcs are computed together (see limits.joint_arcs_along)."""
 OBSTACLE_CHUNK = 250
 """Waypoints whose obstacle arcs are certified together (see Scene.obstacle_arcs_along)."""
-"""How many times per feasibility map a progress callback hears of it."""
 
 Progress = Callable[[str, int, int], None]
 """A progress callback: (stage, done, total), e.g. ("feasibility, Config(...)", 500, 2000)."""
@@ -342,19 +342,22 @@ def build_feasibility(
 ) -> FeasibilityMap:
     """Joint-limit arcs ∩ certified obstacle arcs at every waypoint, in transported α.
 
-    Progress counts waypoints twice when there are obstacles: once for the joint arcs, once
-    for the obstacle arcs, which are certified in chunks of ``OBSTACLE_CHUNK`` waypoints.
+    Progress counts waypoints twice when there are obstacles: once for the joint arcs, found
+    in chunks of ``JOINT_CHUNK`` waypoints, and once for the obstacle arcs, certified in chunks
+    of ``OBSTACLE_CHUNK``; it is reported as each chunk starts, and at the end.
     """
     N = len(poses)
     stage = f"feasibility, {config}"
     obstacles = scene is not None and len(scene) > 0
     total = 2 * N if obstacles else N
-    every = max(1, total // PROGRESS_UPDATES)
     joints = []
-    for k, T in enumerate(poses):
-        if progress is not None and k % every == 0:
-            progress(stage, k, total)
-        joints.append(joint_arcs(arm, T, config, options.joint_margin, e1=e1[k]))
+    for start in range(0, N, JOINT_CHUNK):
+        if progress is not None:
+            progress(stage, start, total)
+        end = start + JOINT_CHUNK
+        joints += joint_arcs_along(
+            arm, poses[start:end], config, options.joint_margin, e1[start:end]
+        )
     obstacle_arcs: dict[int, ObstacleArcs] = {}
     if obstacles:
         todo = [k for k, breakdown in enumerate(joints) if not breakdown.arcs.is_empty]
@@ -519,7 +522,7 @@ def resolve(
         solver: ``"osqp"`` (sequential QP) or ``"casadi"`` (the OSQP result refined by IPOPT
             on the exact closed form, :mod:`resolver.nlp`; the OSQP α is kept if IPOPT fails).
         options: :class:`ResolveOptions`.
-        progress: optional callback ``(stage, done, total)``, called about a hundred times
+        progress: optional callback ``(stage, done, total)``, called per chunk of waypoints
             while each configuration's feasibility map is built (the long stage) and once as
             each later stage starts (``"smoothing, …"``, ``"exact check, …"``).
 

@@ -394,3 +394,35 @@ def test_bad_margin_and_config():
     far[:3, 3] = [2.0, 0.0, 0.3]
     with pytest.raises(rs.Unreachable, match="too far"):
         arm.feasible_arcs(far, 0)
+
+
+def _same_arcs(a: rs.ArcSet, b: rs.ArcSet, tol: float = 1e-12) -> bool:
+    if a.is_full or b.is_full or a.is_empty or b.is_empty:
+        return (a.is_full, a.is_empty) == (b.is_full, b.is_empty)
+    ends_a, ends_b = np.array(a.intervals), np.array(b.intervals)
+    return ends_a.shape == ends_b.shape and np.abs(ends_a - ends_b).max() <= tol
+
+
+@pytest.mark.parametrize("name", sorted(ARMS))
+def test_joint_arcs_along_a_path_equal_the_single_pose_ones(name):
+    """The batched joint arcs against joint_arcs pose by pose: every configuration, two
+    margins, α from a transported reference, empty waypoints (and their reasons) included."""
+    from resolver.circle import circle_axes, transport_reference
+    from resolver.limits import joint_arcs, joint_arcs_along
+
+    arm = ARMS[name]
+    rng = np.random.default_rng(7)
+    poses = arm.fk(rng.uniform(arm.lower, arm.upper, (60, 7)))
+    e1 = transport_reference(circle_axes(arm, poses), arm.circle(poses[0]).e1)
+    empties = 0
+    for margin in (0.0, 0.1):
+        for cfg in range(8):
+            batch = joint_arcs_along(arm, poses, cfg, margin, e1)
+            for k, found in enumerate(batch):
+                single = joint_arcs(arm, poses[k], cfg, margin, e1=e1[k])
+                assert _same_arcs(found.arcs, single.arcs), (k, cfg, found.arcs, single.arcs)
+                for mine, theirs in zip(found.per_joint, single.per_joint, strict=True):
+                    assert _same_arcs(mine, theirs)
+                assert found.reason == single.reason
+                empties += found.arcs.is_empty
+    assert empties > 0  # the reasons' path ran

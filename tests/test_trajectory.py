@@ -725,9 +725,7 @@ def test_progress_reports_each_stage_up_to_its_total():
     assert res.ok
     stages = [stage for stage, _, _ in calls]
     feasibility = [(done, total) for stage, done, total in calls if stage.startswith("feas")]
-    assert feasibility[0] == (0, 300) and feasibility[-1] == (300, 300)
-    done = [d for d, _ in feasibility]
-    assert done == sorted(done) and 10 <= len(done) <= 110
+    assert feasibility == [(0, 300), (300, 300)]  # one chunk of joint arcs, then the end
     assert any(s.startswith("smoothing") for s in stages)
     assert stages[-1].startswith("exact check")
 
