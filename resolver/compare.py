@@ -63,6 +63,8 @@ class CompareRow:
         cost_ratio, time_ratio: cost and time over those of the grid DP.
         first_seconds: wall-clock time of the untimed warm-up call, s; for CasADi it includes
             building the solver, which that call starts from an empty cache.
+        map_seconds: of the last timed run, the seconds spent on the feasibility map and the
+            corridor, which ``resolve`` and the grid DP build alike (nan for the others).
         note: why a method was skipped or failed, or its status detail.
     """
 
@@ -82,6 +84,7 @@ class CompareRow:
     cost_ratio: float = math.nan
     time_ratio: float = math.nan
     first_seconds: float = math.nan
+    map_seconds: float = math.nan
     note: str = ""
 
 
@@ -101,6 +104,17 @@ def _timed(fn: Callable[[], Resolution], repeats: int) -> tuple[Resolution, floa
         result = fn()
         times.append(time.perf_counter() - started)
     return result, float(np.median(times)), first
+
+
+def _map_seconds(res: Resolution) -> float:
+    """Seconds of the feasibility map and corridor in a result's timings: the grid DP's
+    set-up, or resolve's stages of those names."""
+    timings = res.timings
+    if "setup" in timings:
+        return float(timings["setup"])
+    if "feasibility" in timings:
+        return float(timings["feasibility"] + timings.get("corridor", 0.0))
+    return math.nan
 
 
 def _row(
@@ -131,6 +145,7 @@ def _row(
             seconds=seconds,
             cost=nan,
             first_seconds=first,
+            map_seconds=_map_seconds(res),
             note=note or headline.strip(),
         )
     over = np.maximum(arm.lower - q, q - arm.upper).max(axis=1)
@@ -154,6 +169,7 @@ def _row(
         seconds=seconds,
         cost=setup.cost.value(q, res.alpha),
         first_seconds=first,
+        map_seconds=_map_seconds(res),
         note=note,
     )
 
@@ -352,6 +368,14 @@ def _verdicts(block: Sequence[CompareRow]) -> list[str]:
         f"{verdict(osqp.time_ratio <= 0.1)} (cost ratio {osqp.cost_ratio:.3f}, time ratio "
         f"{osqp.time_ratio:.3f})"
     ]
+    if osqp.time_ratio > 0.1 and math.isfinite(osqp.map_seconds + dp.map_seconds):
+        rest, dp_rest = osqp.seconds - osqp.map_seconds, dp.seconds - dp.map_seconds
+        lines.append(
+            f"  the feasibility map and corridor, built alike by both, take {osqp.map_seconds:.3f}"
+            f" s of resolve's {osqp.seconds:.3f} s and {dp.map_seconds:.3f} s of {dp.method}'s "
+            f"{dp.seconds:.3f} s; the rest takes {rest:.3f} s against {dp_rest:.3f} s "
+            f"({rest / dp_rest:.3f}×)"
+        )
     casadi = found.get("resolve casadi")
     if casadi is not None and math.isfinite(casadi.time_ratio):
         first_ratio = casadi.first_seconds / dp.seconds

@@ -328,3 +328,25 @@ def test_cli_compare(monkeypatch, capsys):
     assert "DP-360" in out and "note: a note" in out
     assert main(["bench", "ik", "--compare"]) == 2
     assert "--compare" in capsys.readouterr().err
+
+
+def test_verdicts_split_off_the_shared_map_when_the_time_target_is_missed():
+    def row(method, seconds, map_seconds, first=math.nan):
+        return compare.CompareRow(
+            "p", method, True, "solved", (0, 0.0), (0, 0.0), 0.0, 0.05, 1.0, 1.0, 0.5,
+            seconds, 1.0, cost_ratio=1.0, time_ratio=seconds / 2.0, first_seconds=first,
+            map_seconds=map_seconds,
+        )  # fmt: skip
+
+    rows = [
+        row("resolve osqp", 0.5, 0.4),
+        row("resolve casadi", 1.0, 0.4, 2.5),
+        row("DP-360", 2.0, 0.4),
+    ]
+    osqp, map_line, casadi = compare._verdicts(rows)
+    assert "time ≤ 0.1 × DP-360 MISSES" in osqp and "time ratio 0.250" in osqp
+    # Without the 0.4 s map: 0.1 s against 1.6 s.
+    assert "the rest takes 0.100 s against 1.600 s (0.062×)" in map_line
+    assert "MISSES (time ratio 0.500, first call 1.250)" in casadi
+    rows[0] = row("resolve osqp", 0.1, 0.05)
+    assert len(compare._verdicts(rows)) == 2  # target met: no split
