@@ -769,6 +769,13 @@ def _resolve_config(
         return _too_fast(arm, P, t, resolution, functions, corridor, timings)
     if not resolution.ok and status_detail not in ("converged",):
         return _replace(resolution, report=resolution.report + f"\nsolver: {status_detail}")
+    if result.status == "max_iterations":
+        # Feasible by the exact check, but not shown optimal: say so rather than stay silent.
+        nlp_note = (
+            f"\n  SQP: stopped at its cap of {options.max_iterations} iteration(s) before its "
+            "step tolerance, so the cost may be above the optimum (ResolveOptions."
+            "max_iterations, or solver='casadi')" + nlp_note
+        )
     return _replace(resolution, report=resolution.report + nlp_note) if nlp_note else resolution
 
 

@@ -735,3 +735,14 @@ def test_progress_must_be_callable():
     poses, times = line_path(arm, 10, 1.0)
     with pytest.raises(rs.InvalidInput, match="progress"):
         rs.resolve(arm, poses, times, config=0, progress="yes")
+
+
+def test_a_result_of_an_sqp_stopped_at_its_cap_says_so():
+    arm = rs.Arm.iiwa14()
+    poses, times = line_path(arm, 60, 6.0)
+    capped = rs.resolve(arm, poses, times, config=0, options=rs.ResolveOptions(max_iterations=1))
+    assert capped.ok and capped.iterations == 1
+    assert "SQP: stopped at its cap of 1 iteration(s)" in capped.report
+    converged = rs.resolve(arm, poses, times, config=0)
+    assert converged.ok and converged.cost < capped.cost
+    assert "stopped at its cap" not in converged.report
