@@ -265,6 +265,11 @@ class Resolution:
         cost: the smoothing objective of the result.
         stretch: for TOO_FAST, (first, last, factor) ranges of waypoints and how much more
             time each needs.
+        solver_status: the backends' own outcome: the SQP's (``"converged"``,
+            ``"max_iterations"``, ``"infeasible"``, ...) and, with ``solver="casadi"``,
+            ``"; IPOPT <status> (<IPOPT's return status>)"`` with a status of
+            :data:`resolver.nlp.STATUSES` (when IPOPT did not converge, ``q`` is the SQP's
+            and ``status`` says whether that passed the exact check); '' when no smoothing ran.
     """
 
     ok: bool
@@ -285,6 +290,7 @@ class Resolution:
     timings: dict[str, float] = field(default_factory=dict)
     cost: float = math.nan
     stretch: tuple[tuple[int, int, float], ...] = ()
+    solver_status: str = ""
 
     def raise_for_status(self) -> Resolution:
         """Return self when ok, else raise :class:`Unreachable` or :class:`Infeasible`."""
@@ -764,6 +770,7 @@ def _resolve_config(
         arm, P, t, e1, cfg, alpha, scene, options, feasibility, cost, result.iterations, timings
     )
     timings["check"] = timings.get("check", 0.0) + time.perf_counter() - stage
+    resolution = _replace(resolution, solver_status=status_detail)
     too_fast = resolution.violations.velocity > CHECK_TOL
     if not resolution.ok and (result.status == "infeasible" or too_fast):
         return _too_fast(arm, P, t, resolution, functions, corridor, timings)

@@ -71,6 +71,7 @@ def test_casadi_passes_the_exact_check_and_is_no_worse_than_osqp(case, options):
     res = rs.resolve(arm, poses, t, scene=scene, config=0, options=options, solver="casadi")
     check_trajectory(arm, res, poses, t, solids, margin=0.02)
     assert "IPOPT: converged" in res.report, res.report
+    assert res.solver_status.endswith("; IPOPT converged (Solve_Succeeded)")
     assert "nlp" in res.timings
     if solids:
         assert clearance(arm, res.q, solids).min() >= 0.02 - TOL
@@ -224,6 +225,8 @@ def test_an_ipopt_failure_keeps_the_osqp_alpha_with_a_clear_status(monkeypatch):
     check_trajectory(IIWA, res, poses, t)
     assert "IPOPT: max_iterations (Maximum_Iterations_Exceeded)" in res.report
     assert "kept the OSQP α" in res.report
+    assert res.solver_status == "converged; IPOPT max_iterations (Maximum_Iterations_Exceeded)"
+    assert res.ok and res.status is rs.Status.SOLVED  # the SQP's α passed the exact check
     np.testing.assert_array_equal(res.alpha, seen["warm"])
 
 

@@ -741,8 +741,8 @@ def test_a_result_of_an_sqp_stopped_at_its_cap_says_so():
     arm = rs.Arm.iiwa14()
     poses, times = line_path(arm, 60, 6.0)
     capped = rs.resolve(arm, poses, times, config=0, options=rs.ResolveOptions(max_iterations=1))
-    assert capped.ok and capped.iterations == 1
+    assert capped.ok and capped.iterations == 1 and capped.solver_status == "max_iterations"
     assert "SQP: stopped at its cap of 1 iteration(s)" in capped.report
     converged = rs.resolve(arm, poses, times, config=0)
-    assert converged.ok and converged.cost < capped.cost
+    assert converged.ok and converged.cost < capped.cost and converged.solver_status == "converged"
     assert "stopped at its cap" not in converged.report
