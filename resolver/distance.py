@@ -256,6 +256,81 @@ def _box_penetration(p0: np.ndarray, d: np.ndarray, half: np.ndarray):
     return best_depth, seg_pt, seg_pt + best_depth[:, None] * best_axis
 
 
+GOLDEN_STEPS = 64
+"""Golden-section steps of :func:`segment_cylinder`: the bracket shrinks to 0.618⁶⁴ ≈ 4e-14
+of the segment, so the distance is exact to about 1e-14 m on arm-sized segments."""
+
+
+def cylinder_signed(x: np.ndarray, radius: np.ndarray, half_length: np.ndarray) -> np.ndarray:
+    """Signed distance from points x (..., 3) to the solid cylinder ρ ≤ radius, |z| ≤
+    half_length (its own frame, axis z): outside the distance to the surface, inside minus
+    the distance to the nearest face."""
+    radial = np.hypot(x[..., 0], x[..., 1]) - radius
+    axial = np.abs(x[..., 2]) - half_length
+    outside = np.hypot(np.maximum(radial, 0.0), np.maximum(axial, 0.0))
+    return np.where((radial > 0.0) | (axial > 0.0), outside, np.maximum(radial, axial))
+
+
+def segment_cylinder(p0: np.ndarray, p1: np.ndarray, radius, half_length):
+    """Signed distance from K segments to solid cylinders (own frame, axis z, centred at the
+    origin; radius and half-length scalars or (K,)), with witness points.
+
+    The signed distance to a convex solid is a convex function of the point, so along a
+    segment it has one minimum, found by golden-section search. Outside that minimum is the
+    distance. A segment that enters the cylinder gets minus the depth of its deepest point,
+    which is no deeper than the true penetration depth (moving the segment out must move that
+    point out): an upper bound of the signed distance, like the box's lean form.
+    """
+    d = p1 - p0
+    K = p0.shape[0]
+    radius = np.broadcast_to(np.asarray(radius, dtype=float), (K,))
+    half_length = np.broadcast_to(np.asarray(half_length, dtype=float), (K,))
+
+    def f(t):
+        return cylinder_signed(p0 + t[:, None] * d, radius, half_length)
+
+    ratio = 0.5 * (np.sqrt(5.0) - 1.0)
+    lo, hi = np.zeros(K), np.ones(K)
+    x1, x2 = hi - ratio, lo + ratio
+    f1, f2 = f(x1), f(x2)
+    for _ in range(GOLDEN_STEPS):
+        left = f1 <= f2  # the minimum lies in [lo, x2]: x1 becomes the new x2
+        lo, hi = np.where(left, lo, x1), np.where(left, x2, hi)
+        x1, x2 = (
+            np.where(left, hi - ratio * (hi - lo), x2),
+            np.where(left, x1, lo + ratio * (hi - lo)),
+        )
+        value = f(np.where(left, x1, x2))  # one new point per step
+        f1, f2 = np.where(left, value, f2), np.where(left, f1, value)
+    # The ends are candidates too: a convex function may be least at either.
+    candidates = np.stack([np.zeros(K), 0.5 * (lo + hi), np.ones(K)], axis=1)
+    values = np.stack([f(c) for c in candidates.T], axis=1)
+    best = np.argmin(values, axis=1)
+    t = candidates[np.arange(K), best]
+    distance = values[np.arange(K), best]
+    on_segment = p0 + t[:, None] * d
+    return distance, on_segment, _cylinder_nearest(on_segment, radius, half_length)
+
+
+def _cylinder_nearest(x: np.ndarray, radius: np.ndarray, half_length: np.ndarray) -> np.ndarray:
+    """The nearest point of the cylinder's surface to points x (K, 3) in its frame."""
+    rho = np.hypot(x[:, 0], x[:, 1])
+    safe = np.where(rho > 0.0, rho, 1.0)
+    ux = np.where(rho > 0.0, x[:, 0] / safe, 1.0)
+    uy = np.where(rho > 0.0, x[:, 1] / safe, 0.0)
+    z = x[:, 2]
+    inside = (rho <= radius) & (np.abs(z) <= half_length)
+    # Outside: clamp the radius and the height. Inside: out through the nearest face.
+    r_out = np.minimum(rho, radius)
+    z_out = np.clip(z, -half_length, half_length)
+    to_side = radius - rho
+    to_cap = half_length - np.abs(z)
+    side = inside & (to_side <= to_cap)
+    r_near = np.where(side, radius, r_out)
+    z_near = np.where(inside & ~side, np.copysign(half_length, z), z_out)
+    return np.stack([r_near * ux, r_near * uy, z_near], axis=1)
+
+
 def segment_halfspace(p0: np.ndarray, p1: np.ndarray, normal: np.ndarray, offset: float):
     """Signed distance from segments to the solid half-space n·x ≤ offset (n unit)."""
     h0 = p0 @ normal - offset

@@ -24,8 +24,8 @@ E(α) = M + R (cos α e1 + sin α e2) in the base frame. Box, Cylinder, Mesh and
 that shape the corridor's edges go through an outer loop (:class:`WitnessSource`): after each
 solve their clearance is measured at α, and where it falls below the margin it is linearised at
 the nearest obstacle's witness, d + d'·(α − α*) ≥ margin, and IPOPT runs again. The witnesses
-come from :meth:`resolver.scene.Scene.clearances`: closed forms for boxes and planes, python-fcl
-for cylinders and meshes. Self-collision relies on the corridor bounds alone.
+come from :meth:`resolver.scene.Scene.clearances`: closed forms for boxes, cylinders and planes,
+python-fcl for meshes. Self-collision relies on the corridor bounds alone.
 
 One ``nlpsol`` is built per problem structure (N, acceleration limits or not, obstacle slots per
 waypoint, IPOPT settings) and cached; everything else, the path included, is a parameter, so

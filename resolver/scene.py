@@ -2,10 +2,11 @@
 
 Distances:
 
-- sphere, capsule, box and half-space obstacles use the exact closed forms of
-  :mod:`resolver.distance`, vectorised over many α at once;
-- cylinders and meshes go through python-fcl (GJK/EPA with ``GST_INDEP``, signed distance on),
-  whose error we measured up to 9e-4 m for capsule-cylinder and capsule-mesh pairs; those
+- sphere, capsule, box, cylinder and half-space obstacles use the exact closed forms of
+  :mod:`resolver.distance` (for cylinders, a golden-section search of a convex function),
+  vectorised over many α at once; the certificates take a cylinder through its enveloping
+  capsule, a cheaper lower bound;
+- meshes go through python-fcl (GJK/EPA with ``GST_INDEP``, signed distance on), whose
   distances are widened by ``FCL_ALLOWANCE`` in every certificate.
 
 Certification. Only the upper arm and the forearm move with α, every one of their points at
@@ -36,8 +37,9 @@ if TYPE_CHECKING:
     from .arm import Arm
 
 FCL_ALLOWANCE = 2e-3
-"""Error allowance (m) on python-fcl distances in certificates: GJK over-estimated
-capsule-cylinder and capsule-convex-mesh distances by up to 9e-4 m in our tests."""
+"""Error allowance (m) on python-fcl distances (meshes) in certificates. GJK was seen to
+over-estimate capsule–convex-mesh distances by more than this (tests/test_scene.py, a strict
+xfail); scenes with meshes are certified no better than their FCL distances."""
 
 ARC_TOL = 1e-6
 """Free/forbidden transitions are located to this many rad."""
@@ -219,13 +221,22 @@ class Capsule(_AxialSolid):
 @dataclass(frozen=True, eq=False)
 class Cylinder(_AxialSolid):
     """A solid cylinder: radius and length (m) along the local z of ``pose``, centred there.
-    Distances come from python-fcl; certificates use its enveloping capsule."""
+
+    Distances are exact (:func:`resolver.distance.segment_cylinder`; python-fcl's GJK was
+    seen centimetres off on these pairs); the certified arcs use its enveloping capsule, whose
+    distance is a cheaper lower bound."""
 
     kind = "cylinder"
-    exact = False
 
     def bounding_sphere(self):
         return self.pose[:3, 3], math.hypot(0.5 * self.length, self.radius)
+
+    def segment_distance(self, p0, p1):
+        R, t = self.pose[:3, :3], self.pose[:3, 3]
+        d, on_seg, on_cyl = dist.segment_cylinder(
+            (p0 - t) @ R, (p1 - t) @ R, self.radius, 0.5 * self.length
+        )
+        return d, on_seg @ R.T + t, on_cyl @ R.T + t
 
     def fcl_geometry(self):
         import fcl
@@ -623,9 +634,7 @@ class _PathArcs:
         scene, N = self.scene, len(self.poses)
         if not len(scene):
             return [ObstacleArcs(ArcSet.full(), {}, "", (), 0) for _ in range(N)]
-        single = self.model.self_collision or any(
-            not (o.exact or isinstance(o, Cylinder)) for o in scene.obstacles
-        )
+        single = self.model.self_collision or any(not o.exact for o in scene.obstacles)
         alone = np.ones(N, dtype=bool) if single else self._fixed_links_close()
         pose, index = self._near(~alone)
         evaluator = _BatchEvaluator(scene, self.model, self.circles, pose, index)
@@ -650,7 +659,8 @@ class _PathArcs:
     def _fixed_links_close(self) -> np.ndarray:
         """Per pose, whether a link that does not move with α may be within the margin of an
         obstacle, from lower bounds (cylinders through their enveloping capsule): those poses
-        take the single-pose route, which finds the exact witness for the report."""
+        take the single-pose route, which finds the exact witness for the report. Meshes never
+        get here (their scenes take the single-pose route throughout)."""
         scene, model, margin = self.scene, self.model, self.margin
         N, count = len(self.poses), len(scene)
         p, Rf = self.flange_position, self.flange_rotation
@@ -672,17 +682,9 @@ class _PathArcs:
             kinds = scene._kind_of[o]
             for kind in set(kinds):
                 pick = np.flatnonzero(kinds == kind)
-                if kind == "fcl":  # cylinders here: their enveloping capsule
-                    ends = np.array([scene.obstacles[i].axis_segment() for i in o[pick]])
-                    reach = np.array([scene.obstacles[i].radius for i in o[pick]])
-                    d[pick] = (
-                        dist.segment_segment_distance(a[pick], b[pick], ends[:, 0], ends[:, 1])
-                        - reach
-                    )
-                else:
-                    d[pick] = _exact_distances(
-                        kind, scene._params[kind], o[pick], a[pick], b[pick], signed=False
-                    )
+                d[pick] = _exact_distances(
+                    kind, scene._params[kind], o[pick], a[pick], b[pick], signed=False
+                )
             close[k[d - radius < margin]] = True
         return close
 
@@ -1302,9 +1304,9 @@ class _BatchEvaluator:
         links = np.ones((len(obstacles), 2), dtype=bool)
         for f, o in enumerate(obstacles):
             if isinstance(o, (Capsule, Cylinder)):
-                # python-fcl's GJK was seen centimetres off on capsule-cylinder pairs, so a
-                # cylinder is certified through its enveloping capsule: the exact distance to
-                # that is a lower bound, conservative only near the flat ends.
+                # A cylinder is certified through its enveloping capsule: the distance to that
+                # is a lower bound, conservative only near the flat ends, and far cheaper than
+                # the cylinder's own line search.
                 kinds.append("segment")
                 ends[f] = o.axis_segment()
                 reach[f] = o.radius
@@ -1439,6 +1441,15 @@ def _exact_parameters(kind: str, obstacles: list) -> dict[str, np.ndarray]:
         }
     if kind == "plane":
         return {"n": stack(lambda o: o.normal, 3), "d": stack(lambda o: o.offset, ())}
+    if kind == "cylinder":
+        return {
+            "R": stack(lambda o: o.pose[:3, :3], (3, 3)),
+            "t": stack(lambda o: o.pose[:3, 3], 3),
+            "h": stack(lambda o: 0.5 * o.length, ()),
+            "a": stack(lambda o: o.axis_segment()[0], 3),
+            "b": stack(lambda o: o.axis_segment()[1], 3),
+            "r": stack(lambda o: o.radius, ()),
+        }
     raise AssertionError(kind)
 
 
@@ -1447,8 +1458,9 @@ def _exact_distances(
 ):
     """Signed distances from segments to the obstacle of each row (one kind), no witnesses.
 
-    With ``signed=False`` a segment inside a box gets 0 (an upper bound, enough for the
-    certificates) instead of minus its depth.
+    With ``signed=False``, cheaper values that still decide "within a margin or not": a
+    segment inside a box gets 0 instead of minus its depth, and a cylinder the distance to its
+    enveloping capsule (a lower bound, off only near the flat ends).
     """
     if kind == "sphere":
         return dist.segment_point_distance(p0, p1, params["c"][fid]) - params["r"][fid]
@@ -1467,6 +1479,14 @@ def _exact_distances(
         h0 = np.einsum("ki,ki->k", p0, n)
         h1 = np.einsum("ki,ki->k", p1, n)
         return np.minimum(h0, h1) - offset
+    if kind == "cylinder":
+        if not signed:
+            d = dist.segment_segment_distance(p0, p1, params["a"][fid], params["b"][fid])
+            return d - params["r"][fid]
+        R, t = params["R"][fid], params["t"][fid]
+        local0 = np.einsum("kji,kj->ki", R, p0 - t)
+        local1 = np.einsum("kji,kj->ki", R, p1 - t)
+        return dist.segment_cylinder(local0, local1, params["r"][fid], params["h"][fid])[0]
     raise AssertionError(kind)
 
 

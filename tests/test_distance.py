@@ -1,9 +1,10 @@
 """resolver.distance against independent closed forms, and python-fcl against both.
 
 References (tests/scene_helpers.py): point–segment by projection; segment–segment from the 2×2
-normal equations plus the four end-point cases; segment–box outside by golden-section search of
-the (convex) point-to-box distance along the segment, inside by a separating-axis computation,
-checked in turn against many random directions. Segments meeting the box are told apart by slab
+normal equations plus the four end-point cases; segment–box and segment–cylinder outside by
+golden-section search of the (convex) point-to-solid distance along the segment (and dense
+sampling), the box inside by a separating-axis computation, checked in turn against many random
+directions. Segments meeting the box are told apart by slab
 clipping, not by any distance.
 """
 
@@ -181,6 +182,66 @@ def test_segment_box_separated_matches_convex_line_search():
     assert ref_point_segment(p0, p1, on_seg)[0].max() <= 1e-12
     assert (np.abs(on_box) <= half + 1e-12).all()
     assert np.abs(point_box(on_seg, half) - d).max() <= 1e-12
+
+
+def _cylinder_cases(rng, K):
+    """Segments around cylinders (radius, half-length) in the cylinder frame, a third of them
+    through the solid."""
+    radius = rng.uniform(0.02, 0.15, K)
+    half = rng.uniform(0.05, 0.3, K)
+    p0, p1 = _random_segments(rng, K, scale=0.3, length=0.3)
+    m = K // 3
+    inner = rng.uniform(-0.7, 0.7, (m, 3)) * np.stack([radius, radius, half], 1)[:m]
+    direction = random_unit(rng, m) * rng.uniform(0.01, 0.5, m)[:, None]
+    u = rng.uniform(0.0, 1.0, m)[:, None]
+    p0[:m], p1[:m] = inner - u * direction, inner + (1 - u) * direction
+    return p0, p1, radius, half
+
+
+def test_segment_cylinder_against_a_line_search_and_dense_sampling():
+    """Separated: the distance equals the reference line search of the point-to-cylinder
+    distance to 1e-9 m and is bracketed by dense sampling (the distance along the segment is
+    |p1 − p0|-Lipschitz). Meeting the solid: minus the depth of the deepest point, again
+    bracketed by sampling. Witnesses: on the segment, on the surface, d apart."""
+    rng = np.random.default_rng(17)
+    p0, p1, radius, half = _cylinder_cases(rng, 6000)
+    d, on_seg, on_cyl = dist.segment_cylinder(p0, p1, radius, half)
+    ts = np.linspace(0.0, 1.0, 2001)
+    points = p0[:, None, :] + ts[None, :, None] * (p1 - p0)[:, None, :]
+    rho = np.hypot(points[..., 0], points[..., 1])
+    depth = np.minimum(radius[:, None] - rho, half[:, None] - np.abs(points[..., 2]))
+    outside = point_cylinder(points, radius[:, None], half[:, None])
+    sampled = np.where(depth >= 0.0, -depth, outside).min(axis=1)
+    slack = 0.5 * norm(p1 - p0) / 2000 + 1e-12
+    assert (d <= sampled + 1e-12).all() and (d >= sampled - slack).all()
+    apart = d > 0.0
+    meets = depth.max(axis=1) > 0.0
+    assert apart.sum() >= 2000 and (~apart).sum() >= 1000
+    assert not (apart & meets).any()
+    r_apart, h_apart = radius[apart], half[apart]
+    ref, _ = line_minimum(
+        lambda x: point_cylinder(
+            x, *((r_apart[:, None], h_apart[:, None]) if x.ndim == 3 else (r_apart, h_apart))
+        ),
+        p0[apart],
+        p1[apart],
+    )
+    assert np.abs(d[apart] - ref).max() <= TOL
+    assert np.abs(norm(on_seg - on_cyl)[apart] - d[apart]).max() <= 1e-12
+    assert ref_point_segment(p0, p1, on_seg)[0].max() <= 1e-12
+    surface = np.abs(np.hypot(on_cyl[:, 0], on_cyl[:, 1]) - radius) <= 1e-12
+    surface |= np.abs(np.abs(on_cyl[:, 2]) - half) <= 1e-12
+    assert surface.all()
+
+
+def test_segment_cylinder_closed_form_placements():
+    """Parallel to the axis beside the side (ρ − r), above the cap along a radius (z − h),
+    and past the rim (the hypotenuse)."""
+    r, h = 0.1, 0.2
+    p0 = np.array([[0.3, 0.0, -0.1], [-0.05, 0.0, 0.5], [0.4, 0.0, 0.6]])
+    p1 = np.array([[0.3, 0.0, 0.1], [0.05, 0.0, 0.5], [0.5, 0.0, 0.7]])
+    d, _, _ = dist.segment_cylinder(p0, p1, r, h)
+    np.testing.assert_allclose(d, [0.2, 0.3, np.hypot(0.3, 0.4)], atol=1e-14)
 
 
 def test_segment_box_one_box_for_all_segments_and_axis_aligned_segments():

@@ -590,9 +590,9 @@ def test_forbidden_by_breaks_the_forbidden_set_down_per_obstacle(certified):
 
 
 def test_certified_arcs_with_cylinder_and_convex_mesh():
-    """python-fcl obstacles: a cylinder and a convex box-shaped mesh, checked against the
-    reference distances (line searches to the solid cylinder and box), allowing the documented
-    FCL_ALLOWANCE in both directions."""
+    """A cylinder (exact distances, certified through its enveloping capsule) and a convex
+    box-shaped mesh (python-fcl), checked against the reference distances (line searches to the
+    solid cylinder and box), allowing the mesh's documented FCL_ALLOWANCE in both directions."""
     rng = np.random.default_rng(31)
     checked = partial = 0
     for _ in range(30):
@@ -998,7 +998,9 @@ def test_bvh_mesh_penetrating_a_link_counts_as_collision():
 
 def test_fcl_runtime_error_becomes_collision_query_error(monkeypatch):
     arm, T, _, E, W = _forearm_pose()
-    scene = rs.Scene([rs.Cylinder(0.05, 0.2, rigid(np.eye(3), 0.5 * (E + W)), name="pillar")])
+    vertices, faces = box_mesh([0.1, 0.1, 0.2])  # meshes are the one kind FCL measures
+    pillar = rs.Mesh(vertices, faces, rigid(np.eye(3), 0.5 * (E + W)), name="pillar")
+    scene = rs.Scene([pillar])
 
     def boom(*args, **kwargs):
         raise RuntimeError("GJK did not converge")
@@ -1038,7 +1040,7 @@ def test_consecutive_fcl_queries_are_independent():
         got = float(scene.clearance(arm, T, alpha))
         assert got == fresh(T, alpha)
         expected = RefArm(arm, T).clearance([spec], [alpha])[0]
-        assert abs(got - expected) <= 1e-3
+        assert abs(got - expected) <= 1e-9  # exact: no python-fcl in cylinder distances
     values = [float(scene.clearance(arm, T, a)) for T, a in sequence]
     assert len({round(v, 9) for v in values}) >= 3  # the answers really differ
 
