@@ -256,9 +256,13 @@ def _box_penetration(p0: np.ndarray, d: np.ndarray, half: np.ndarray):
     return best_depth, seg_pt, seg_pt + best_depth[:, None] * best_axis
 
 
-GOLDEN_STEPS = 64
-"""Golden-section steps of :func:`segment_cylinder`: the bracket shrinks to 0.618⁶⁴ ≈ 4e-14
-of the segment, so the distance is exact to about 1e-14 m on arm-sized segments."""
+GRID_POINTS = 17
+GRID_ROUNDS = 13
+"""The line search of :func:`segment_cylinder`: each round samples the bracket at
+``GRID_POINTS`` points and keeps the two intervals beside the best one, shrinking it 8-fold,
+so after ``GRID_ROUNDS`` rounds it is 8⁻¹³ ≈ 2e-12 of the segment (the distance exact to about
+1e-12 m on arm-sized segments). Few rounds of many points suit the small batches of the
+online tracker, where numpy's per-call cost dominates; a golden-section search needs 64."""
 
 
 def cylinder_signed(x: np.ndarray, radius: np.ndarray, half_length: np.ndarray) -> np.ndarray:
@@ -276,38 +280,29 @@ def segment_cylinder(p0: np.ndarray, p1: np.ndarray, radius, half_length):
     origin; radius and half-length scalars or (K,)), with witness points.
 
     The signed distance to a convex solid is a convex function of the point, so along a
-    segment it has one minimum, found by golden-section search. Outside that minimum is the
-    distance. A segment that enters the cylinder gets minus the depth of its deepest point,
-    which is no deeper than the true penetration depth (moving the segment out must move that
-    point out): an upper bound of the signed distance, like the box's lean form.
+    segment it has one minimum, which lies beside the best of any set of samples: a refined
+    grid search (``GRID_ROUNDS``) finds it. Outside, that minimum is the distance. A segment
+    that enters the cylinder gets minus the depth of its deepest point, which is no deeper
+    than the true penetration depth (moving the segment out must move that point out): an
+    upper bound of the signed distance, like the box's lean form.
     """
     d = p1 - p0
     K = p0.shape[0]
     radius = np.broadcast_to(np.asarray(radius, dtype=float), (K,))
     half_length = np.broadcast_to(np.asarray(half_length, dtype=float), (K,))
 
-    def f(t):
-        return cylinder_signed(p0 + t[:, None] * d, radius, half_length)
-
-    ratio = 0.5 * (np.sqrt(5.0) - 1.0)
+    rows = np.arange(K)
     lo, hi = np.zeros(K), np.ones(K)
-    x1, x2 = hi - ratio, lo + ratio
-    f1, f2 = f(x1), f(x2)
-    for _ in range(GOLDEN_STEPS):
-        left = f1 <= f2  # the minimum lies in [lo, x2]: x1 becomes the new x2
-        lo, hi = np.where(left, lo, x1), np.where(left, x2, hi)
-        x1, x2 = (
-            np.where(left, hi - ratio * (hi - lo), x2),
-            np.where(left, x1, lo + ratio * (hi - lo)),
+    steps = np.linspace(0.0, 1.0, GRID_POINTS)
+    last = GRID_POINTS - 1
+    for _ in range(GRID_ROUNDS):
+        ts = lo[:, None] + (hi - lo)[:, None] * steps  # the ends of [0, 1] in the first round
+        values = cylinder_signed(
+            p0[:, None, :] + ts[..., None] * d[:, None, :], radius[:, None], half_length[:, None]
         )
-        value = f(np.where(left, x1, x2))  # one new point per step
-        f1, f2 = np.where(left, value, f2), np.where(left, f1, value)
-    # The ends are candidates too: a convex function may be least at either.
-    candidates = np.stack([np.zeros(K), 0.5 * (lo + hi), np.ones(K)], axis=1)
-    values = np.stack([f(c) for c in candidates.T], axis=1)
-    best = np.argmin(values, axis=1)
-    t = candidates[np.arange(K), best]
-    distance = values[np.arange(K), best]
+        best = np.argmin(values, axis=1)
+        t, distance = ts[rows, best], values[rows, best]
+        lo, hi = ts[rows, np.maximum(best - 1, 0)], ts[rows, np.minimum(best + 1, last)]
     on_segment = p0 + t[:, None] * d
     return distance, on_segment, _cylinder_nearest(on_segment, radius, half_length)
 

@@ -561,18 +561,24 @@ class Scene:
         for tool in model.tool:
             R, p = flange[:, :3, :3], flange[:, :3, 3]
             links[tool.name] = (p + R @ np.array(tool.p0), p + R @ np.array(tool.p1), tool.radius)
-        best = np.full(len(Q), np.inf)
+        N = len(Q)
+        best = np.full(N, np.inf)
         params = self._params
         fcl_context = _AlongContext(self)
-        for name, (p0, p1, radius) in links.items():
-            for index, obstacle in enumerate(self.obstacles):
-                if obstacle.exact:
-                    fid = np.full(len(Q), index)
-                    d = _exact_distances(obstacle.kind, params[obstacle.kind], fid, p0, p1)
-                    d = d - radius
-                else:
-                    d = fcl_context._fcl_distances(index, p0, p1, radius, name)[0]
-                best = np.minimum(best, d)
+        # All links in one call per obstacle: the calls, not the rows, cost at small N.
+        p0 = np.concatenate([a for a, _, _ in links.values()])
+        p1 = np.concatenate([b for _, b, _ in links.values()])
+        radii = np.repeat([r for _, _, r in links.values()], N)
+        for index, obstacle in enumerate(self.obstacles):
+            if obstacle.exact:
+                fid = np.full(p0.shape[0], index)
+                d = _exact_distances(obstacle.kind, params[obstacle.kind], fid, p0, p1) - radii
+            else:
+                d = np.concatenate([
+                    fcl_context._fcl_distances(index, a, b, r, name)[0]
+                    for name, (a, b, r) in links.items()
+                ])  # fmt: skip
+            best = np.minimum(best, d.reshape(-1, N).min(axis=0))
         if model.self_collision:
             for a, b in SELF_PAIRS:
                 (a0, a1, ra), (b0, b1, rb) = links[a], links[b]
