@@ -569,9 +569,22 @@ class Scene:
         p0 = np.concatenate([a for a, _, _ in links.values()])
         p1 = np.concatenate([b for _, b, _ in links.values()])
         radii = np.repeat([r for _, _, r in links.values()], N)
-        for index, obstacle in enumerate(self.obstacles):
-            if obstacle.exact:
-                fid = np.full(p0.shape[0], index)
+        waypoint = np.tile(np.arange(N), len(links))
+        # Cylinders last: their exact line search is needed only where the enveloping capsule
+        # (a lower bound) comes closer than everything else.
+        order = sorted(
+            range(len(self.obstacles)), key=lambda i: self.obstacles[i].kind == "cylinder"
+        )
+        for index in order:
+            obstacle = self.obstacles[index]
+            fid = np.full(p0.shape[0], index)
+            if obstacle.kind == "cylinder":
+                cylinders = params["cylinder"]
+                d = _exact_distances("cylinder", cylinders, fid, p0, p1, signed=False) - radii
+                rows = np.flatnonzero(d < best[waypoint])
+                d[rows] = _exact_distances("cylinder", cylinders, fid[rows], p0[rows], p1[rows])
+                d[rows] -= radii[rows]
+            elif obstacle.exact:
                 d = _exact_distances(obstacle.kind, params[obstacle.kind], fid, p0, p1) - radii
             else:
                 d = np.concatenate([

@@ -231,9 +231,12 @@ def _along_reference(arm, Q, specs):
     meets = np.zeros(len(Q), dtype=bool)
     for spec in specs:
         for p0, p1, r in links.values():
-            best = np.minimum(best, ref_axis_distance(spec, p0, p1) - r)
+            axis = ref_axis_distance(spec, p0, p1)
+            best = np.minimum(best, axis - r)
             if spec[0] == "box":
                 meets |= ref_meets_box(spec, p0, p1)
+            elif spec[0] == "cylinder":
+                meets |= axis <= 0.0  # the reference measures 0 inside, no depth
     if model.self_collision:
         for a, b in (("forearm", "base"), ("hand", "base"), ("hand", "upper_arm")):
             (a0, a1, ra), (b0, b1, rb) = links[a], links[b]
@@ -244,7 +247,9 @@ def _along_reference(arm, Q, specs):
 @pytest.mark.parametrize("name", ["iiwa14", "custom"])
 def test_clearance_along_matches_closed_forms(name):
     """Scene.clearance_along (clearance from joint values through FK) against the reference
-    over all capsules; rows where a box meets a link axis are left to the xfail test."""
+    over all capsules; rows where a box or cylinder meets a link axis are left out (the
+    reference has no depth for them). Together, cylinders take the exact search only where
+    their enveloping capsule comes closer than the rest, which must not change the minimum."""
     rng = np.random.default_rng(105 + len(name))
     arm = ARMS[name]
     checked = 0
@@ -263,7 +268,7 @@ def test_clearance_along_matches_closed_forms(name):
             ref = RefArm(a, a.fk(Q[0]))
             specs = [
                 random_spec(rng, kind, point_near_moving_links(ref, rng, 0.3))
-                for kind in ("sphere", "capsule", "box")
+                for kind in ("sphere", "capsule", "box", "cylinder")
             ]
             n = random_unit(rng, 1)[0]
             specs.append(("plane", n, float(n @ ref.W) - 0.3))
