@@ -4,35 +4,86 @@ For a fixed end-effector pose the elbow of a spherical-shoulder, spherical-wrist
 move on a circle about the shoulder-wrist axis; its angle α (the redundancy or arm angle) is the
 one remaining degree of freedom. resolver computes exact IK at any α, the α that joint limits
 and obstacles allow, and smooth α trajectories along Cartesian paths.
+
+The package is layered (see the README's "Where things are"): :mod:`resolver.model` (the arm),
+:mod:`resolver.scene` (obstacles), :mod:`resolver.path` (resolve, check, tracker),
+:mod:`resolver.problem` (problem files) and :mod:`resolver.tools` (CLI, bench, plots). The arm
+layer loads with the package; the others load when one of their names is first used, so that
+``import resolver`` stays cheap.
 """
 
-from .arcs import ArcSet
-from .arm import Arm
-from .circle import Circle, transport_reference
-from .collision import CollisionModel, ToolCapsule
-from .config import Config
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
+
 from .errors import Infeasible, InvalidInput, ResolverError, Unreachable
-from .ik import IKBatch, IKStatus
-from .limits import JointArcs, JointFunctions, seed_wrist_forbidden_arc
-from .nlp import NLPOptions
-from .pose import pose_from_quaternion
-from .problem import Problem, ProblemError, load_problem, parse_problem
-from .scene import (
-    Box,
-    Capsule,
-    Clearance,
-    CollisionQueryError,
-    Cylinder,
-    Mesh,
-    Obstacle,
-    ObstacleArcs,
-    Plane,
-    Scene,
-    Sphere,
-    Witness,
-)
-from .tracker import Tracker, TrackerStatus, TrackerStep
-from .trajectory import FeasibilityMap, Resolution, ResolveOptions, Status, resolve
+from .model.arcs import ArcSet
+from .model.arm import Arm
+from .model.circle import Circle, transport_reference
+from .model.collision import CollisionModel, ToolCapsule
+from .model.config import Config
+from .model.ik import IKBatch, IKStatus
+from .model.joint_arcs import JointArcs, joint_arcs_along, seed_wrist_forbidden_arc
+from .model.joint_functions import JointFunctions
+from .model.pose import pose_from_quaternion
+
+if TYPE_CHECKING:
+    from .path.feasibility import FeasibilityMap
+    from .path.options import NLPOptions, ResolveOptions
+    from .path.resolve import resolve
+    from .path.result import Resolution, Status
+    from .path.tracker import Tracker, TrackerStatus, TrackerStep
+    from .problem.load import Problem, ProblemError, load_problem, parse_problem
+    from .scene.obstacles import Box, Capsule, Cylinder, Mesh, Obstacle, Plane, Sphere
+    from .scene.results import Clearance, CollisionQueryError, ObstacleArcs, Witness
+    from .scene.scene import Scene
+
+_LAZY = {
+    "FeasibilityMap": "path.feasibility",
+    "NLPOptions": "path.options",
+    "ResolveOptions": "path.options",
+    "resolve": "path.resolve",
+    "Resolution": "path.result",
+    "Status": "path.result",
+    "Tracker": "path.tracker",
+    "TrackerStatus": "path.tracker",
+    "TrackerStep": "path.tracker",
+    "Problem": "problem.load",
+    "ProblemError": "problem.load",
+    "load_problem": "problem.load",
+    "parse_problem": "problem.load",
+    "Box": "scene.obstacles",
+    "Capsule": "scene.obstacles",
+    "Cylinder": "scene.obstacles",
+    "Mesh": "scene.obstacles",
+    "Obstacle": "scene.obstacles",
+    "Plane": "scene.obstacles",
+    "Sphere": "scene.obstacles",
+    "Clearance": "scene.results",
+    "CollisionQueryError": "scene.results",
+    "ObstacleArcs": "scene.results",
+    "Witness": "scene.results",
+    "Scene": "scene.scene",
+}
+# Modules users reach as attributes of the package, e.g. ``rs.tasks.line(...)``.
+_MODULES = {"tasks": "problem.tasks", "baselines": "tools.baselines", "output": "tools.output"}
+
+
+def __getattr__(name: str) -> object:
+    if name in _LAZY:
+        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    elif name in _MODULES:
+        value = importlib.import_module(f".{_MODULES[name]}", __name__)
+    else:
+        raise AttributeError(f"module 'resolver' has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_LAZY, *_MODULES])
+
 
 __all__ = [
     "ArcSet",
@@ -71,6 +122,7 @@ __all__ = [
     "TrackerStep",
     "Unreachable",
     "Witness",
+    "joint_arcs_along",
     "load_problem",
     "parse_problem",
     "pose_from_quaternion",

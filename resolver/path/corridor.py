@@ -1,0 +1,180 @@
+"""The corridor: a channel of feasible α through the waypoints, within the joint speed limits.
+
+The feasible arcs form channels over (waypoint, α). A dynamic program over arcs, where
+consecutive arcs connect when the elbow could move between them within the joint speed limits,
+picks the channel with the widest bottleneck.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model.arcs import ArcSet
+from ..model.arm import Arm
+from ..model.circle import flange_arrays
+from ..model.kinematics import ARRAY_OPS, circle_geometry, reference_basis
+from .feasibility import FeasibilityMap
+
+TWO_PI = 2.0 * math.pi
+
+# ---------------------------------------------------------------- corridor
+
+
+@dataclass(frozen=True)
+class Corridor:
+    """The chosen channel: per waypoint the unwrapped interval [lo_k, hi_k] of α (rad)."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    bottleneck: float
+
+
+class CorridorBreak(Exception):
+    """Internal: where no channel continues (waypoint index and a description)."""
+
+    def __init__(self, index: int, message: str) -> None:
+        super().__init__(message)
+        self.index = index
+
+
+def _arc_list(arcs: ArcSet) -> list[tuple[float, float]]:
+    """True arcs as (centre, half-width); the full circle is (0, π)."""
+    if arcs.is_full:
+        return [(0.0, math.pi)]
+    out = []
+    for lo, hi in arcs.arcs:
+        width = (hi - lo) % TWO_PI
+        out.append((_wrap(lo + 0.5 * width), 0.5 * width))
+    return out
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % TWO_PI - math.pi
+
+
+def find_corridor(
+    feasibility: FeasibilityMap, steps: np.ndarray, alpha_start: float | None
+) -> Corridor:
+    """The channel with the widest bottleneck, by dynamic programming over arcs.
+
+    Args:
+        steps: (N-1,) the largest α change the joint speed limits could allow between waypoints.
+        alpha_start: if given, the channel must start in the arc containing it.
+
+    Raises:
+        CorridorBreak: no channel reaches the last waypoint.
+    """
+    nodes = [_arc_list(w.arcs) for w in feasibility.waypoints]
+    if not nodes[0]:
+        raise CorridorBreak(0, "no feasible α at waypoint 0")
+    # Scores are (hops, bottleneck): fewest transitions between arcs that do not overlap
+    # (each forces α across forbidden values within one step), then the widest bottleneck.
+    unreachable = (math.inf, -1.0)
+    score = [(0, min(2 * h, TWO_PI)) for _, h in nodes[0]]
+    if alpha_start is not None:
+        score = [
+            s if abs(_wrap(alpha_start - c)) <= h + 1e-9 else unreachable
+            for s, (c, h) in zip(score, nodes[0], strict=True)
+        ]
+        if all(s == unreachable for s in score):
+            raise CorridorBreak(
+                0, f"the start α = {math.degrees(alpha_start):.2f}° is not feasible"
+            )
+    back: list[list[int]] = [[-1] * len(nodes[0])]
+    for k in range(1, len(nodes)):
+        new_score, new_back = [], []
+        for c, h in nodes[k]:
+            best, arg = unreachable, -1
+            for j, (cp, hp) in enumerate(nodes[k - 1]):
+                hops, width = score[j]
+                if hops == math.inf:
+                    continue
+                gap = abs(_wrap(c - cp)) - h - hp
+                if gap > steps[k - 1]:
+                    continue
+                value = (hops + (gap > 0.0), min(width, min(2 * h, TWO_PI)))
+                if value[0] < best[0] or (value[0] == best[0] and value[1] > best[1]):
+                    best, arg = value, j
+            new_score.append(best)
+            new_back.append(arg)
+        if not nodes[k] or all(s == unreachable for s in new_score):
+            raise CorridorBreak(k, f"no feasible arc at waypoint {k} connects to waypoint {k - 1}")
+        score, back = new_score, [*back, new_back]
+    # Backtrack from the best final arc, then unwrap the intervals along the channel.
+    j = min(range(len(score)), key=lambda i: (score[i][0], -score[i][1]))
+    bottleneck = score[j][1]
+    chosen = [0] * len(nodes)
+    for k in range(len(nodes) - 1, -1, -1):
+        chosen[k] = j
+        j = back[k][j]
+    lo = np.empty(len(nodes))
+    hi = np.empty(len(nodes))
+    previous = alpha_start if alpha_start is not None else nodes[0][chosen[0]][0]
+    for k, j in enumerate(chosen):
+        c, h = nodes[k][j]
+        # A full circle follows the previous α; an arc is unwrapped next to it.
+        c = previous if h >= math.pi else previous + _wrap(c - previous)
+        lo[k], hi[k] = c - h, c + h
+        previous = c
+    return Corridor(lo, hi, float(bottleneck))
+
+
+def path_geometry(arm: Arm, P: np.ndarray):
+    """Per waypoint: the axis n (N, 3), the fixed-reference basis e1, e2 (N, 3) and R (N,)."""
+
+    geometry = circle_geometry(ARRAY_OPS, arm.geometry.lengths, flange_arrays(arm, P))
+    e1, e2 = reference_basis(ARRAY_OPS, geometry[0], arm.geometry.reference, arm.geometry.fallback)
+    return np.stack(geometry[0], -1), np.stack(e1, -1), np.stack(e2, -1), geometry[3]
+
+
+def reference_offsets(arm: Arm, P: np.ndarray, e1: np.ndarray) -> np.ndarray:
+    """Per waypoint, the angle of the transported e1 in the fixed reference basis, rad."""
+    _, f1, f2, _ = path_geometry(arm, P)
+    return np.arctan2((e1 * f2).sum(1), (e1 * f1).sum(1))
+
+
+def max_alpha_steps(arm: Arm, P: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """An upper bound on how far α can move between waypoints within the joint speed limits.
+
+    The elbow moves R per radian of α and E = S + d_se u(q1, q2), so |du/dt| = R α̇ / d_se is
+    at most |q̇1| + |q̇2|: α̇ ≤ (v1 + v2) d_se / R.
+    """
+    radii = path_geometry(arm, P)[3]
+    R = np.maximum(np.minimum(radii[:-1], radii[1:]), 1e-9)
+    return np.minimum(np.diff(t) * (arm.velocity[0] + arm.velocity[1]) * arm.d_se / R, math.pi)
+
+
+def preference_targets(arm, P, e1, corridor, options):
+    pref = options.preference
+    if pref == "smooth":
+        return 0.5 * (corridor.lo + corridor.hi)
+    if pref == "elbow_up":
+        # α of the highest elbow: the reference vector's direction in the transported basis.
+        n = path_geometry(arm, P)[0]
+        e2 = np.cross(n, e1)
+        raw = np.arctan2(e2 @ arm.reference, e1 @ arm.reference)
+    else:
+        raw = np.full(len(P), float(pref))
+    # Unwrap next to the corridor and clip into it.
+    centre = 0.5 * (corridor.lo + corridor.hi)
+    raw = centre + (raw - centre + math.pi) % TWO_PI - math.pi
+    return np.clip(raw, corridor.lo, corridor.hi)
+
+
+def initial_alpha(corridor: Corridor, targets, alpha_start) -> np.ndarray:
+    """A feasible start: the previous α clamped into each interval."""
+    N = corridor.lo.size
+    alpha = np.empty(N)
+    previous = (
+        alpha_start
+        if alpha_start is not None
+        else (targets[0] if targets is not None else 0.5 * (corridor.lo[0] + corridor.hi[0]))
+    )
+    for k in range(N):
+        wish = targets[k] if targets is not None and k > 0 else previous
+        alpha[k] = min(max(wish, corridor.lo[k]), corridor.hi[k])
+        previous = alpha[k]
+    return alpha

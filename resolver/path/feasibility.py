@@ -1,0 +1,178 @@
+"""The feasibility map: per waypoint, the α that joint limits and obstacles leave, with causes."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InvalidInput
+from ..model.arcs import ArcSet
+from ..model.arm import Arm
+from ..model.config import Config
+from ..model.joint_arcs import joint_arcs_along
+from ..model.pose import as_pose_array
+from ..scene.results import ObstacleArcs
+from ..scene.scene import Scene
+from .options import Progress, ResolveOptions
+
+JOINT_CHUNK = 1000
+"""Waypoints whose joint-limit arcs are computed together (see limits.joint_arcs_along)."""
+OBSTACLE_CHUNK = 250
+"""Waypoints whose obstacle arcs are certified together (see Scene.obstacle_arcs_along)."""
+
+
+class ForbiddenCauses(Mapping):
+    """The forbidden arcs of one waypoint by cause, the joints' complements taken on first
+    use: most maps are built for the corridor and never read cause by cause."""
+
+    def __init__(self, per_joint: tuple[ArcSet, ...], obstacles: dict[str, ArcSet]) -> None:
+        self._per_joint = per_joint
+        self._obstacles = obstacles
+        self._all: dict[str, ArcSet] | None = None
+
+    def _items(self) -> dict[str, ArcSet]:
+        if self._all is None:
+            joints = {f"joint {j + 1}": ~s for j, s in enumerate(self._per_joint) if not s.is_full}
+            self._all = {**joints, **self._obstacles}
+        return self._all
+
+    def __getitem__(self, key: str) -> ArcSet:
+        return self._items()[key]
+
+    def __iter__(self):
+        return iter(self._items())
+
+    def __len__(self) -> int:
+        return len(self._items())
+
+    def __repr__(self) -> str:
+        return repr(self._items())
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    """The feasibility of one waypoint.
+
+    Attributes:
+        arcs: feasible α (transported reference), rad.
+        joint_arcs: α allowed by the joint limits alone.
+        forbidden_by: the cause of each forbidden arc: ``"joint i"`` or an obstacle's name.
+        reason: '' or why nothing is feasible here.
+    """
+
+    arcs: ArcSet
+    joint_arcs: ArcSet
+    forbidden_by: Mapping[str, ArcSet]
+    reason: str
+
+
+@dataclass(frozen=True)
+class FeasibilityMap:
+    """Per waypoint, the feasible α and the causes of the forbidden ones, for one configuration.
+
+    α is measured from the transported reference ``e1`` (N, 3).
+    """
+
+    config: Config
+    waypoints: tuple[Waypoint, ...]
+    e1: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.waypoints)
+
+
+# ---------------------------------------------------------------- input checks
+
+
+def check_path_inputs(arm: Arm, poses, times) -> tuple[np.ndarray, np.ndarray]:
+    P = as_pose_array(poses, "poses")
+    try:
+        t = np.asarray(times, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidInput(f"times: expected {len(P)} times in s, got {times!r}") from None
+    if t.shape != (len(P),):
+        raise InvalidInput(f"times: expected shape ({len(P)},) to match the poses, got {t.shape}")
+    if not np.isfinite(t).all():
+        raise InvalidInput("times: expected finite times in s")
+    steps = np.diff(t)
+    if (steps <= 0).any():
+        k = int(np.flatnonzero(steps <= 0)[0])
+        raise InvalidInput(
+            f"times: expected strictly increasing times, but times[{k + 1}] = {t[k + 1]:.6g} s "
+            f"≤ times[{k}] = {t[k]:.6g} s"
+        )
+    if len(P) < 3:
+        raise InvalidInput(f"poses: expected at least 3 waypoints, got {len(P)}")
+    return P, t
+
+
+# ---------------------------------------------------------------- feasibility map
+
+
+def shift_arcs(arcs: ArcSet, offset: float) -> ArcSet:
+    """The set turned by −offset (re-measured from a reference turned by +offset)."""
+    if arcs.is_full or arcs.is_empty:
+        return arcs
+    return ArcSet([(lo - offset, hi - offset) for lo, hi in arcs.arcs])
+
+
+def build_feasibility(
+    arm: Arm,
+    poses: np.ndarray,
+    config: Config,
+    e1: np.ndarray,
+    scene: Scene | None,
+    options: ResolveOptions,
+    offsets: np.ndarray,
+    progress: Progress | None = None,
+) -> FeasibilityMap:
+    """Joint-limit arcs ∩ certified obstacle arcs at every waypoint, in transported α.
+
+    Progress counts waypoints twice when there are obstacles: once for the joint arcs, found
+    in chunks of ``JOINT_CHUNK`` waypoints, and once for the obstacle arcs, certified in chunks
+    of ``OBSTACLE_CHUNK``; it is reported as each chunk starts, and at the end.
+    """
+    N = len(poses)
+    stage = f"feasibility, {config}"
+    obstacles = scene is not None and len(scene) > 0
+    total = 2 * N if obstacles else N
+    joints = []
+    for start in range(0, N, JOINT_CHUNK):
+        if progress is not None:
+            progress(stage, start, total)
+        end = start + JOINT_CHUNK
+        joints += joint_arcs_along(
+            arm, poses[start:end], config, options.joint_margin, e1[start:end]
+        )
+    obstacle_arcs: dict[int, ObstacleArcs] = {}
+    if obstacles:
+        todo = [k for k, breakdown in enumerate(joints) if not breakdown.arcs.is_empty]
+        for start in range(0, len(todo), OBSTACLE_CHUNK):
+            if progress is not None:
+                progress(stage, N + start * N // max(len(todo), 1), total)
+            chunk = todo[start : start + OBSTACLE_CHUNK]
+            found = scene.obstacle_arcs_along(arm, poses[chunk], options.obstacle_margin)
+            obstacle_arcs.update(zip(chunk, found, strict=True))
+    waypoints = []
+    for k, breakdown in enumerate(joints):
+        causes: dict[str, ArcSet] = {}  # the obstacles'; ForbiddenCauses adds the joints' on demand
+        reason = breakdown.reason
+        arcs = breakdown.arcs
+        obstacle = obstacle_arcs.get(k)
+        if obstacle is not None:
+            for name, forbidden in obstacle.forbidden_by.items():
+                causes[name] = shift_arcs(forbidden, offsets[k])
+            arcs = arcs & shift_arcs(obstacle.free, offsets[k])
+            if arcs.is_empty:
+                names = ", ".join(repr(n) for n in obstacle.forbidden_by)
+                reason = obstacle.fixed_collision or (
+                    f"obstacles {names} forbid the arcs the joint limits leave"
+                )
+        waypoints.append(
+            Waypoint(arcs, breakdown.arcs, ForbiddenCauses(breakdown.per_joint, causes), reason)
+        )
+    if progress is not None:
+        progress(stage, total, total)
+    return FeasibilityMap(config, tuple(waypoints), e1)

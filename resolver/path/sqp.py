@@ -1,0 +1,446 @@
+"""Smoothing of α(t) by sequential quadratic programming with OSQP.
+
+Variables are the redundancy angles α_k of the N waypoints (rad). Each iteration linearises the
+closed-form joints q_k(α_k) ≈ q_k + g_k δ_k (Gauss-Newton, g_k = dq/dα), adds the curvature of
+q_k(α_k) (diagonal, since q_k depends on α_k alone: Newton's Hessian at the cost of one more
+closed form) and solves a banded QP in the steps δ:
+
+    minimise  Σ_k ‖W^½ (dt̄² a_k)‖² + ε Σ_k ‖W^½ dt̄ v_k‖² + λ Σ_k (α_k − target_k)²
+    subject to corridor bounds lo_k ≤ α_k ≤ hi_k, a trust region |δ_k| ≤ ρ,
+               |v_k,i| ≤ vmax_i and, optionally, |a_k,i| ≤ amax_i,
+
+with v_k and a_k the finite-difference joint velocities and accelerations (non-uniform times;
+dt̄² a_k is the plain second difference q_{k+1} − 2q_k + q_{k−1} when the times are uniform).
+The sparsity pattern never changes, so one OSQP object is set up per problem and updated in
+place, warm-started from the previous iteration. Steps are accepted on the exact cost, and every
+result is re-checked against the exact closed form by the caller.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import InvalidInput
+from ..model.joint_functions import PathFunctions
+from .cost import PathCost, unwrap_q
+
+BANDED = "solved (banded active set)"
+"""Status of a step that the banded active-set solver found, with no speed row binding."""
+
+EXTRAPOLATION = (2.0, 4.0, 8.0, 16.0, 32.0)
+"""Multiples of an accepted step tried along its direction (see :func:`_iterate`)."""
+
+MAX_SLOPE = 1e2
+"""|dq/dα| is clipped here: the linearisation is meaningless past it (near q2 or q6 = 0)."""
+
+
+@dataclass(frozen=True)
+class SQPResult:
+    """Outcome of :func:`smooth`.
+
+    Attributes:
+        alpha: (N,) the optimised α.
+        iterations: SQP iterations taken.
+        status: 'converged', 'max_iterations', 'infeasible' (the QP's constraints cannot all be
+            met, e.g. velocity limits at these times) or 'solver_error'.
+        cost: the exact objective at ``alpha``.
+        qp_status: OSQP's status string of the last solve.
+    """
+
+    alpha: np.ndarray
+    iterations: int
+    status: str
+    cost: float
+    qp_status: str
+
+
+class SmoothingQP:
+    """The banded QP of one problem (N waypoints, one configuration), set up once."""
+
+    def __init__(
+        self,
+        N: int,
+        cost: PathCost,
+        velocity: np.ndarray,
+        acceleration: np.ndarray | None,
+        eps: float = 1e-7,
+    ) -> None:
+        import osqp
+
+        if N < 3:
+            raise InvalidInput(f"poses: smoothing needs at least 3 waypoints, got {N}")
+        self.N = N
+        self.cost = cost
+        self.vmax = velocity
+        self.amax = acceleration
+        # P: upper triangle of a pentadiagonal matrix, entries (k, k), (k, k+1), (k, k+2).
+        rows, cols = [], []
+        for off in range(3):
+            idx = np.arange(N - off)
+            rows.append(idx)
+            cols.append(idx + off)
+        self._p_rows = np.concatenate(rows)
+        self._p_cols = np.concatenate(cols)
+        self._p_perm = _csc_permutation(self._p_rows, self._p_cols, (N, N))
+        # A: identity, then 7 velocity rows per step, then 7 acceleration rows per interior k.
+        k = np.arange(N - 1)
+        joint = np.arange(7)
+        vel_rows = (k[:, None] * 7 + joint).ravel()
+        a_rows = [np.arange(N), vel_rows, vel_rows]
+        a_cols = [np.arange(N), np.repeat(k, 7), np.repeat(k + 1, 7)]
+        self._m_vel = 7 * (N - 1)
+        offset = N + self._m_vel
+        if acceleration is not None:
+            ki = np.arange(N - 2)
+            acc_rows = (ki[:, None] * 7 + joint).ravel()
+            for shift in range(3):
+                a_rows.append(acc_rows + self._m_vel)
+                a_cols.append(np.repeat(ki + shift, 7))
+            offset += 7 * (N - 2)
+        self._a_rows = np.concatenate([a_rows[0], *(r + N for r in a_rows[1:])])
+        self._a_cols = np.concatenate(a_cols)
+        self.m = offset
+        self._a_perm = _csc_permutation(self._a_rows, self._a_cols, (self.m, N))
+        self._solver = osqp.OSQP()
+        self._settings = dict(
+            verbose=False,
+            eps_abs=eps,
+            eps_rel=eps,
+            eps_prim_inf=1e-9,
+            polishing=True,
+            warm_starting=True,
+            max_iter=20000,
+        )
+        self._ready = False
+
+    def solve(
+        self,
+        q: np.ndarray,
+        g: np.ndarray,
+        alpha: np.ndarray,
+        lo: np.ndarray,
+        hi: np.ndarray,
+        radius: float,
+        tighten: np.ndarray,
+        h: np.ndarray | None = None,
+    ):
+        """One QP for the step δ at α, given q(α) (unwrapped), g = dq/dα and optionally
+        h = d²q/dα², which adds the curvature of q(α) to the Gauss-Newton model.
+
+        Returns (δ or None, OSQP status string).
+        """
+        N, c = self.N, self.cost
+        g = np.clip(
+            np.nan_to_num(g, nan=0.0, posinf=MAX_SLOPE, neginf=-MAX_SLOPE), -MAX_SLOPE, MAX_SLOPE
+        )
+        s = c.scale
+        w = c.w
+        # Acceleration residuals r_k = s² a_k and their Jacobian blocks on (k-1, k, k+1).
+        acc0 = c.accelerations(q) * s * s
+        B = [
+            s * s * c.cm[:, None] * g[:-2],
+            s * s * c.c0[:, None] * g[1:-1],
+            s * s * c.cp[:, None] * g[2:],
+        ]
+        # Velocity residuals u_k = s v_k on (k, k+1).
+        vel0 = c.velocities(q) * s
+        V = [-(s / c.dt)[:, None] * g[:-1], (s / c.dt)[:, None] * g[1:]]
+        diag = np.zeros(N)
+        off1 = np.zeros(N - 1)
+        off2 = np.zeros(N - 2)
+        lin = np.zeros(N)
+        for a in range(3):
+            lin[a : N - 2 + a] += 2.0 * (B[a] * w * acc0).sum(1)
+            for b in range(a, 3):
+                prod = 2.0 * (B[a] * w * B[b]).sum(1)
+                if a == b:
+                    diag[a : N - 2 + a] += prod
+                elif b - a == 1:
+                    off1[a : N - 2 + a] += prod
+                else:
+                    off2[a : N - 2 + a] += prod
+        e = c.eps
+        diag[:-1] += 2.0 * e * (V[0] * w * V[0]).sum(1)
+        diag[1:] += 2.0 * e * (V[1] * w * V[1]).sum(1)
+        off1 += 2.0 * e * (V[0] * w * V[1]).sum(1)
+        lin[:-1] += 2.0 * e * (V[0] * w * vel0).sum(1)
+        lin[1:] += 2.0 * e * (V[1] * w * vel0).sum(1)
+        if h is not None:
+            # Newton's term Σ_i ∂F/∂q_ki · q''_ki: each q_k depends on α_k alone, so it is
+            # diagonal. Gauss-Newton alone models the nearly flat directions of the
+            # smoothness cost (a shift of the whole profile) so poorly that the SQP crawls
+            # along them. Only its positive part is kept, so P stays positive semi-definite.
+            h = np.clip(np.nan_to_num(h, nan=0.0), -(MAX_SLOPE**2), MAX_SLOPE**2)
+            grad_q = np.zeros((N, 7))
+            wr = 2.0 * s * s * w * acc0
+            grad_q[:-2] += c.cm[:, None] * wr
+            grad_q[1:-1] += c.c0[:, None] * wr
+            grad_q[2:] += c.cp[:, None] * wr
+            wu = 2.0 * e * w * vel0 * (s / c.dt)[:, None]
+            grad_q[:-1] -= wu
+            grad_q[1:] += wu
+            curvature = (grad_q * h).sum(1)
+        if c.lam:
+            diag += 2.0 * c.lam
+            lin += 2.0 * c.lam * (alpha - c.targets)
+        diag += 1e-12 * max(1.0, float(diag.max()))  # P stays definite where q is flat in α
+
+        dq0 = np.diff(q, axis=0)
+        vlim = self.vmax[None, :] * c.dt[:, None] - tighten[: self._m_vel].reshape(N - 1, 7)
+        a_data = [np.ones(N), -g[:-1].ravel(), g[1:].ravel()]
+        lower = [np.maximum(lo - alpha, -radius), (-vlim - dq0).ravel()]
+        upper = [np.minimum(hi - alpha, radius), (vlim - dq0).ravel()]
+        if self.amax is not None:
+            a_data += [c.cm[:, None] * g[:-2], c.c0[:, None] * g[1:-1], c.cp[:, None] * g[2:]]
+            a_data[3:] = [x.ravel() for x in a_data[3:]]
+            alim = self.amax[None, :] - tighten[self._m_vel :].reshape(N - 2, 7)
+            acc = c.accelerations(q)
+            lower.append((-alim - acc).ravel())
+            upper.append((alim - acc).ravel())
+        lower = np.concatenate(lower)
+        upper = np.concatenate(upper)
+        if (lower > upper).any():
+            return None, "infeasible bounds"
+        # Most steps touch no constraint: then the QP's solution is the Newton step of the
+        # banded (pentadiagonal) system, exact and far cheaper than OSQP's iterations, which
+        # also stall in the nearly flat directions of a smoothness cost.
+        # With q(α)'s curvature the model is Newton's, but it may be indefinite: then its
+        # positive part only, which keeps P positive semi-definite for OSQP as well.
+        models = (
+            [diag]
+            if h is None
+            else [
+                diag + np.maximum(curvature, -0.5 * diag),
+                diag + np.maximum(curvature, 0.0),
+            ]
+        )
+        for model in models:
+            step = _box_qp(model, off1, off2, lin, lower[:N], upper[:N])
+            if step is not None:
+                rows = self._rows_times(a_data, step)
+                if (rows >= lower - 1e-12).all() and (rows <= upper + 1e-12).all():
+                    return step, BANDED
+                break
+        diag = models[-1]
+        p_data = np.concatenate([diag, off1, off2])[self._p_perm]
+        a_data = np.concatenate(a_data)[self._a_perm]
+        if not self._ready:
+            P = sp.csc_matrix((p_data, *self._p_indices()), shape=(N, N))
+            A = sp.csc_matrix((a_data, *self._a_indices()), shape=(self.m, N))
+            self._solver.setup(P, lin, A, lower, upper, **self._settings)
+            self._ready = True
+        else:
+            self._solver.update(q=lin, l=lower, u=upper, Px=p_data, Ax=a_data)
+        result = self._solver.solve(raise_error=False)  # the status is checked here
+        status = str(result.info.status)
+        if status not in ("solved", "solved inaccurate"):
+            return None, status
+        return np.asarray(result.x), status
+
+    def _rows_times(self, a_parts, x: np.ndarray) -> np.ndarray:
+        """A·x from the unpermuted COO parts of A (identity, velocity, acceleration blocks)."""
+        values = np.concatenate(a_parts)
+        out = np.zeros(self.m)
+        np.add.at(out, self._a_rows, values * x[self._a_cols])
+        return out
+
+    def _p_indices(self):
+        return _csc_structure(self._p_rows, self._p_cols, (self.N, self.N))
+
+    def _a_indices(self):
+        return _csc_structure(self._a_rows, self._a_cols, (self.m, self.N))
+
+
+def _banded_solve(diag, off1, off2, rhs):
+    """Solve the symmetric pentadiagonal system, or None if it is not positive definite."""
+    from scipy.linalg import LinAlgError, solveh_banded
+
+    N = diag.size
+    bands = np.zeros((3, N))
+    bands[0, 2:] = off2
+    bands[1, 1:] = off1
+    bands[2] = diag
+    try:
+        return solveh_banded(bands, rhs, check_finite=False)
+    except (LinAlgError, ValueError):
+        return None
+
+
+def _box_qp(diag, off1, off2, lin, lower, upper, max_rounds: int = 50):
+    """min ½ xᵀPx + linᵀx subject to lower ≤ x ≤ upper, P pentadiagonal positive definite.
+
+    A primal active-set method: variables at a bound are fixed, the rest solve the banded
+    system, violated bounds join the set and bounds whose multiplier has the wrong sign leave
+    it. Exact when it terminates; None if it does not within ``max_rounds``.
+    """
+    N = diag.size
+    at_lower = np.zeros(N, dtype=bool)
+    at_upper = np.zeros(N, dtype=bool)
+
+    def product(x):
+        y = diag * x
+        y[:-1] += off1 * x[1:]
+        y[1:] += off1 * x[:-1]
+        y[:-2] += off2 * x[2:]
+        y[2:] += off2 * x[:-2]
+        return y
+
+    for _ in range(max_rounds):
+        fixed = at_lower | at_upper
+        x_fixed = np.where(at_lower, lower, np.where(at_upper, upper, 0.0))
+        # Reduced system: fixed variables become identity rows, their coupling moves right.
+        rhs = -lin - product(x_fixed)
+        d, o1, o2 = diag.copy(), off1.copy(), off2.copy()
+        d[fixed] = 1.0
+        rhs[fixed] = 0.0
+        o1[fixed[:-1] | fixed[1:]] = 0.0
+        o2[fixed[:-2] | fixed[2:]] = 0.0
+        free = _banded_solve(d, o1, o2, rhs)
+        if free is None:
+            return None
+        x = np.where(fixed, x_fixed, free)
+        low = ~fixed & (x < lower - 1e-13)
+        high = ~fixed & (x > upper + 1e-13)
+        if low.any() or high.any():
+            at_lower |= low
+            at_upper |= high
+            continue
+        grad = product(x) + lin  # multipliers of the active bounds
+        release = (at_lower & (grad < -1e-12)) | (at_upper & (grad > 1e-12))
+        if not release.any():
+            return np.clip(x, lower, upper)
+        at_lower &= ~release
+        at_upper &= ~release
+    return None
+
+
+def _csc_permutation(rows: np.ndarray, cols: np.ndarray, shape) -> np.ndarray:
+    """The order in which COO entries appear in the CSC data array of the same pattern."""
+    marker = sp.csc_matrix((np.arange(1, rows.size + 1, dtype=float), (rows, cols)), shape=shape)
+    return marker.data.astype(np.int64) - 1
+
+
+def _csc_structure(rows: np.ndarray, cols: np.ndarray, shape):
+    marker = sp.csc_matrix((np.ones(rows.size), (rows, cols)), shape=shape)
+    return marker.indices, marker.indptr
+
+
+def smooth(
+    functions: PathFunctions,
+    cost: PathCost,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    alpha0: np.ndarray,
+    velocity: np.ndarray,
+    acceleration: np.ndarray | None,
+    max_iterations: int = 30,
+    tolerance: float = 1e-7,
+    eps: float = 1e-7,
+) -> SQPResult:
+    """Sequential QP over α with a trust region, from a feasible start ``alpha0``.
+
+    Steps are accepted when they lower ``cost + μ·(velocity/acceleration excess)`` on the exact
+    closed form; rejected steps shrink the trust region. Rows whose exact value still exceeds a
+    limit after convergence are tightened by the excess and the iteration continues.
+    """
+    N = alpha0.size
+    qp = SmoothingQP(N, cost, velocity, acceleration, eps)
+    alpha = np.clip(alpha0, lo, hi)
+    mu = 1e3 * max(1.0, cost.value(unwrap_q(functions.q(alpha)), alpha))
+
+    def merit(a):
+        q = unwrap_q(functions.q(a))
+        excess = _excess(cost, q, velocity, acceleration)
+        return cost.value(q, a) + mu * float(excess.sum()), q, excess
+
+    with _quiet_stdout():
+        return _iterate(
+            qp, functions, cost, lo, hi, alpha, velocity, acceleration, merit, max_iterations,
+            tolerance,
+        )  # fmt: skip
+
+
+def _iterate(
+    qp, functions, cost, lo, hi, alpha, velocity, acceleration, merit, max_iterations, tolerance
+):
+    N = alpha.size
+    radius = 0.5
+    tighten = np.zeros(qp.m - N)
+    current, q, excess = merit(alpha)
+    status = "max_iterations"
+    qp_status = ""
+    iterations = 0
+    while iterations < max_iterations:
+        iterations += 1
+        g = functions.dq(alpha)
+        step, qp_status = qp.solve(q, g, alpha, lo, hi, radius, tighten, functions.ddq(alpha))
+        if step is None:
+            status = "infeasible" if "infeasible" in qp_status else "solver_error"
+            break
+        trial_alpha = np.clip(alpha + step, lo, hi)
+        trial, trial_q, trial_excess = merit(trial_alpha)
+        small = float(np.abs(step).max()) < tolerance
+        if trial <= current + 1e-12 * abs(current) or small:
+            start = alpha
+            alpha, current, q, excess = trial_alpha, trial, trial_q, trial_excess
+            if float(np.abs(step).max()) >= 0.9 * radius:
+                radius = min(2.0 * radius, 2.0)
+            if not small and qp_status == BANDED:
+                # Where q(α) curves the model the wrong way the QP must be made convex, which
+                # overestimates the curvature and shortens every step: go further along the
+                # accepted direction while the exact merit keeps falling. Not when speed or
+                # acceleration rows shaped the step (OSQP's steps): they bind along it.
+                for factor in EXTRAPOLATION:
+                    if factor * float(np.abs(step).max()) > radius:
+                        break
+                    far = np.clip(start + factor * step, lo, hi)
+                    value, far_q, far_excess = merit(far)
+                    if not value < current:
+                        break
+                    alpha, current, q, excess = far, value, far_q, far_excess
+        else:
+            radius *= 0.25
+        if small or radius < 1e-9:
+            if excess.max() <= 1e-10:
+                status = "converged"
+                break
+            # The linearisation let an exact limit slip: tighten those rows and go on.
+            tighten += np.where(excess > 0.0, 1.1 * excess + 1e-10, 0.0)
+            radius = max(radius, 1e-3)
+    return SQPResult(alpha, iterations, status, cost.value(q, alpha), qp_status)
+
+
+@contextlib.contextmanager
+def _quiet_stdout():
+    """Silence OSQP's C-level prints (it reports skipped polishing even with verbose off)."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(fd)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, fd)
+        yield
+    finally:
+        os.dup2(saved, fd)
+        os.close(devnull)
+        os.close(saved)
+
+
+def _excess(cost: PathCost, q: np.ndarray, velocity, acceleration) -> np.ndarray:
+    """Exact excess over the velocity (and acceleration) limits, row by row as in the QP."""
+    vel = np.abs(np.diff(q, axis=0)) - velocity[None, :] * cost.dt[:, None]
+    parts = [np.maximum(vel, 0.0).ravel()]
+    if acceleration is not None:
+        acc = np.abs(cost.accelerations(q)) - acceleration[None, :]
+        parts.append(np.maximum(acc, 0.0).ravel())
+    return np.concatenate(parts)

@@ -1,0 +1,192 @@
+"""The Lipschitz certifier: free and forbidden arcs of α from clearance bounds.
+
+Only the upper arm and the forearm move with α, every one of their points at most R (the
+circle's radius) per radian, so each clearance is R-Lipschitz in α. Between two samples a and b
+with clearances d_a and d_b, the clearance stays above ``(d_a + d_b − R·|b − a|) / 2`` and
+below ``(d_a + d_b + R·|b − a|) / 2``; intervals are split until one of those bounds decides
+them, so every returned free arc is proven clear and every forbidden arc holds a sampled α
+that is too close.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..model.arcs import ArcSet
+from .evaluator import BatchEvaluator
+from .results import ObstacleArcs
+
+ARC_TOL = 1e-6
+"""Free/forbidden transitions are located to this many rad."""
+
+GRAZE_TOL = 1e-9
+"""Intervals whose ends are both clear are split down to this width (rad) before they count as
+clear on the samples alone; the clearance inside then dips at most R·GRAZE_TOL/2 below them."""
+
+INITIAL_SAMPLES = 24
+SPLIT = 4
+GRADED = 8
+"""Samples on each side of an estimated free/forbidden transition, spaced geometrically from
+``CROSSING_STEP`` out to the interval's ends."""
+CROSSING_STEP = 0.4 * ARC_TOL
+HINT_LADDER = CROSSING_STEP * 2.0 ** np.arange(0, 18)
+"""Offsets (rad) of the first-round samples around a transition hinted by a nearby pose."""
+MAX_EVALUATIONS = 200_000
+"""Per pose; past it, undecided intervals count as too close (never seen outside contrived
+clearances that hug the margin over a wide arc)."""
+
+
+def certify(
+    evaluator: BatchEvaluator, margin: float, seeds: list[np.ndarray] | None = None
+) -> list[list]:
+    """Forbidden intervals per function (obstacle or self pair), by certified splitting,
+    merged into sorted disjoint lists within [−π, π].
+
+    All functions are refined together, so each round costs one vectorised evaluation.
+    Values are lower bounds of the clearance (FCL ones less ``FCL_ALLOWANCE``, which pads
+    those obstacles), so "clear" is proven and "too close" holds for the padded obstacle.
+    """
+    count = len(evaluator.names)
+    if count == 0:
+        return []
+    found: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    lipschitz = evaluator.lipschitz  # per function: the circle's radius at its pose
+    edges = np.linspace(-math.pi, math.pi, INITIAL_SAMPLES + 1)
+    knots = [edges] * count
+    if seeds is not None:
+        knots = [np.unique(np.concatenate([edges, extra])) for extra in seeds]
+    sizes = np.array([k.size for k in knots])
+    fids = np.repeat(np.arange(count), sizes)
+    angles = np.concatenate(knots)
+    values = evaluator.lower_bounds(fids, angles)
+    # Intervals as parallel arrays: function id, ends, and the values at both ends.
+    inner = np.ones(angles.size, dtype=bool)
+    inner[np.cumsum(sizes) - 1] = False  # no interval from one function's π to the next
+    fid = fids[inner]
+    a = angles[inner]
+    b = angles[1:][inner[:-1]]
+    va, vb = values[inner], values[1:][inner[:-1]]
+    steps = np.arange(1, SPLIT) / SPLIT
+    budget = MAX_EVALUATIONS * evaluator.poses
+    while fid.size:
+        width = b - a
+        swing = lipschitz[fid] * width
+        clear = 0.5 * (va + vb - swing) >= margin
+        close = 0.5 * (va + vb + swing) < margin
+        colliding_end = (va < margin) | (vb < margin)
+        close |= colliding_end & (width <= ARC_TOL) & ~clear
+        # Both ends clear and the interval tiny: the dip inside is below R·GRAZE_TOL/2.
+        clear |= ~colliding_end & (width <= GRAZE_TOL)
+        split = ~(clear | close)
+        bracket = split & ((va < margin) != (vb < margin)) & (width > 4.0 * CROSSING_STEP)
+        uniform = split & ~bracket
+        budget -= int(uniform.sum()) * (SPLIT - 1) + int(bracket.sum()) * 2 * (GRADED + 1)
+        if budget < 0:
+            close |= split  # out of budget: what is undecided counts as too close
+            split[:] = uniform[:] = bracket[:] = False
+        found.append((fid[close], a[close], b[close]))
+        if not split.any():
+            break
+        groups = []
+        for pick, inner_of in ((uniform, None), (bracket, margin)):
+            if pick.any():
+                fa, aa, bb, vaa, vbb = fid[pick], a[pick], b[pick], va[pick], vb[pick]
+                if inner_of is None:
+                    inner = aa[:, None] + (bb - aa)[:, None] * steps
+                else:
+                    inner = _graded_points(aa, bb, vaa - inner_of, vbb - inner_of)
+                groups.append((fa, aa, bb, vaa, vbb, inner))
+        news = evaluator.lower_bounds(
+            np.concatenate([np.repeat(g[0], g[5].shape[1]) for g in groups]),
+            np.concatenate([g[5].ravel() for g in groups]),
+        )
+        parts, start = [], 0
+        for fa, aa, bb, vaa, vbb, inner in groups:
+            new = news[start : start + inner.size].reshape(inner.shape)
+            start += inner.size
+            pieces = inner.shape[1] + 1
+            knots = np.empty((aa.size, pieces + 1))  # column_stack costs more at this size
+            knots[:, 0], knots[:, 1:-1], knots[:, -1] = aa, inner, bb
+            vals = np.empty_like(knots)
+            vals[:, 0], vals[:, 1:-1], vals[:, -1] = vaa, new, vbb
+            parts.append(
+                (
+                    np.repeat(fa, pieces),
+                    knots[:, :-1].ravel(),
+                    knots[:, 1:].ravel(),
+                    vals[:, :-1].ravel(),
+                    vals[:, 1:].ravel(),
+                )
+            )
+        fid, a, b, va, vb = (np.concatenate(column) for column in zip(*parts, strict=True))
+    return _merge_per_function(count, found)
+
+
+def hint_angles(names: Sequence[str], hint: ObstacleArcs | None) -> list[np.ndarray] | None:
+    """Per function, extra first-round samples: a geometric ladder either side of each
+    free/forbidden transition of the hint, so a transition that moved a little between
+    neighbouring poses is bracketed tightly, with graded samples around it, from the start."""
+    if hint is None:
+        return None
+    out = []
+    for name in names:
+        forbidden = hint.forbidden_by.get(name)
+        ends = (
+            np.array([x for arc in forbidden.intervals for x in arc])
+            if forbidden is not None
+            else np.empty(0)
+        )
+        ends = ends[np.abs(ends) < math.pi - HINT_LADDER[-1]]  # ±π is a cut, not a transition
+        ladder = (ends[:, None] + np.concatenate([-HINT_LADDER, HINT_LADDER])).ravel()
+        out.append(ladder)
+    return out
+
+
+def _graded_points(a: np.ndarray, b: np.ndarray, fa: np.ndarray, fb: np.ndarray) -> np.ndarray:
+    """Sample angles (I, 2·GRADED + 2) inside intervals [a, b] whose ends lie on either side of
+    the margin (fa, fb: clearance less margin, opposite signs): two points ``CROSSING_STEP``
+    either side of the secant estimate of the crossing, and geometric steps out to both ends.
+
+    Near a crossing the clearance is about s·|α − α_c|, so Lipschitz certificates need
+    sub-intervals whose width grows in proportion to the distance from α_c; uniform splitting
+    would spend a round per factor of six on each transition instead.
+    """
+    w = b - a
+    root = a + w * np.clip(fa / (fa - fb), 0.0, 1.0)
+    root = np.clip(root, a + 2.0 * CROSSING_STEP, b - 2.0 * CROSSING_STEP)
+    j = np.arange(GRADED + 1) / (GRADED + 1)
+    left = (root - a - CROSSING_STEP) / CROSSING_STEP
+    right = (b - root - CROSSING_STEP) / CROSSING_STEP
+    # Offsets CROSSING_STEP·g^j with g chosen so that the last step just reaches the end.
+    below = root[:, None] - CROSSING_STEP * np.power(left[:, None], j[::-1])
+    above = root[:, None] + CROSSING_STEP * np.power(right[:, None], j)
+    return np.concatenate([below, above], axis=1)
+
+
+def _merge_per_function(count: int, found) -> list[list[tuple[float, float]]]:
+    """Sorted, merged interval lists per function id from (fid, a, b) batches."""
+    out: list[list[tuple[float, float]]] = [[] for _ in range(count)]
+    if not found:
+        return out
+    fid = np.concatenate([f for f, _, _ in found])
+    a = np.concatenate([x for _, x, _ in found])
+    b = np.concatenate([x for _, _, x in found])
+    # Splitting can leave zero-width pieces (repeated knots); they carry no measure, and
+    # without them the pieces of one function are a partition of [−π, π] that never overlaps.
+    keep = b > a
+    fid, a, b = fid[keep], a[keep], b[keep]
+    if not fid.size:
+        return out
+    order = np.lexsort((a, fid))
+    fid, a, b = fid[order], a[order], b[order]
+    # So a run continues while each piece starts where the previous one ended.
+    starts = np.ones(fid.size, dtype=bool)
+    starts[1:] = (fid[1:] != fid[:-1]) | (a[1:] - b[:-1] > ArcSet.TOL)
+    first = np.flatnonzero(starts)
+    last = np.append(first[1:], fid.size) - 1
+    for f, lo, hi in zip(fid[first].tolist(), a[first].tolist(), b[last].tolist(), strict=True):
+        out[f].append((lo, hi))
+    return out

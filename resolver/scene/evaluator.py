@@ -1,0 +1,173 @@
+"""Batched clearance bounds of the moving links to many (obstacle, pose, α) rows at once."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model.collision import MOVING_LINKS
+from . import distance as dist
+from .fcl_backend import FCL_ALLOWANCE
+from .obstacles import Capsule, Cylinder, Sphere
+from .stacked import stacked_distances
+from .table import SceneView
+
+
+@dataclass(frozen=True)
+class CircleBatch:
+    """The α-independent geometry of P poses, rows in the base frame (m): the circle's centre,
+    its reference vectors scaled by the radius (R e1, R e2), the shoulder and the wrist."""
+
+    center: np.ndarray
+    re1: np.ndarray
+    re2: np.ndarray
+    shoulder: np.ndarray
+    wrist: np.ndarray
+    radius: np.ndarray
+
+    @classmethod
+    def of(cls, circle) -> CircleBatch:
+        R = circle.radius
+        return cls(
+            circle.center[None],
+            (R * circle.e1)[None],
+            (R * circle.e2)[None],
+            circle.shoulder[None],
+            circle.wrist[None],
+            np.array([R]),
+        )
+
+
+class BatchEvaluator:
+    """Clearance lower bounds of the moving links to many (function, α) rows at once.
+
+    A function is one obstacle (or moving self-collision pair) at one pose. Every function
+    that is a distance to a segment (capsules, cylinders through their enveloping capsule, the
+    fixed links of the self pairs) shares one vectorised segment-segment call per evaluation;
+    spheres, boxes and planes get one call per kind, and only meshes go through FCL.
+
+    Attributes:
+        names: per function, the obstacle's (or self pair's) name.
+        pose: per function, the index of its pose.
+        lipschitz: per function, the rate (m/rad) at which its clearance can change with α:
+            the circle's radius, since no point of the moving links moves faster.
+        poses: how many poses the functions belong to.
+    """
+
+    def __init__(
+        self,
+        scene: SceneView,
+        model,
+        circles: CircleBatch,
+        pose: np.ndarray,
+        indices: Sequence[int],
+        self_pairs: Sequence[tuple[str, str, tuple]] = (),
+    ):
+        self.scene = scene
+        self.indices = list(indices)
+        obstacles = [scene.obstacles[i] for i in self.indices]
+        self.names = [o.name for o in obstacles]
+        kinds = []
+        # Per function: the segment (a, b) and radius of segment-like ones, and which of the
+        # two moving links it concerns (self pairs concern one).
+        ends = np.full((len(obstacles), 2, 3), np.nan)
+        reach = np.full(len(obstacles), np.nan)
+        links = np.ones((len(obstacles), 2), dtype=bool)
+        for f, o in enumerate(obstacles):
+            if isinstance(o, (Capsule, Cylinder)):
+                # A cylinder is certified through its enveloping capsule: the distance to that
+                # is a lower bound, conservative only near the flat ends, and far cheaper than
+                # the cylinder's own line search.
+                kinds.append("segment")
+                ends[f] = o.axis_segment()
+                reach[f] = o.radius
+            elif isinstance(o, Sphere):
+                # A sphere is a capsule of zero length: one call fewer per evaluation.
+                kinds.append("segment")
+                ends[f] = (o.center, o.center)
+                reach[f] = o.radius
+            else:
+                kinds.append(o.kind if o.exact else "fcl")
+        pose = list(np.asarray(pose, dtype=np.int64))
+        for name, moving, (q0, q1, rq) in self_pairs:
+            self.names.append(name)
+            kinds.append("segment")
+            ends = np.concatenate([ends, np.array([[q0, q1]])])
+            reach = np.append(reach, rq)
+            links = np.concatenate([links, np.array([[link == moving for link in MOVING_LINKS]])])
+            pose.append(0)
+        self.pose = np.array(pose, dtype=np.int64)
+        self.allowance = np.array([FCL_ALLOWANCE if k == "fcl" else 0.0 for k in kinds])
+        self.kind_names = sorted(set(kinds))
+        self.kind_of = np.array([self.kind_names.index(k) for k in kinds], dtype=np.int64)
+        self.ends, self.reach, self.links = ends, reach, links
+        self.radii = np.array([model.radius(link) for link in MOVING_LINKS])
+        self.params = scene.table.params
+        self.global_index = np.array(self.indices, dtype=np.int64)
+        self.circles = circles
+        self.lipschitz = np.maximum(circles.radius[self.pose], 1e-12)
+        self.poses = len(circles.radius)
+        self.queries = np.zeros(self.poses, dtype=np.int64)
+
+    def lower_bounds(self, fid: np.ndarray, alphas: np.ndarray) -> np.ndarray:
+        """Lower bounds (m) of the clearance of rows (function id, α): exact values, and FCL
+        values less their allowance."""
+        K = fid.size
+        if self.poses == 1:
+            pose = None
+            self.queries[0] += 2 * K
+        else:
+            pose = self.pose[fid]
+            self.queries += 2 * np.bincount(pose, minlength=self.poses)
+        c = self.circles
+        # One pose broadcasts its row; several gather theirs.
+        at = 0 if self.poses == 1 else pose
+        # Both moving links stacked: rows 0..K-1 the upper arm S-E, rows K..2K-1 the forearm E-W.
+        p0 = np.empty((2 * K, 3))
+        p1 = np.empty((2 * K, 3))
+        E = p1[:K]
+        np.multiply(np.cos(alphas)[:, None], c.re1[at], out=E)
+        E += np.sin(alphas)[:, None] * c.re2[at]
+        E += c.center[at]
+        p0[:K] = c.shoulder[at]
+        p0[K:] = E
+        p1[K:] = c.wrist[at]
+        link = np.zeros(2 * K, dtype=np.int64)
+        link[K:] = 1
+        fid2 = np.concatenate([fid, fid])
+        out = np.empty(2 * K)
+        kinds = self.kind_of[fid2]
+        for code, kind in enumerate(self.kind_names):
+            if len(self.kind_names) == 1:
+                out = self._kind_distances(kind, fid2, p0, p1, link)
+                break
+            rows = np.flatnonzero(kinds == code)
+            if rows.size:
+                out[rows] = self._kind_distances(kind, fid2[rows], p0[rows], p1[rows], link[rows])
+        out -= self.radii[link]
+        return np.minimum(out[:K], out[K:]) - self.allowance[fid]
+
+    def _kind_distances(self, kind, fid, p0, p1, link):
+        """Distances from the link axes (not yet less the link radius) to each row's function."""
+        if kind == "segment":
+            ends = self.ends[fid]
+            d = dist.segment_segment_distance(p0, p1, ends[:, 0], ends[:, 1]) - self.reach[fid]
+            return np.where(self.links[fid, link], d, np.inf)
+        if kind == "fcl":
+            d = np.empty(fid.size)
+            for f in np.unique(fid):
+                index = self.indices[f]
+                for li, name in enumerate(MOVING_LINKS):
+                    pick = np.flatnonzero((fid == f) & (link == li))
+                    if pick.size:
+                        # The FCL capsule carries the link radius; add it back here.
+                        r = self.radii[li]
+                        d[pick] = (
+                            self.scene.fcl_distances(index, p0[pick], p1[pick], r, name)[0] + r
+                        )
+            return d
+        # Inside a box only "≤ 0" matters for the certificates, so the depth is skipped.
+        rows = self.global_index[fid]
+        return stacked_distances(kind, self.params[kind], rows, p0, p1, signed=False)

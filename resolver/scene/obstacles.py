@@ -1,0 +1,309 @@
+"""Obstacle shapes in the arm's base frame: sphere, box, capsule, cylinder, mesh, half-space.
+
+Each exact kind gives its signed segment distance in closed form (:mod:`resolver.scene.distance`);
+meshes go through the mesh-distance backend (:mod:`resolver.scene.fcl_backend`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InvalidInput
+from ..model.pose import pose_rows
+from . import distance as dist
+
+# ---------------------------------------------------------------- obstacles
+
+
+def _pose(value: object, field: str) -> np.ndarray:
+    if value is None:
+        return np.eye(4)
+    rows = pose_rows(value, field)
+    return np.array([*rows, 0.0, 0.0, 0.0, 1.0]).reshape(4, 4)
+
+
+def _positive(value: object, field: str) -> float:
+    ok = isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool)
+    if not ok or not math.isfinite(value) or value <= 0.0:
+        raise InvalidInput(f"{field}: expected a positive finite size in m, got {value!r}")
+    return float(value)
+
+
+def _vector(value: object, size: int, field: str) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidInput(f"{field}: expected {size} finite numbers, got {value!r}") from None
+    if arr.shape != (size,) or not np.isfinite(arr).all():
+        raise InvalidInput(f"{field}: expected {size} finite numbers, got {value!r}")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Obstacle:
+    """Base of all obstacles. ``name`` labels it in messages and reports."""
+
+    name: str | None = field(default=None, kw_only=True)
+
+    kind = "obstacle"
+    exact = True
+
+    def bounding_sphere(self) -> tuple[np.ndarray, float]:
+        """Centre (3,) and radius (m) of a sphere containing the obstacle."""
+        raise NotImplementedError
+
+    def segment_distance(self, p0: np.ndarray, p1: np.ndarray):
+        """Exact signed distance from K segments (base frame), see :mod:`resolver.distance`."""
+        raise NotImplementedError
+
+    def fcl_geometry(self):
+        raise NotImplementedError
+
+    def _label(self) -> str:
+        return self.name or self.kind
+
+
+@dataclass(frozen=True, eq=False)
+class Sphere(Obstacle):
+    """A solid sphere: radius (m) and centre (3,) in the base frame."""
+
+    radius: float
+    center: np.ndarray
+    kind = "sphere"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "radius", _positive(self.radius, f"{self._label()}.radius"))
+        object.__setattr__(self, "center", _vector(self.center, 3, f"{self._label()}.center"))
+
+    def bounding_sphere(self):
+        return self.center, self.radius
+
+    def segment_distance(self, p0, p1):
+        d, on_seg, c = dist.segment_point(p0, p1, self.center)
+        direction = unit_vectors(on_seg - c)
+        return d - self.radius, on_seg, c + self.radius * direction
+
+    def fcl_geometry(self):
+        import fcl
+
+        return fcl.Sphere(self.radius), _translation(self.center)
+
+
+@dataclass(frozen=True, eq=False)
+class Box(Obstacle):
+    """A solid box: full edge lengths ``size`` (3,) in m, centred at ``pose`` (4×4)."""
+
+    size: np.ndarray
+    pose: np.ndarray | None = None
+    kind = "box"
+
+    def __post_init__(self) -> None:
+        size = _vector(self.size, 3, f"{self._label()}.size")
+        if (size <= 0.0).any():
+            raise InvalidInput(
+                f"{self._label()}.size: expected positive edge lengths in m, got {size}"
+            )
+        object.__setattr__(self, "size", size)
+        object.__setattr__(self, "pose", _pose(self.pose, f"{self._label()}.pose"))
+
+    def bounding_sphere(self):
+        return self.pose[:3, 3], 0.5 * float(np.linalg.norm(self.size))
+
+    def segment_distance(self, p0, p1):
+        R, t = self.pose[:3, :3], self.pose[:3, 3]
+        d, on_seg, on_box = dist.segment_box((p0 - t) @ R, (p1 - t) @ R, 0.5 * self.size)
+        return d, on_seg @ R.T + t, on_box @ R.T + t
+
+    def fcl_geometry(self):
+        import fcl
+
+        return fcl.Box(*self.size), self.pose
+
+
+@dataclass(frozen=True, eq=False)
+class _AxialSolid(Obstacle):
+    """A solid around a segment of ``length`` (m) along the local z of ``pose``, centred at the
+    pose's origin, with ``radius`` (m)."""
+
+    radius: float
+    length: float
+    pose: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "radius", _positive(self.radius, f"{self._label()}.radius"))
+        object.__setattr__(self, "length", _positive(self.length, f"{self._label()}.length"))
+        object.__setattr__(self, "pose", _pose(self.pose, f"{self._label()}.pose"))
+
+    def axis_segment(self) -> tuple[np.ndarray, np.ndarray]:
+        """Ends (3,) of the axis segment in the base frame, m."""
+        half = 0.5 * self.length * self.pose[:3, 2]
+        return self.pose[:3, 3] - half, self.pose[:3, 3] + half
+
+
+@dataclass(frozen=True, eq=False)
+class Capsule(_AxialSolid):
+    """A solid capsule: radius (m), length of its axis segment (m) along the local z of
+    ``pose``, centred at the pose's origin."""
+
+    kind = "capsule"
+
+    def bounding_sphere(self):
+        return self.pose[:3, 3], 0.5 * self.length + self.radius
+
+    def segment_distance(self, p0, p1):
+        a, b = self.axis_segment()
+        d, on_seg, on_axis = dist.segment_segment(p0, p1, a, b)
+        direction = unit_vectors(on_seg - on_axis)
+        return d - self.radius, on_seg, on_axis + self.radius * direction
+
+    def fcl_geometry(self):
+        import fcl
+
+        return fcl.Capsule(self.radius, self.length), self.pose
+
+
+@dataclass(frozen=True, eq=False)
+class Cylinder(_AxialSolid):
+    """A solid cylinder: radius and length (m) along the local z of ``pose``, centred there.
+
+    Distances are exact (:func:`resolver.distance.segment_cylinder`; python-fcl's GJK was
+    seen centimetres off on these pairs); the certified arcs use its enveloping capsule, whose
+    distance is a cheaper lower bound."""
+
+    kind = "cylinder"
+
+    def bounding_sphere(self):
+        return self.pose[:3, 3], math.hypot(0.5 * self.length, self.radius)
+
+    def segment_distance(self, p0, p1):
+        R, t = self.pose[:3, :3], self.pose[:3, 3]
+        d, on_seg, on_cyl = dist.segment_cylinder(
+            (p0 - t) @ R, (p1 - t) @ R, self.radius, 0.5 * self.length
+        )
+        return d, on_seg @ R.T + t, on_cyl @ R.T + t
+
+    def fcl_geometry(self):
+        import fcl
+
+        return fcl.Cylinder(self.radius, self.length), self.pose
+
+
+@dataclass(frozen=True, eq=False)
+class Mesh(Obstacle):
+    """A triangle mesh: vertices (V, 3) in m and faces (F, 3) of vertex indices, placed by
+    ``pose``. With ``convex=True`` its convex hull is used (signed distance works); otherwise a
+    BVH triangle soup, whose penetration python-fcl cannot measure, so any contact counts as
+    a collision (clearance reported as −``FCL_ALLOWANCE``)."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    pose: np.ndarray | None = None
+    convex: bool = True
+    kind = "mesh"
+    exact = False
+
+    def __post_init__(self) -> None:
+        label = self._label()
+        try:
+            v = np.asarray(self.vertices, dtype=float)
+            f = np.asarray(self.faces)
+        except (TypeError, ValueError):
+            raise InvalidInput(f"{label}: vertices and faces must be numeric arrays") from None
+        if v.ndim != 2 or v.shape[1] != 3 or v.shape[0] < 4 or not np.isfinite(v).all():
+            raise InvalidInput(
+                f"{label}.vertices: expected at least 4 finite points of shape (V, 3), got "
+                f"shape {v.shape}"
+            )
+        if (
+            f.ndim != 2
+            or f.shape[1] != 3
+            or f.shape[0] < 1
+            or not np.issubdtype(f.dtype, np.integer)
+        ):
+            raise InvalidInput(
+                f"{label}.faces: expected integer triangles (F, 3), got shape {f.shape}"
+            )
+        if f.min() < 0 or f.max() >= v.shape[0]:
+            raise InvalidInput(f"{label}.faces: vertex index out of range 0..{v.shape[0] - 1}")
+        object.__setattr__(self, "vertices", v)
+        object.__setattr__(self, "faces", f.astype(np.int64))
+        object.__setattr__(self, "pose", _pose(self.pose, f"{label}.pose"))
+        if self.convex:
+            from scipy.spatial import ConvexHull, QhullError
+
+            try:
+                ConvexHull(v)
+            except QhullError:
+                raise InvalidInput(
+                    f"{label}.vertices: a convex mesh needs vertices that span a volume, these "
+                    "are flat or degenerate (use convex=False for a surface)"
+                ) from None
+
+    def bounding_sphere(self):
+        world = self.vertices @ self.pose[:3, :3].T + self.pose[:3, 3]
+        center = 0.5 * (world.min(axis=0) + world.max(axis=0))
+        return center, float(np.linalg.norm(world - center, axis=1).max())
+
+    def fcl_geometry(self):
+        import fcl
+
+        if self.convex:
+            from scipy.spatial import ConvexHull
+
+            hull = ConvexHull(self.vertices)
+            faces = np.column_stack([np.full(len(hull.simplices), 3), hull.simplices]).ravel()
+            return fcl.Convex(self.vertices, len(hull.simplices), faces), self.pose
+        model = fcl.BVHModel()
+        model.beginModel(len(self.vertices), len(self.faces))
+        model.addSubModel(self.vertices, self.faces)
+        model.endModel()
+        return model, self.pose
+
+
+@dataclass(frozen=True, eq=False)
+class Plane(Obstacle):
+    """The solid half-space {x : normal·x ≤ offset} (a table or floor); normal in the base frame,
+    offset in m. The base column's capsule starts at the base origin, so a surface the robot
+    stands on must sit below it (offset ≤ −(base radius + margin) for normal +z)."""
+
+    normal: np.ndarray
+    offset: float = 0.0
+    kind = "plane"
+
+    def __post_init__(self) -> None:
+        n = _vector(self.normal, 3, f"{self._label()}.normal")
+        norm = float(np.linalg.norm(n))
+        if norm < 1e-9:
+            raise InvalidInput(f"{self._label()}.normal: expected a non-zero vector, got {n}")
+        offset = self.offset
+        if not isinstance(offset, (int, float, np.floating)) or not math.isfinite(offset):
+            raise InvalidInput(
+                f"{self._label()}.offset: expected a finite offset in m, got {offset!r}"
+            )
+        object.__setattr__(self, "normal", n / norm)
+        object.__setattr__(self, "offset", float(offset) / norm)
+
+    def bounding_sphere(self):
+        return np.zeros(3), math.inf
+
+    def segment_distance(self, p0, p1):
+        return dist.segment_halfspace(p0, p1, self.normal, self.offset)
+
+    def fcl_geometry(self):
+        import fcl
+
+        return fcl.Halfspace(self.normal, self.offset), np.eye(4)
+
+
+def unit_vectors(v: np.ndarray) -> np.ndarray:
+    norm = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.where(norm > 0.0, norm, 1.0)
+
+
+def _translation(p: np.ndarray) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, 3] = p
+    return T

@@ -1,0 +1,205 @@
+"""The Scene: named obstacles in the arm's base frame and the clearance queries on them."""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..errors import InvalidInput
+from ..model.arcs import ArcSet
+from ..model.collision import SELF_PAIRS
+from ..model.pose import as_pose_array
+from . import distance as dist
+from .fcl_backend import fcl_distances, fcl_object
+from .obstacles import Obstacle
+from .path_arcs import PathArcs
+from .pose_context import PoseContext, clearance_margin, finite_angle
+from .results import Clearance, ObstacleArcs
+from .stacked import stacked_distances
+from .table import ObstacleTable
+
+if TYPE_CHECKING:
+    from ..model.arm import Arm
+
+
+class Scene:
+    """A set of named obstacles in the arm's base frame.
+
+    Args:
+        obstacles: :class:`Sphere`, :class:`Box`, :class:`Capsule`, :class:`Cylinder`,
+            :class:`Mesh` or :class:`Plane` instances; unnamed ones are named
+            ``<kind>_<index>``. Names must be unique.
+    """
+
+    def __init__(self, obstacles: Sequence[Obstacle] = ()) -> None:
+        obstacles = list(obstacles)
+        named = []
+        for i, o in enumerate(obstacles):
+            if not isinstance(o, Obstacle):
+                raise InvalidInput(
+                    f"obstacles[{i}]: expected a Sphere, Box, Capsule, Cylinder, Mesh or Plane, "
+                    f"got {type(o).__name__}"
+                )
+            if o.name is None:
+                object.__setattr__(o, "name", f"{o.kind}_{i}")
+            named.append(o)
+        counts = Counter(o.name for o in named)
+        dupes = sorted(n for n, c in counts.items() if c > 1)
+        if dupes:
+            raise InvalidInput(f"obstacles: names must be unique, repeated: {dupes}")
+        self.obstacles: tuple[Obstacle, ...] = tuple(named)
+        self.table = ObstacleTable.of(named)
+        self._fcl_objects: dict[int, object] = {}
+
+    def __len__(self) -> int:
+        return len(self.obstacles)
+
+    def __repr__(self) -> str:
+        return f"Scene({', '.join(f'{o.kind} {o.name!r}' for o in self.obstacles)})"
+
+    def obstacle(self, name: str) -> Obstacle:
+        for o in self.obstacles:
+            if o.name == name:
+                return o
+        names = [o.name for o in self.obstacles]
+        raise InvalidInput(f"obstacle: no obstacle named {name!r}, expected one of {names}")
+
+    # ------------------------------------------------------------ public queries
+
+    def clearance(self, arm: Arm, T: np.ndarray, alpha: float, cfg: object = None) -> Clearance:
+        """Signed minimum clearance (m) of the arm's capsules at TCP pose T and redundancy angle
+        α, with its witness. The capsule geometry is the same for all 8 configurations, so
+        ``cfg`` is accepted for symmetry with the IK calls and otherwise ignored."""
+        ctx = PoseContext(self, arm, T)
+        a = finite_angle(alpha)
+        return Clearance(ctx.witness(a))
+
+    def clearances(
+        self, arm: Arm, T: np.ndarray, alphas: np.ndarray, cfg: object = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Vectorised clearance over M angles: ``(distance (M,), d distance / dα (M,))``."""
+        ctx = PoseContext(self, arm, T)
+        a = np.asarray(alphas, dtype=float).ravel()
+        if not np.isfinite(a).all():
+            raise InvalidInput("alphas: expected finite angles in rad")
+        return ctx.profile(a)
+
+    def free_arcs(self, arm: Arm, T: np.ndarray, cfg: object = None, margin: float = 0.0) -> ArcSet:
+        """The certified set of α whose clearance is ≥ margin (m); see :meth:`obstacle_arcs`."""
+        return self.obstacle_arcs(arm, T, margin).free
+
+    def obstacle_arcs(
+        self,
+        arm: Arm,
+        T: np.ndarray,
+        margin: float = 0.0,
+        hint: ObstacleArcs | None = None,
+    ) -> ObstacleArcs:
+        """Certified free arcs, the arcs each obstacle forbids, and the reason when a link that
+        does not move with α already collides.
+
+        Args:
+            arm: the arm.
+            T: (4, 4) TCP pose in the base frame (m).
+            margin: clearance (m) an α needs to count as free.
+            hint: the result for a nearby pose (the previous waypoint of a path). Its
+                free/forbidden transitions seed the sampling, so that they are pinned down in
+                fewer rounds; the result is certified exactly as without it.
+        """
+        margin = clearance_margin(margin)
+        if hint is not None and not isinstance(hint, ObstacleArcs):
+            raise InvalidInput(
+                f"hint: expected the ObstacleArcs of a nearby pose or None, got "
+                f"{type(hint).__name__}"
+            )
+        return PoseContext(self, arm, T).obstacle_arcs(margin, hint)
+
+    def obstacle_arcs_along(
+        self, arm: Arm, poses: np.ndarray, margin: float = 0.0
+    ) -> list[ObstacleArcs]:
+        """:meth:`obstacle_arcs` at each of N TCP poses (N, 4, 4), certified the same way but
+        computed together: every refinement round evaluates all poses' undecided intervals in
+        one vectorised call, so the cost per pose is the arithmetic, not numpy's per-call
+        overhead. Poses where a link that does not move with α comes within the margin, and
+        scenes with meshes or arms with self-collision pairs, take the single-pose route.
+
+        Raises:
+            Unreachable: a pose is out of reach (naming its index).
+        """
+        margin = clearance_margin(margin)
+        return PathArcs(self, arm, as_pose_array(poses, "poses"), margin).run()
+
+    def clearance_along(self, arm: Arm, q: np.ndarray) -> np.ndarray:
+        """Signed minimum clearance (m) of all the arm's capsules at each of N joint vectors
+        q (N, 7), computed from forward kinematics (not from α), vectorised over N."""
+        Q = np.atleast_2d(np.asarray(q, dtype=float))
+        S, E, W = arm.joint_points(Q)
+        flange = arm.fk(Q)
+        if arm.tool is not None:
+            flange = flange @ np.linalg.inv(arm.tool)
+        model = arm.collision
+        links = {
+            "base": (np.zeros_like(S), S, model.base),
+            "upper_arm": (S, E, model.upper_arm),
+            "forearm": (E, W, model.forearm),
+            "hand": (W, flange[:, :3, 3], model.hand),
+        }
+        for tool in model.tool:
+            R, p = flange[:, :3, :3], flange[:, :3, 3]
+            links[tool.name] = (p + R @ np.array(tool.p0), p + R @ np.array(tool.p1), tool.radius)
+        N = len(Q)
+        best = np.full(N, np.inf)
+        params = self.table.params
+        # All links in one call per obstacle: the calls, not the rows, cost at small N.
+        p0 = np.concatenate([a for a, _, _ in links.values()])
+        p1 = np.concatenate([b for _, b, _ in links.values()])
+        radii = np.repeat([r for _, _, r in links.values()], N)
+        waypoint = np.tile(np.arange(N), len(links))
+        # Cylinders last: their exact line search is needed only where the enveloping capsule
+        # (a lower bound) comes closer than everything else.
+        order = sorted(
+            range(len(self.obstacles)), key=lambda i: self.obstacles[i].kind == "cylinder"
+        )
+        for index in order:
+            obstacle = self.obstacles[index]
+            fid = np.full(p0.shape[0], index)
+            if obstacle.kind == "cylinder":
+                cylinders = params["cylinder"]
+                d = stacked_distances("cylinder", cylinders, fid, p0, p1, signed=False) - radii
+                rows = np.flatnonzero(d < best[waypoint])
+                d[rows] = stacked_distances("cylinder", cylinders, fid[rows], p0[rows], p1[rows])
+                d[rows] -= radii[rows]
+            elif obstacle.exact:
+                d = stacked_distances(obstacle.kind, params[obstacle.kind], fid, p0, p1) - radii
+            else:
+                d = np.concatenate([
+                    self.fcl_distances(index, a, b, r, name)[0]
+                    for name, (a, b, r) in links.items()
+                ])  # fmt: skip
+            best = np.minimum(best, d.reshape(-1, N).min(axis=0))
+        if model.self_collision:
+            for a, b in SELF_PAIRS:
+                (a0, a1, ra), (b0, b1, rb) = links[a], links[b]
+                d = dist.segment_segment(a0, a1, b0, b1)[0] - ra - rb
+                best = np.minimum(best, d)
+        return best
+
+    # ------------------------------------------------------------ FCL plumbing
+
+    def fcl_object(self, index: int):
+        """The python-fcl object of obstacle ``index``, built on first use."""
+        obj = self._fcl_objects.get(index)
+        if obj is None:
+            obj = self._fcl_objects[index] = fcl_object(self.obstacles[index])
+        return obj
+
+    def fcl_distances(
+        self, index: int, p0: np.ndarray, p1: np.ndarray, radius: float, link: str
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """python-fcl signed distances (m) from capsules of ``radius`` around K segments
+        (base frame) to obstacle ``index``, with the nearest points on each side."""
+        obstacle = self.obstacles[index]
+        return fcl_distances(obstacle, self.fcl_object(index), p0, p1, radius, link)

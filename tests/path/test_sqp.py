@@ -1,0 +1,267 @@
+"""resolver.qp: the smoothing objective, the banded box QP and the SQP over α."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import lsq_linear, minimize
+
+import resolver as rs
+from resolver.model.joint_functions import path_functions
+from resolver.path import sqp as qp
+from resolver.path.cost import CostWeights, PathCost
+from resolver.tools.bench import line_path
+
+
+def _hand_cost(t, q, alpha, w, eps, lam, targets):
+    """The objective term by term, straight from the module docstring, with plain loops."""
+    N = len(t)
+    h = np.diff(t)
+    s = sum(h) / len(h)
+    total = 0.0
+    for k in range(1, N - 1):
+        for j in range(7):
+            # Second derivative of the parabola through the three samples.
+            a = 2.0 * ((q[k + 1, j] - q[k, j]) / h[k] - (q[k, j] - q[k - 1, j]) / h[k - 1])
+            a /= h[k - 1] + h[k]
+            total += w[j] * (s * s * a) ** 2
+    for k in range(N - 1):
+        for j in range(7):
+            total += eps * w[j] * (s * (q[k + 1, j] - q[k, j]) / h[k]) ** 2
+    if targets is not None:
+        for k in range(N):
+            total += lam * (alpha[k] - targets[k]) ** 2
+    return total
+
+
+# ---------------------------------------------------------------- PathCost
+
+
+def test_path_cost_matches_a_hand_computation_on_a_tiny_case():
+    t = np.array([0.0, 0.1, 0.35, 0.5, 0.9])
+    q = np.arange(35, dtype=float).reshape(5, 7) ** 1.5 / 50.0
+    q[2] -= 0.3
+    alpha = np.array([0.1, -0.2, 0.3, 0.0, 0.5])
+    targets = np.array([0.0, 0.1, 0.2, 0.3, 0.4])
+    w = np.array([1.0, 2.0, 0.5, 1.5, 0.1, 3.0, 1.0])
+    cost = PathCost(t, CostWeights(w, 0.01, 0.3), targets)
+    expected = _hand_cost(t, q, alpha, w, 0.01, 0.3, targets)
+    assert cost.value(q, alpha) == pytest.approx(expected, rel=1e-13)
+
+
+def test_path_cost_three_waypoints_by_hand():
+    # One joint moves: q = 0, 1, 4 at t = 0, 1, 3 (steps 1 and 2, s = 1.5).
+    t = np.array([0.0, 1.0, 3.0])
+    q = np.zeros((3, 7))
+    q[:, 2] = [0.0, 1.0, 4.0]
+    # a = 2 (3/2 − 1/1) / 3 = 1/3; (s² a)² = (2.25/3)² = 0.5625.
+    # velocities 1 and 1.5: ε s² (1 + 2.25) = 0.1 · 2.25 · 3.25 = 0.73125.
+    # λ ((0.5 − 0)² + (0 − 0)² + (−1 − 1)²) = 2 · 4.25 = 8.5.
+    cost = PathCost(t, CostWeights(np.ones(7), 0.1, 2.0), np.array([0.0, 0.0, 1.0]))
+    assert cost.value(q, np.array([0.5, 0.0, -1.0])) == pytest.approx(
+        0.5625 + 0.73125 + 8.5, rel=1e-14
+    )
+    # Without targets λ plays no part.
+    plain = PathCost(t, CostWeights(np.ones(7), 0.1, 2.0), None)
+    assert plain.value(q, np.array([0.5, 0.0, -1.0])) == pytest.approx(0.5625 + 0.73125)
+
+
+def test_path_cost_finite_differences_are_exact_for_quadratics():
+    rng = np.random.default_rng(11)
+    t = np.cumsum(rng.uniform(0.05, 0.2, 12))
+    b = rng.normal(size=7)
+    c = rng.normal(size=7)
+    q = 0.5 * b * t[:, None] ** 2 + c * t[:, None]
+    cost = PathCost(t, CostWeights(np.ones(7), 0.0, 0.0), None)
+    np.testing.assert_allclose(cost.accelerations(q), np.broadcast_to(b, (10, 7)), atol=1e-9)
+    # Velocities are the slopes of the chords: the derivative at each step's midpoint.
+    mid = 0.5 * (t[1:] + t[:-1])
+    np.testing.assert_allclose(cost.velocities(q), b * mid[:, None] + c, atol=1e-12)
+    # A linear motion has no acceleration cost; only ε ‖s v‖² remains.
+    line = c * t[:, None]
+    eps_cost = PathCost(t, CostWeights(np.ones(7), 0.25, 0.0), None)
+    s = np.mean(np.diff(t))
+    expected = 0.25 * (len(t) - 1) * s * s * float(c @ c)
+    assert eps_cost.value(line, np.zeros(len(t))) == pytest.approx(expected, rel=1e-12)
+
+
+def test_path_cost_uniform_times_use_the_plain_second_difference():
+    rng = np.random.default_rng(12)
+    t = np.linspace(0.0, 2.0, 9)
+    q = rng.normal(size=(9, 7))
+    cost = PathCost(t, CostWeights(np.ones(7), 0.0, 0.0), None)
+    second = q[2:] - 2.0 * q[1:-1] + q[:-2]
+    s = t[1] - t[0]
+    np.testing.assert_allclose(cost.accelerations(q) * s * s, second, atol=1e-12)
+    assert cost.value(q, np.zeros(9)) == pytest.approx(float((second**2).sum()), rel=1e-12)
+
+
+# ---------------------------------------------------------------- the banded box QP
+
+
+def _pentadiagonal_problem(rng, N, active="mixed"):
+    """½ xᵀPx + linᵀx with P = AᵀA, A upper triangular with two superdiagonals."""
+    A = np.diag(rng.uniform(0.5, 2.0, N))
+    A += np.diag(rng.uniform(-0.8, 0.8, N - 1), 1)
+    A += np.diag(rng.uniform(-0.8, 0.8, N - 2), 2)
+    b = rng.normal(0.0, 2.0, N)
+    P = A.T @ A
+    lin = -A.T @ b
+    if active == "none":
+        lower, upper = np.full(N, -1e3), np.full(N, 1e3)
+    elif active == "all":
+        x_free = np.linalg.solve(P, -lin)
+        lower = x_free + rng.uniform(0.1, 0.5, N)
+        upper = lower + rng.uniform(0.1, 0.5, N)
+    else:
+        lower = rng.uniform(-1.0, 0.0, N)
+        upper = lower + rng.uniform(0.0, 1.5, N)
+        fixed = rng.random(N) < 0.1
+        upper[fixed] = lower[fixed]
+    upper = np.maximum(upper, lower)
+    return A, b, P, lin, lower, upper
+
+
+@pytest.mark.parametrize("seed", range(12))
+@pytest.mark.parametrize("active", ["mixed", "none", "all"])
+def test_box_qp_matches_scipy_bounded_least_squares(seed, active):
+    rng = np.random.default_rng(100 + seed)
+    N = int(rng.integers(3, 40))
+    A, b, P, lin, lower, upper = _pentadiagonal_problem(rng, N, active)
+    diag = np.diag(P).copy()
+    off1 = np.diag(P, 1).copy()
+    off2 = np.diag(P, 2).copy()
+    assert np.allclose(np.triu(P, 3), 0.0)
+    x = qp._box_qp(diag, off1, off2, lin, lower, upper)
+    assert x is not None
+    # scipy wants lower < upper: substitute the variables whose bounds coincide.
+    fixed = lower == upper
+    reference = lower.copy()
+    if (~fixed).any():
+        rest = lsq_linear(
+            A[:, ~fixed],
+            b - A[:, fixed] @ lower[fixed],
+            bounds=(lower[~fixed], upper[~fixed]),
+            method="bvls",
+            tol=1e-15,
+        )
+        reference[~fixed] = rest.x
+    np.testing.assert_allclose(x, reference, atol=1e-8)
+    assert (x >= lower).all() and (x <= upper).all()
+    # KKT from the problem itself: the gradient vanishes on free variables and points out of
+    # the box on active ones.
+    grad = P @ x + lin
+    free = (x > lower + 1e-12) & (x < upper - 1e-12)
+    assert np.abs(grad[free]).max(initial=0.0) <= 1e-8
+    box = upper > lower  # a fixed variable's multiplier may have either sign
+    assert (grad[(x <= lower + 1e-12) & box] >= -1e-8).all()
+    assert (grad[(x >= upper - 1e-12) & box] <= 1e-8).all()
+
+
+def test_box_qp_unconstrained_is_the_banded_newton_step():
+    rng = np.random.default_rng(7)
+    _, _, P, lin, _, _ = _pentadiagonal_problem(rng, 25, "none")
+    x = qp._box_qp(np.diag(P).copy(), np.diag(P, 1).copy(), np.diag(P, 2).copy(), lin,
+                   np.full(25, -np.inf), np.full(25, np.inf))  # fmt: skip
+    np.testing.assert_allclose(x, np.linalg.solve(P, -lin), atol=1e-10)
+
+
+# ---------------------------------------------------------------- the SQP
+
+
+def _small_problem(N=20, duration=4.0, times=None):
+    arm = rs.Arm.iiwa14()
+    poses, t = line_path(arm, N, duration)
+    if times is not None:
+        t = times
+    res = rs.resolve(arm, poses, t, config=0)
+    assert res.ok, res.report
+    from resolver.path.corridor import find_corridor, max_alpha_steps
+
+    corridor = find_corridor(res.feasibility, max_alpha_steps(arm, poses, t), None)
+    functions = path_functions(arm, poses, 0, res.feasibility.e1)
+    return arm, poses, t, res, corridor, functions
+
+
+def _velocity_excess(functions, alpha, t, vmax):
+    q = np.unwrap(functions.q(alpha), axis=0)
+    return float((np.abs(np.diff(q, axis=0)) - vmax * np.diff(t)[:, None]).max())
+
+
+def test_smooth_converges_and_meets_the_qp_constraints():
+    arm, _, t, _, corridor, functions = _small_problem()
+    targets = 0.5 * (corridor.lo + corridor.hi)
+    cost = PathCost(t, CostWeights(np.ones(7), 1e-4, 1e-3), targets)
+    start = np.clip(targets + 0.3, corridor.lo, corridor.hi)  # off the optimum, feasible
+    result = qp.smooth(functions, cost, corridor.lo, corridor.hi, start, arm.velocity, None)
+    assert result.status == "converged"
+    assert 1 <= result.iterations <= 30
+    assert (result.alpha >= corridor.lo - 1e-12).all()
+    assert (result.alpha <= corridor.hi + 1e-12).all()
+    assert _velocity_excess(functions, result.alpha, t, arm.velocity) <= 1e-10
+    q = np.unwrap(functions.q(result.alpha), axis=0)
+    assert result.cost == pytest.approx(cost.value(q, result.alpha), rel=1e-12)
+    assert result.cost < cost.value(np.unwrap(functions.q(start), axis=0), start)
+
+    # Independent optimiser on the exact objective, started at the SQP's answer: it finds
+    # nothing noticeably better inside the bounds (the speed limits are far from binding).
+    def objective(a):
+        return cost.value(np.unwrap(functions.q(a), axis=0), a)
+
+    other = minimize(
+        objective,
+        result.alpha,
+        method="L-BFGS-B",
+        bounds=list(zip(corridor.lo, corridor.hi, strict=True)),
+        options=dict(ftol=1e-15, gtol=1e-12, maxiter=500),
+    )
+    assert result.cost <= other.fun * (1.0 + 1e-6)
+
+
+def test_smooth_with_acceleration_limits_meets_them():
+    arm, _, t, _, corridor, functions = _small_problem(N=25, duration=3.0)
+    centre = 0.5 * (corridor.lo + corridor.hi)
+    cost = PathCost(t, CostWeights(np.ones(7), 1e-4, 1e-2), centre)
+    free = qp.smooth(functions, cost, corridor.lo, corridor.hi, centre, arm.velocity, None)
+    assert free.status == "converged"
+    peak = np.abs(cost.accelerations(np.unwrap(functions.q(free.alpha), axis=0))).max(axis=0)
+    amax = 1.5 * peak
+    amax[2] = 0.7 * peak[2]  # joint 3 depends on α: the limit binds but can be met
+    result = qp.smooth(functions, cost, corridor.lo, corridor.hi, centre, arm.velocity, amax)
+    assert result.status == "converged", result
+    q = np.unwrap(functions.q(result.alpha), axis=0)
+    acc = np.abs(cost.accelerations(q))
+    assert (acc <= amax + 1e-10).all()
+    assert acc[:, 2].max() >= amax[2] * (1.0 - 1e-6)  # active, so it changed the answer
+    assert result.cost > free.cost
+    assert _velocity_excess(functions, result.alpha, t, arm.velocity) <= 1e-10
+    assert (result.alpha >= corridor.lo - 1e-12).all()
+    assert (result.alpha <= corridor.hi + 1e-12).all()
+
+
+def test_smooth_reports_infeasible_speed_limits():
+    _, _, t, res, corridor, functions = _small_problem()
+    cost = PathCost(t, CostWeights(np.ones(7), 1e-4, 1e-3), None)
+    slow = np.full(7, 1e-3)  # joint 4 alone moves faster than this whatever α does
+    q4 = res.q[:, 3]
+    assert (np.abs(np.diff(q4)) / np.diff(t)).max() > 10 * slow[3]
+    start = 0.5 * (corridor.lo + corridor.hi)
+    result = qp.smooth(functions, cost, corridor.lo, corridor.hi, start, slow, None)
+    assert result.status == "infeasible"
+
+
+def test_smoothing_qp_needs_three_waypoints():
+    cost = PathCost(np.array([0.0, 1.0]), CostWeights(np.ones(7), 0.0, 0.0), None)
+    with pytest.raises(rs.InvalidInput, match="3 waypoints"):
+        qp.SmoothingQP(2, cost, np.ones(7), None)
+
+
+def test_unwrap_q_removes_two_pi_jumps():
+    q = np.zeros((4, 7))
+    q[:, 0] = [3.0, -3.1, 3.05, -3.0]
+    out = qp.unwrap_q(q)
+    assert np.abs(np.diff(out[:, 0])).max() < 0.5
+    np.testing.assert_allclose(np.cos(out), np.cos(q), atol=1e-15)
+    assert math.isclose(out[0, 0], 3.0)
