@@ -58,6 +58,7 @@ from .casadi_clearance import (
 )
 from .cost import PathCost, unwrap_q
 from .options import NLPOptions
+from .result import BackendStatus
 
 TWO_PI = 2.0 * math.pi
 MOVING = (0, 1, 2, 4, 5, 6)
@@ -67,7 +68,7 @@ CHECK_TOL = 1e-9
 CACHE_SIZE = 8
 CANDIDATES = 5
 """Point-pair candidates per link-capsule distance (see :func:`_segment_segment_candidates`)."""
-STATUSES = ("converged", "rejected", "max_iterations", "infeasible", "solver_error")
+STATUSES = tuple(s.value for s in BackendStatus)
 
 # Rows of the per-waypoint data matrix (rows × N).
 _TAN = 0  # 4 joints × (numerator, denominator) × (sin, cos, 1), turned by the reference
@@ -110,13 +111,16 @@ class NLPResult:
     """
 
     alpha: np.ndarray
-    status: str
+    status: BackendStatus
     iterations: int
     cost: float
     return_status: str
     build_time: float = 0.0
     solve_time: float = 0.0
     witness_rounds: int = 0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "status", BackendStatus(self.status))
 
 
 @dataclass(frozen=True)

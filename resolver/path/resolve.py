@@ -46,8 +46,8 @@ from .corridor import (
 from .cost import PathCost
 from .feasibility import build_feasibility, check_path_inputs
 from .options import SOLVERS, Progress, ResolveOptions
-from .result import CHECK_TOL, Resolution, Status, failure_resolution
-from .sqp import smooth
+from .result import CHECK_TOL, BackendReport, BackendStatus, Resolution, Status, failure_resolution
+from .sqp import SQPResult, smooth
 
 # ---------------------------------------------------------------- resolve
 
@@ -249,9 +249,11 @@ def _resolve_config(
         )
 
     result = run(arm.velocity, arm.acceleration)
+    backends = [_sqp_report(result)]
     if result.status == "infeasible":
         # Smoothest path without the speed limits, to say how much more time it needs.
         result = run(np.full(7, 1e20), None)
+        backends.append(_sqp_report(result))
     alpha = result.alpha
     status_detail = result.status
     timings["smoothing"] = timings.get("smoothing", 0.0) + time.perf_counter() - stage
@@ -278,6 +280,10 @@ def _resolve_config(
             arm.upper, options.joint_margin, slots, options=options.nlp, witnesses=witnesses,
         )  # fmt: skip
         timings["nlp"] = timings.get("nlp", 0.0) + time.perf_counter() - stage
+        capped = int(nlp.status is BackendStatus.MAX_ITERATIONS)
+        backends.append(
+            BackendReport("ipopt", nlp.status, nlp.return_status, nlp.iterations, capped)
+        )
         if nlp.status == "converged":
             alpha = nlp.alpha
         status_detail = f"{result.status}; IPOPT {nlp.status} ({nlp.return_status})"
@@ -293,7 +299,7 @@ def _resolve_config(
         arm, P, t, alpha, e1, cfg, scene, options, feasibility, cost, result.iterations, timings
     )
     timings["check"] = timings.get("check", 0.0) + time.perf_counter() - stage
-    resolution = replace(resolution, solver_status=status_detail)
+    resolution = replace(resolution, solver_status=status_detail, backends=tuple(backends))
     too_fast = resolution.violations.velocity > CHECK_TOL
     if not resolution.ok and (result.status == "infeasible" or too_fast):
         return _too_fast(arm, P, t, resolution, functions, corridor, timings)
@@ -307,6 +313,10 @@ def _resolve_config(
             "max_iterations, or solver='casadi')" + nlp_note
         )
     return replace(resolution, report=resolution.report + nlp_note) if nlp_note else resolution
+
+
+def _sqp_report(result: SQPResult) -> BackendReport:
+    return BackendReport("sqp", result.status, result.qp_status, result.iterations, result.capped)
 
 
 def _too_fast(arm, P, t, resolution, functions, corridor, timings) -> Resolution:

@@ -27,6 +27,38 @@ class Status(Enum):
     CHECK_FAILED = "exact check failed"
 
 
+class BackendStatus(str, Enum):
+    """How a smoothing backend (the SQP, IPOPT) ended; a ``str`` so it compares to its value."""
+
+    CONVERGED = "converged"
+    REJECTED = "rejected"
+    MAX_ITERATIONS = "max_iterations"
+    INFEASIBLE = "infeasible"
+    SOLVER_ERROR = "solver_error"
+
+    def __str__(self) -> str:
+        return self.value
+
+
+@dataclass(frozen=True)
+class BackendReport:
+    """One smoothing backend's outcome within a resolve.
+
+    Attributes:
+        backend: ``"sqp"`` (the sequential QP and its QP solver) or ``"ipopt"``.
+        status: how it ended.
+        detail: the backend's own word: the last QP solver status, or IPOPT's return status.
+        iterations: its iterations (SQP or IPOPT).
+        capped: subproblems that stopped at their iteration cap (0 when none did).
+    """
+
+    backend: str
+    status: BackendStatus
+    detail: str
+    iterations: int
+    capped: int = 0
+
+
 @dataclass(frozen=True)
 class Violations:
     """The largest remaining violation of each constraint after the exact check (0 = none)."""
@@ -70,6 +102,8 @@ class Resolution:
             ``"; IPOPT <status> (<IPOPT's return status>)"`` with a status of
             :data:`resolver.nlp.STATUSES` (when IPOPT did not converge, ``q`` is the SQP's
             and ``status`` says whether that passed the exact check); '' when no smoothing ran.
+        backends: the same outcome, machine-readable: one :class:`BackendReport` per backend
+            that ran, in order.
     """
 
     ok: bool
@@ -91,6 +125,7 @@ class Resolution:
     cost: float = math.nan
     stretch: tuple[tuple[int, int, float], ...] = ()
     solver_status: str = ""
+    backends: tuple[BackendReport, ...] = ()
 
     def raise_for_status(self) -> Resolution:
         """Return self when ok, else raise :class:`Unreachable` or :class:`Infeasible`."""

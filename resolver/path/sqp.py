@@ -29,6 +29,7 @@ import scipy.sparse as sp
 from ..errors import InvalidInput
 from ..model.joint_functions import PathFunctions
 from .cost import PathCost, unwrap_q
+from .result import BackendStatus
 
 BANDED = "solved (banded active set)"
 """Status of a step that the banded active-set solver found, with no speed row binding."""
@@ -51,13 +52,18 @@ class SQPResult:
             met, e.g. velocity limits at these times) or 'solver_error'.
         cost: the exact objective at ``alpha``.
         qp_status: OSQP's status string of the last solve.
+        capped: QP solves that stopped at their iteration cap.
     """
 
     alpha: np.ndarray
     iterations: int
-    status: str
+    status: BackendStatus
     cost: float
     qp_status: str
+    capped: int = 0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "status", BackendStatus(self.status))
 
 
 class SmoothingQP:
@@ -376,10 +382,12 @@ def _iterate(
     status = "max_iterations"
     qp_status = ""
     iterations = 0
+    capped = 0
     while iterations < max_iterations:
         iterations += 1
         g = functions.dq(alpha)
         step, qp_status = qp.solve(q, g, alpha, lo, hi, radius, tighten, functions.ddq(alpha))
+        capped += "maximum iterations" in qp_status
         if step is None:
             status = "infeasible" if "infeasible" in qp_status else "solver_error"
             break
@@ -413,7 +421,7 @@ def _iterate(
             # The linearisation let an exact limit slip: tighten those rows and go on.
             tighten += np.where(excess > 0.0, 1.1 * excess + 1e-10, 0.0)
             radius = max(radius, 1e-3)
-    return SQPResult(alpha, iterations, status, cost.value(q, alpha), qp_status)
+    return SQPResult(alpha, iterations, status, cost.value(q, alpha), qp_status, capped)
 
 
 @contextlib.contextmanager

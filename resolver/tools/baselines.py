@@ -403,6 +403,7 @@ def grid_dp(
     scene: Scene | None = None,
     options: ResolveOptions | None = None,
     setup: ProblemSetup | None = None,
+    alpha_start: float | None = None,
 ) -> Resolution:
     """The optimum of ``resolve``'s objective over α restricted to a uniform grid.
 
@@ -419,6 +420,8 @@ def grid_dp(
     Args:
         arm, poses, times, config, scene, options, setup: as in :func:`fixed_alpha`.
         bins: grid size (≥ 3); 360 is a 1° grid.
+        alpha_start: optional α at the first waypoint (transported reference, rad), as a start
+            joint state fixes it: the grid is then laid from it and the path starts there.
 
     Returns:
         The checked :class:`Resolution` of the best grid path, or one with status
@@ -436,7 +439,11 @@ def grid_dp(
     timings = {"setup": time.perf_counter() - started}
     stage = time.perf_counter()
     h = TWO_PI / bins
-    grid = -math.pi + h * np.arange(bins)
+    if alpha_start is None:
+        grid = -math.pi + h * np.arange(bins)
+    else:
+        start = _finite(alpha_start, "alpha_start")
+        grid = _wrapped(start + h * np.arange(bins))
     functions = path_functions(arm, setup.poses, setup.config, setup.e1)
     N = len(setup.times)
     # Joint values at every node: (N, bins, 7), one vectorised call per grid angle.
@@ -446,6 +453,8 @@ def grid_dp(
     node_ok = ((nodes >= low) & (nodes <= high)).all(axis=2)
     if setup.scene is not None and len(setup.scene):
         node_ok &= np.array([w.arcs.contains(grid) for w in setup.feasibility.waypoints])
+    if alpha_start is not None:
+        node_ok[0, 1:] = False  # the start state fixes the first node
     node_cost = np.where(node_ok, 0.0, math.inf)
     cost = setup.cost
     if cost.lam:

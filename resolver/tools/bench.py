@@ -7,9 +7,7 @@ divided by the block size, next to the issue's target and a baseline run in the 
 from __future__ import annotations
 
 import platform
-import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -20,36 +18,8 @@ from ..path.tracker import Tracker
 from ..scene.fcl_backend import fcl_capsule
 from ..scene.obstacles import Box, Capsule, Cylinder, Plane, Sphere
 from ..scene.scene import Scene
-
-
-@dataclass(frozen=True)
-class Row:
-    """One benchmark measurement; ``value`` in ``unit``, compared with ``target`` by ``better``."""
-
-    measure: str
-    value: float
-    unit: str
-    target: float | None = None
-    better: str = "lower"
-    note: str = ""
-
-    @property
-    def verdict(self) -> str:
-        if self.target is None:
-            return ""
-        met = self.value <= self.target if self.better == "lower" else self.value >= self.target
-        return "meets" if met else "MISSES"
-
-
-def _median_per_call(fn: Callable[[], object], calls: int, repeats: int) -> float:
-    """Median over ``repeats`` runs of ``fn`` (which makes ``calls`` calls), in s per call."""
-    fn()  # warm-up
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times)) / calls
+from .bench_robustness import suite_robustness
+from .bench_table import Row, format_rows, median_per_call
 
 
 def _random_poses(arm: Arm, count: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -105,7 +75,7 @@ def suite_ik(quick: bool = False) -> list[Row]:
     n_batch = 20_000 if quick else 100_000
     _, Tb = _random_poses(arm, n_batch, seed=3)
     ab = np.random.default_rng(4).uniform(-np.pi, np.pi, n_batch)
-    batch_time = _median_per_call(lambda: arm.ik_batch(Tb, ab, 0), n_batch, 3 if quick else 7)
+    batch_time = median_per_call(lambda: arm.ik_batch(Tb, ab, 0), n_batch, 3 if quick else 7)
 
     dls_calls = 20 if quick else 100
     dls_poses = poses[:dls_calls]
@@ -116,14 +86,14 @@ def suite_ik(quick: bool = False) -> list[Row]:
         for T in dls_poses:
             dls_results.append(dls_ik(arm, T, np.zeros(7)))
 
-    dls_time = _median_per_call(dls, dls_calls, 3)
+    dls_time = median_per_call(dls, dls_calls, 3)
     converged = [q for q, ok in dls_results if ok]
     broken = sum(not arm.within_limits(q) for q in converged)
 
-    t_ik = _median_per_call(single, calls, repeats)
+    t_ik = median_per_call(single, calls, repeats)
     return [
         Row("single ik", t_ik * 1e6, "µs", 8.0),
-        Row("ik_all (8 configurations)", _median_per_call(all8, calls, repeats) * 1e6, "µs", 15.0),
+        Row("ik_all (8 configurations)", median_per_call(all8, calls, repeats) * 1e6, "µs", 15.0),
         Row(
             f"ik_batch at N = {n_batch:,}",
             1.0 / batch_time / 1e6,
@@ -131,7 +101,7 @@ def suite_ik(quick: bool = False) -> list[Row]:
             1.0,
             better="higher",
         ),
-        Row("single fk", _median_per_call(forward, calls, repeats) * 1e6, "µs", 10.0),
+        Row("single fk", median_per_call(forward, calls, repeats) * 1e6, "µs", 10.0),
         Row(
             "baseline: damped-least-squares IK",
             dls_time * 1e6,
@@ -159,8 +129,8 @@ def suite_arcs(quick: bool = False) -> list[Row]:
 
     functions = arm.joint_functions(poses[0], 0)
     alphas = np.linspace(-np.pi, np.pi, 1000, endpoint=False)
-    t_one = _median_per_call(one, calls, repeats)
-    t_q = _median_per_call(lambda: functions.q(alphas), 1, 200 if quick else 2000)
+    t_one = median_per_call(one, calls, repeats)
+    t_q = median_per_call(lambda: functions.q(alphas), 1, 200 if quick else 2000)
 
     # Baselines: a 360-sample grid through batch IK, and the 16 samples per configuration of
     # sampling IK libraries; both only approximate the arcs.
@@ -176,13 +146,13 @@ def suite_arcs(quick: bool = False) -> list[Row]:
 
         return run
 
-    t_grid = _median_per_call(sampled(grid), calls, 3)
+    t_grid = median_per_call(sampled(grid), calls, 3)
     missed = _missed_by_sampling(arm, Ts, sixteen)
     return [
         Row("all 7 joints, one configuration", t_one * 1e6, "µs per pose", 40.0),
         Row(
             "all 8 configurations",
-            _median_per_call(all8, calls, repeats) * 1e6,
+            median_per_call(all8, calls, repeats) * 1e6,
             "µs per pose",
             200.0,
         ),
@@ -289,16 +259,16 @@ def suite_obstacles(quick: bool = False) -> list[Row]:
 
         return run
 
-    t_cert = _median_per_call(certified(cases), poses, 3 if quick else 7)
+    t_cert = median_per_call(certified(cases), poses, 3 if quick else 7)
     q_cert = float(np.median(queries))
-    t_crowded = _median_per_call(certified(crowded), poses, 3 if quick else 5)
+    t_crowded = median_per_call(certified(crowded), poses, 3 if quick else 5)
     sweep_cases = cases[: max(3, poses // 4)]
 
     def sweep() -> None:
         for T, scene in sweep_cases:
             fcl_sweep(scene, arm, T, 360, margin)
 
-    t_sweep = _median_per_call(sweep, len(sweep_cases), 3)
+    t_sweep = median_per_call(sweep, len(sweep_cases), 3)
     return [
         Row("certified arcs, 10 obstacles near", t_cert * 1e3, "ms per pose", 2.0),
         Row("queries per pose (closed form + FCL)", q_cert, "queries", note="both moving links"),
@@ -369,7 +339,7 @@ def suite_trajectory(quick: bool = False) -> list[Row]:
     def solve_limits() -> None:
         results.append(resolve(arm, poses, times, config=0))
 
-    t_limits = _median_per_call(solve_limits, 1, repeats)
+    t_limits = median_per_call(solve_limits, 1, repeats)
     plain = results[-1]
     scene = workcell()
     obstacle_results = []
@@ -377,9 +347,9 @@ def suite_trajectory(quick: bool = False) -> list[Row]:
     def solve_obstacles() -> None:
         obstacle_results.append(resolve(arm, poses, times, scene=scene, config=0))
 
-    t_obstacles = _median_per_call(solve_obstacles, 1, 1 if quick else 3)
+    t_obstacles = median_per_call(solve_obstacles, 1, 1 if quick else 3)
     with_obstacles = obstacle_results[-1]
-    t_auto = _median_per_call(lambda: resolve(arm, poses, times), 1, 1 if quick else 3)
+    t_auto = median_per_call(lambda: resolve(arm, poses, times), 1, 1 if quick else 3)
 
     q0 = arm.ik_all(poses[0], -1.1)[0]
     tracker = Tracker(arm, q_start=q0)
@@ -389,7 +359,7 @@ def suite_trajectory(quick: bool = False) -> list[Row]:
         for T in ticks:
             tracker.step(T, 0.01)
 
-    t_track = _median_per_call(track, len(ticks), 3 if quick else 7)
+    t_track = median_per_call(track, len(ticks), 3 if quick else 7)
     return [
         Row(
             "N = 1,000, joint and velocity limits",
@@ -415,20 +385,8 @@ SUITES: dict[str, Callable[[bool], list[Row]]] = {
     "arcs": suite_arcs,
     "obstacles": suite_obstacles,
     "trajectory": suite_trajectory,
+    "robustness": suite_robustness,
 }
-
-
-def format_rows(title: str, rows: Sequence[Row]) -> str:
-    """A plain-text table of benchmark rows."""
-    lines = [title, f"{'measure':<36}{'median':>12}  {'unit':<14}{'target':>10}  verdict  note"]
-    for r in rows:
-        target = (
-            "" if r.target is None else ("≤ " if r.better == "lower" else "≥ ") + f"{r.target:g}"
-        )
-        lines.append(
-            f"{r.measure:<36}{r.value:>12.3f}  {r.unit:<14}{target:>10}  {r.verdict:<7}  {r.note}"
-        )
-    return "\n".join(lines)
 
 
 def run(names: Sequence[str], quick: bool = False) -> int:
