@@ -150,12 +150,14 @@ def check_alpha(
     cost: PathCost,
     iterations: int,
     timings: dict[str, float],
+    q_start: np.ndarray | None = None,
 ) -> Resolution:
     """The exact check of the closed-form trajectory at α (N,) from e1 (N, 3), in config.
 
     Inputs are trusted (already validated): this is the path of ``resolve`` and of the α-based
     baselines. The joint values come from batch IK, are unwrapped along the path and shifted by
-    whole turns into the limits, then go through :func:`measure`.
+    whole turns into the limits (or, with ``q_start``, onto the start state's winding), then go
+    through :func:`measure`.
     """
 
     res = ik_batch(arm, poses, alpha, config, e1=e1)
@@ -165,7 +167,7 @@ def check_alpha(
         return failure_resolution(
             arm, poses, times, Status.UNREACHABLE, report, timings, config, feasibility
         )
-    q = wind_into_limits(arm, res.q)
+    q = wind_into_limits(arm, res.q, q_start)
     return measure(
         arm, poses, times, q, config, alpha, scene, options, feasibility, cost, iterations, timings
     )
@@ -300,9 +302,13 @@ def finite_differences(q: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.nda
     return qd, qdd
 
 
-def wind_into_limits(arm: Arm, q: np.ndarray) -> np.ndarray:
-    """Unwrapped joints shifted by whole turns so that they sit inside the limits."""
+def wind_into_limits(arm: Arm, q: np.ndarray, q_start: np.ndarray | None = None) -> np.ndarray:
+    """Unwrapped joints shifted by whole turns so that they sit inside the limits, or, with
+    ``q_start``, so that the first row lies on the start state's winding (a joint whose
+    limits exceed ±π can reach a pose on more than one turn; the robot is on that one)."""
     q = unwrap_q(q)
+    if q_start is not None:
+        return q + TWO_PI * np.round((q_start - q[0]) / TWO_PI)
     mid = 0.5 * (arm.lower + arm.upper)
     turns = np.round((mid - q.mean(axis=0)) / TWO_PI)
     return q + TWO_PI * turns

@@ -164,17 +164,41 @@ def preference_targets(arm, P, e1, corridor, options):
     return np.clip(raw, corridor.lo, corridor.hi)
 
 
-def initial_alpha(corridor: Corridor, targets, alpha_start) -> np.ndarray:
-    """A feasible start: the previous α clamped into each interval."""
-    N = corridor.lo.size
-    alpha = np.empty(N)
-    previous = (
-        alpha_start
-        if alpha_start is not None
-        else (targets[0] if targets is not None else 0.5 * (corridor.lo[0] + corridor.hi[0]))
-    )
-    for k in range(N):
-        wish = targets[k] if targets is not None and k > 0 else previous
-        alpha[k] = min(max(wish, corridor.lo[k]), corridor.hi[k])
-        previous = alpha[k]
+def initial_alpha(
+    corridor: Corridor, targets: np.ndarray | None, alpha_start: float | None, hold: bool = False
+) -> np.ndarray:
+    """A start inside the corridor: the targets (or the corridor's middle) clamped into it,
+    from ``alpha_start`` at the first waypoint when given. With ``hold``, the start α held and
+    clamped into each interval instead: slower to smooth, but without the jump at waypoint 1
+    that a far target makes (it breaks the speed limits there)."""
+    if hold and alpha_start is not None:
+        alpha = np.empty(corridor.lo.size)
+        previous = alpha_start
+        for k in range(alpha.size):
+            alpha[k] = previous = min(max(previous, corridor.lo[k]), corridor.hi[k])
+        return alpha
+    wish = targets if targets is not None else 0.5 * (corridor.lo + corridor.hi)
+    alpha = np.clip(wish, corridor.lo, corridor.hi)
+    if alpha_start is not None:
+        alpha[0] = alpha_start
     return alpha
+
+
+def corridor_around(feasibility: FeasibilityMap, alpha: np.ndarray) -> Corridor:
+    """The channel of feasible arcs that holds a given α path (N,) (unwrapped, transported
+    reference): at each waypoint the arc containing α_k, unwrapped next to it."""
+    lo = np.empty(alpha.size)
+    hi = np.empty(alpha.size)
+    for k, (a, waypoint) in enumerate(zip(alpha, feasibility.waypoints, strict=True)):
+        arcs = waypoint.arcs
+        if arcs.is_full:
+            lo[k], hi[k] = a - math.pi, a + math.pi
+            continue
+        start, end = arcs.arc_containing(_wrap(float(a)))
+        width = (end - start) % TWO_PI
+        below = (_wrap(float(a)) - start) % TWO_PI  # how far α lies past the arc's start
+        if below > width:  # on an end within the arcs' tolerance
+            below = 0.0 if below > 0.5 * (TWO_PI + width) else width
+        lo[k], hi[k] = a - below, a - below + width
+    bottleneck = float((hi - lo).min())
+    return Corridor(lo, hi, bottleneck)

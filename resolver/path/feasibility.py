@@ -127,8 +127,12 @@ def build_feasibility(
     options: ResolveOptions,
     offsets: np.ndarray,
     progress: Progress | None = None,
+    obstacle_cache: dict[int, ObstacleArcs] | None = None,
 ) -> FeasibilityMap:
     """Joint-limit arcs ∩ certified obstacle arcs at every waypoint, in transported α.
+
+    ``obstacle_cache`` holds the certified obstacle arcs per waypoint across calls: they do not
+    depend on the configuration, so the other configurations of a path reuse them.
 
     Progress counts waypoints twice when there are obstacles: once for the joint arcs, found
     in chunks of ``JOINT_CHUNK`` waypoints, and once for the obstacle arcs, certified in chunks
@@ -146,9 +150,13 @@ def build_feasibility(
         joints += joint_arcs_along(
             arm, poses[start:end], config, options.joint_margin, e1[start:end]
         )
-    obstacle_arcs: dict[int, ObstacleArcs] = {}
+    obstacle_arcs: dict[int, ObstacleArcs] = {} if obstacle_cache is None else obstacle_cache
     if obstacles:
-        todo = [k for k, breakdown in enumerate(joints) if not breakdown.arcs.is_empty]
+        todo = [
+            k
+            for k, breakdown in enumerate(joints)
+            if not breakdown.arcs.is_empty and k not in obstacle_arcs
+        ]
         for start in range(0, len(todo), OBSTACLE_CHUNK):
             if progress is not None:
                 progress(stage, N + start * N // max(len(todo), 1), total)

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..errors import InvalidInput
 from .cost import CostWeights
+from .qp_backends import QP_SOLVERS
 
 TWO_PI = 2.0 * math.pi
 SOLVERS = ("osqp", "casadi")
@@ -83,7 +84,11 @@ class ResolveOptions:
             farthest from the corridor's edges wins.
         tolerance: SQP step tolerance, rad.
         max_iterations: SQP iteration cap.
-        qp_eps: OSQP's absolute and relative tolerance.
+        qp_eps: the QP backend's absolute and relative tolerance, on subproblems whose
+            objective is scaled to O(1).
+        qp_solver: the QP backend of the SQP's steps: ``"qpalm"`` (default, chosen by
+            measurement: see ``resolver bench qp``), ``"osqp"`` or another of
+            :data:`resolver.path.qp_backends.QP_SOLVERS` through qpsolvers.
         nlp: IPOPT's settings for ``solver="casadi"`` (:class:`resolver.nlp.NLPOptions`).
     """
 
@@ -95,8 +100,9 @@ class ResolveOptions:
     preference_weight: float = 1e-2
     centering_weight: float = CENTERING_WEIGHT
     tolerance: float = 1e-7
-    max_iterations: int = 30
-    qp_eps: float = 1e-7
+    max_iterations: int = 100
+    qp_eps: float = 1e-6
+    qp_solver: str = "qpalm"
     nlp: NLPOptions = field(default_factory=NLPOptions)
 
     def __post_init__(self) -> None:
@@ -127,6 +133,10 @@ class ResolveOptions:
         if w.shape != (7,) or (w < 0).any() or not np.isfinite(w).all():
             raise InvalidInput(
                 f"ResolveOptions.joint_weights: expected 7 values ≥ 0, got {self.joint_weights!r}"
+            )
+        if self.qp_solver not in QP_SOLVERS:
+            raise InvalidInput(
+                f"ResolveOptions.qp_solver: expected one of {QP_SOLVERS}, got {self.qp_solver!r}"
             )
         if not isinstance(self.max_iterations, int) or self.max_iterations < 1:
             raise InvalidInput(

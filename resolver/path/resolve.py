@@ -3,16 +3,30 @@
 ``resolve`` turns N TCP poses with times into a joint trajectory of one configuration:
 
 1. α is measured at each waypoint from a reference e1 carried along the path by parallel
-   transport, so a smooth α is a smooth elbow and no waypoint is singular.
+   transport, so a smooth α is a smooth elbow and no waypoint is singular
+   (:mod:`resolver.path.context`).
 2. Feasibility map: per waypoint, the exact joint-limit arcs (with the joint margin)
    intersected with the certified obstacle-free arcs (with the obstacle margin).
-3. Corridor: the feasible arcs form channels over (waypoint, α). A dynamic program over arcs,
-   where consecutive arcs connect when the elbow could move between them within the joint
-   speed limits, picks the channel with the widest bottleneck.
-4. Smoothing: sequential QP in α with OSQP (:mod:`resolver.qp`), inside the corridor.
+3. Corridor: the feasible arcs form channels over (waypoint, α); a dynamic program over arcs
+   picks the channel with the widest bottleneck (:mod:`resolver.path.corridor`).
+4. Smoothing: the SQP in stages, with the grid DP as the fallback that enumerates
+   (:mod:`resolver.path.smoothing`).
 5. Exact check of the result: FK closure, position, velocity (and acceleration) limits by finite
-   differences, clearance, and one configuration throughout. The solver's own status is never
-   the last word.
+   differences, clearance, and one configuration throughout (:mod:`resolver.path.check`). The
+   solver's own status is never the last word.
+
+Verdicts are claims about the problem only where they are proven or backed by an independent
+route: unreachable and no feasible α are exact; a broken corridor is a bound on how fast α can
+move; too fast means that neither the SQP nor the grid DP found a path within the limits, and
+comes with a stretch of the times under which the smoothest path keeps them. Anything else is a
+solver failure and says so, with the backend's own status.
+
+With ``config="auto"`` the configurations are ranked by how much α their joint limits leave
+along the path (those with a sampled waypoint without any are last and need no map), then
+solved in that order, keeping the cheapest. Once one has solved, another is taken further only
+if its smoothest path without the speed limits (the first smoothing stage, cheap) costs less:
+the limits can only raise a cost. After a speed failure, the grid DP over every configuration
+at once (a relaxation) decides whether any other configuration is worth trying.
 """
 
 from __future__ import annotations
@@ -25,31 +39,17 @@ import numpy as np
 from ..errors import InvalidInput, Unreachable
 from ..model.arcs import ArcSet
 from ..model.arm import Arm
-from ..model.circle import circle_axes, transport_reference
 from ..model.config import Config, as_config
-from ..model.joint_functions import path_functions
-from ..model.joint_values import joint_floats
-from ..scene.obstacles import Capsule, Sphere
 from ..scene.scene import Scene
-from . import casadi_backend
-from .casadi_clearance import WitnessSource, clearance_slots, corridor_neighbours
 from .check import check_alpha
-from .corridor import (
-    CorridorBreak,
-    _wrap,
-    find_corridor,
-    initial_alpha,
-    max_alpha_steps,
-    preference_targets,
-    reference_offsets,
-)
-from .cost import PathCost
-from .feasibility import build_feasibility, check_path_inputs
+from .context import PathContext, PathFrame, build_context, path_frame, start_joints
+from .grid import grid_alpha
 from .options import SOLVERS, Progress, ResolveOptions
-from .result import CHECK_TOL, BackendReport, BackendStatus, Resolution, Status, failure_resolution
-from .sqp import SQPResult, smooth
+from .result import CHECK_TOL, Resolution, Status, failure_resolution
+from .smoothing import GRID_BINS, Smoothed, smooth_context, speed_ratio
 
-# ---------------------------------------------------------------- resolve
+RANK_SAMPLES = 24
+"""Waypoints sampled to rank the configurations for ``config="auto"``."""
 
 
 def resolve(
@@ -73,11 +73,12 @@ def resolve(
         times: (N,) strictly increasing times, s.
         scene: obstacles, or None.
         config: a :class:`Config`, its index, or ``"auto"`` to try the configurations and keep
-            the best feasible one.
-        q_start: optional (7,) start joint values; they fix the configuration and the first α,
-            and the first pose must equal ``fk(q_start)`` within 1e-6.
-        solver: ``"osqp"`` (sequential QP) or ``"casadi"`` (the OSQP result refined by IPOPT
-            on the exact closed form, :mod:`resolver.nlp`; the OSQP α is kept if IPOPT fails).
+            the best feasible one (see the module docstring for the order and when it stops).
+        q_start: optional (7,) start joint values within the limits; they fix the
+            configuration and the first α, the first pose must equal ``fk(q_start)`` within
+            1e-6, and the result starts exactly at them.
+        solver: ``"osqp"`` (sequential QP) or ``"casadi"`` (the SQP result refined by IPOPT
+            on the exact closed form; the SQP α is kept if IPOPT fails).
         options: :class:`ResolveOptions`.
         progress: optional callback ``(stage, done, total)``, called per chunk of waypoints
             while each configuration's feasibility map is built (the long stage) and once as
@@ -89,52 +90,57 @@ def resolve(
         :meth:`Resolution.raise_for_status` to turn that into an exception.
 
     Raises:
-        InvalidInput: malformed poses, times, configuration, q_start, solver or options.
+        InvalidInput: malformed arm, poses, times, configuration, q_start, solver or options.
     """
     started = time.perf_counter()
-    options = options or ResolveOptions()
-    if not isinstance(options, ResolveOptions):
-        raise InvalidInput(f"options: expected a ResolveOptions, got {type(options).__name__}")
     if solver not in SOLVERS:
         raise InvalidInput(f"solver: expected one of {SOLVERS}, got {solver!r}")
-
-    if scene is not None and not isinstance(scene, Scene):
-        raise InvalidInput(f"scene: expected a Scene or None, got {type(scene).__name__}")
     if progress is not None and not callable(progress):
         raise InvalidInput(
             f"progress: expected a callable (stage, done, total) or None, got "
             f"{type(progress).__name__}"
         )
-    P, t = check_path_inputs(arm, poses, times)
-    configs = _candidate_configs(arm, config, q_start, P)
-    alpha_start_fixed = None
-    if q_start is not None:
-        alpha_start_fixed = float(arm.arm_angle(q_start))
-    timings = {"check": time.perf_counter() - started}
-
-    # Unreachable waypoints are reported before anything else.
+    auto = isinstance(config, str)
+    if auto and config != "auto":
+        raise InvalidInput(f"config: expected a Config, an index 0..7 or 'auto', got {config!r}")
+    explicit = None if auto else as_config(config, "config")
+    timings: dict[str, float] = {}
     try:
-        axes = circle_axes(arm, P)
-        path_functions(arm, P, configs[0])
+        frame = path_frame(arm, poses, times, scene, options, q_start)
     except Unreachable as exc:
-        explicit = not (isinstance(config, str) and config == "auto")
-        cfg = configs[0] if explicit or q_start is not None else None
+        P = np.asarray(poses, dtype=float)
+        own = None if q_start is None else arm.config_of(start_joints(arm, q_start, P[0]))
+        timings["check"] = time.perf_counter() - started
+        t = np.asarray(times, dtype=float)
         return failure_resolution(
-            arm, P, t, Status.UNREACHABLE, f"waypoint unreachable: {exc}", timings, cfg
-        )
-    e1_start = arm.circle(P[0]).e1
-    e1 = transport_reference(axes, e1_start)
-    offsets = reference_offsets(arm, P, e1)
-
-    attempts = []
-    for cfg in configs:
-        attempt = _resolve_config(
-            arm, P, t, e1, offsets, cfg, scene, options, alpha_start_fixed, solver, timings,
-            progress,
+            arm, P, t, Status.UNREACHABLE, f"waypoint unreachable: {exc}", timings,
+            explicit or own,
         )  # fmt: skip
+    configs = _candidate_configs(frame, explicit)
+    timings["check"] = time.perf_counter() - started
+
+    attempts: list[Resolution] = []
+    for index, (cfg, blocked) in enumerate(configs):
+        if blocked is not None and attempts:
+            # A sampled waypoint has no feasible α (exact): no map needed to say so.
+            attempts.append(_blocked(frame, cfg, blocked, timings))
+            continue
+        bound = min((a.cost for a in attempts if a.ok), default=None)
+        attempt, ctx = _resolve_config(frame, cfg, solver, timings, progress, bound)
+        if attempt is None:
+            continue  # its smoothest path already costs more than the best found
         attempts.append(attempt)
-        if attempt.ok and not (isinstance(config, str) and config == "auto"):
+        if attempt.ok and not auto:
             break
+        if auto and attempt.status in (Status.SOLVER_FAILED, Status.TOO_FAST):
+            rest = [c for c, b in configs[index + 1 :] if b is None]
+            if rest and _no_config_keeps_the_limits(frame, ctx, rest, progress):
+                attempts[-1] = replace(
+                    attempt,
+                    report=attempt.report + "\n  grid DP-360 over every configuration at once "
+                    "(a relaxation) finds no path within the speed limits either",
+                )
+                break
     solved = [a for a in attempts if a.ok]
     if solved:
         best = min(solved, key=lambda a: a.cost)
@@ -144,187 +150,172 @@ def resolve(
     return best
 
 
-def start_joints(arm: Arm, q_start: object, first_pose: np.ndarray) -> np.ndarray:
-    """q_start (7,) as floats, checked to reach the first pose within 1e-6.
-
-    Raises:
-        InvalidInput: q_start is malformed, or ``fk(q_start)`` misses the first pose.
-    """
-
-    q0 = np.array(joint_floats(q_start, "q_start"))
-    mismatch = float(np.abs(arm.fk(q0) - first_pose).max())
-    if mismatch > 1e-6:
-        raise InvalidInput(
-            f"q_start: fk(q_start) differs from poses[0] by {mismatch:.3g} (max entry), "
-            "expected ≤ 1e-6"
-        )
-    return q0
+def _candidate_configs(
+    frame: PathFrame, explicit: Config | None
+) -> list[tuple[Config, int | None]]:
+    """The configurations to try, each with a sampled waypoint that has no feasible α for it
+    (None when the sample found none)."""
+    if frame.q_start is not None:
+        own = frame.arm.config_of(frame.q_start)
+        if explicit is not None and explicit != own:
+            raise InvalidInput(f"config: {explicit} contradicts q_start's {own}")
+        return [(own, None)]
+    if explicit is not None:
+        return [(explicit, None)]
+    return _rank_configs(frame)
 
 
-def _candidate_configs(arm: Arm, config, q_start, P) -> list[Config]:
-    if q_start is not None:
-        q0 = start_joints(arm, q_start, P[0])
-        own = arm.config_of(q0)
-        explicit = not (isinstance(config, str) and config == "auto")
-        if explicit and as_config(config, "config") != own:
-            raise InvalidInput(f"config: {as_config(config)} contradicts q_start's {own}")
-        return [own]
-    if isinstance(config, str) and config == "auto":
-        return _rank_configs(arm, P)
-    return [as_config(config, "config")]
-
-
-def _rank_configs(arm: Arm, P: np.ndarray) -> list[Config]:
-    """All 8 configurations, those feasible over more sampled waypoints first."""
-    sample = P[np.unique(np.linspace(0, len(P) - 1, min(len(P), 12)).astype(int))]
+def _rank_configs(frame: PathFrame) -> list[tuple[Config, int | None]]:
+    """All 8 configurations, by the α their joint limits leave at sampled waypoints: those
+    with a sampled waypoint without feasible α go last."""
+    P = frame.poses
+    sample = np.unique(np.linspace(0, len(P) - 1, min(len(P), RANK_SAMPLES)).astype(int))
     measure = np.zeros(8)
-    for T in sample:
-        try:
-            for i, arcs in enumerate(arm.feasible_arcs_all(T)):
-                measure[i] += arcs.measure if not arcs.is_empty else -10.0
-        except Unreachable:
-            break
-    order = np.argsort(-measure, kind="stable")
-    return [Config.from_index(int(i)) for i in order]
+    blocked: list[int | None] = [None] * 8
+    for k in sample:
+        for i, arcs in enumerate(frame.arm.feasible_arcs_all(P[k], frame.options.joint_margin)):
+            if arcs.is_empty and blocked[i] is None:
+                blocked[i] = int(k)
+            measure[i] += arcs.measure
+    order = np.lexsort((-measure, [b is not None for b in blocked]))
+    return [(Config.from_index(int(i)), blocked[int(i)]) for i in order]
+
+
+def _blocked(frame: PathFrame, cfg: Config, k: int, timings: dict) -> Resolution:
+    breakdown = frame.arm.joint_arcs(frame.poses[k], cfg, frame.options.joint_margin)
+    report = f"no feasible α for {cfg} at waypoint {k} (of the sampled ones): {breakdown.reason}"
+    return failure_resolution(
+        frame.arm, frame.poses, frame.times, Status.NO_FEASIBLE_ALPHA, report, timings, cfg
+    )
 
 
 def _resolve_config(
-    arm, P, t, e1, offsets, cfg, scene, options, alpha_start_fixed, solver, timings, progress=None
-):
+    frame: PathFrame,
+    cfg: Config,
+    solver: str,
+    timings: dict,
+    progress: Progress | None,
+    bound: float | None = None,
+) -> tuple[Resolution | None, PathContext]:
+    """One configuration's resolution (None when ``bound`` prunes it, see
+    :func:`resolver.path.smoothing.smooth_context`) and its context."""
+    arm, P, t = frame.arm, frame.poses, frame.times
     stage = time.perf_counter()
-    feasibility = build_feasibility(arm, P, cfg, e1, scene, options, offsets, progress)
-    timings["feasibility"] = timings.get("feasibility", 0.0) + time.perf_counter() - stage
-    empty = [k for k, w in enumerate(feasibility.waypoints) if w.arcs.is_empty]
+    ctx = build_context(frame, cfg, progress)
+    _add(timings, "feasibility", stage)
+    feasibility = ctx.feasibility
+    empty = ctx.empty_waypoints
     if empty:
         k = empty[0]
         report = (
             f"no feasible α at {len(empty)} waypoint(s) for {cfg}; first at waypoint {k}: "
             f"{feasibility.waypoints[k].reason}"
         )
-        return failure_resolution(
+        failed = failure_resolution(
             arm, P, t, Status.NO_FEASIBLE_ALPHA, report, timings, cfg, feasibility
         )
-    stage = time.perf_counter()
-    alpha_start = None if alpha_start_fixed is None else _wrap(alpha_start_fixed - offsets[0])
-    steps = max_alpha_steps(arm, P, t)
-    try:
-        corridor = find_corridor(feasibility, steps, alpha_start)
-    except CorridorBreak as exc:
-        k = exc.index
+        return failed, ctx
+    if ctx.corridor is None:
+        k, message = ctx.corridor_break
         before = feasibility.waypoints[k - 1].arcs if k > 0 else ArcSet.empty()
         after = feasibility.waypoints[k]
         causes = ", ".join(sorted(after.forbidden_by)) or "the joint limits"
         report = (
-            f"the feasible corridor breaks at waypoint {k} ({cfg}): {exc}. Arcs before: {before}; "
-            f"arcs after: {after.arcs}; forbidden there by {causes}"
+            f"the feasible corridor breaks at waypoint {k} ({cfg}): {message}. Arcs before: "
+            f"{before}; arcs after: {after.arcs}; forbidden there by {causes}"
         )
-        return failure_resolution(
+        failed = failure_resolution(
             arm, P, t, Status.CORRIDOR_DISCONNECTED, report, timings, cfg, feasibility
         )
-    timings["corridor"] = timings.get("corridor", 0.0) + time.perf_counter() - stage
+        return failed, ctx
 
     stage = time.perf_counter()
     if progress is not None:
         progress(f"smoothing, {cfg}", 0, 1)
-    functions = path_functions(arm, P, cfg, e1)
-    targets = preference_targets(arm, P, e1, corridor, options)
-    cost = PathCost(t, options.cost_weights(t), targets)
-    alpha0 = initial_alpha(corridor, targets, alpha_start)
-    lo, hi = corridor.lo.copy(), corridor.hi.copy()
-    if alpha_start is not None:
-        lo[0] = hi[0] = alpha_start  # q_start fixes the first α
-
-    def run(velocity, acceleration):
-        return smooth(
-            functions,
-            cost,
-            lo,
-            hi,
-            alpha0,
-            velocity,
-            acceleration,
-            max_iterations=options.max_iterations,
-            tolerance=options.tolerance,
-            eps=options.qp_eps,
-        )
-
-    result = run(arm.velocity, arm.acceleration)
-    backends = [_sqp_report(result)]
-    if result.status == "infeasible":
-        # Smoothest path without the speed limits, to say how much more time it needs.
-        result = run(np.full(7, 1e20), None)
-        backends.append(_sqp_report(result))
-    alpha = result.alpha
-    status_detail = result.status
-    timings["smoothing"] = timings.get("smoothing", 0.0) + time.perf_counter() - stage
-    nlp_note = ""
-    if solver == "casadi" and result.status != "infeasible":
-        # IPOPT on the exact closed form, warm-started from the SQP's α (resolver.nlp).
-
-        stage = time.perf_counter()
-        slots = witnesses = None
-        if scene is not None and len(scene):
-            margin = options.obstacle_margin
-            near_edges = corridor_neighbours(feasibility, lo, hi)
-            slots = clearance_slots(arm, P, e1, scene, margin, near_edges)
-            # α stays in the corridor, where only obstacles shaping its edges can come close.
-            others = [
-                o
-                for o in scene.obstacles
-                if not isinstance(o, (Sphere, Capsule)) and o.name in near_edges
-            ]
-            if others:
-                witnesses = WitnessSource(arm, P, offsets, Scene(others), margin)
-        nlp = casadi_backend.refine(
-            functions, cost, lo, hi, alpha, arm.velocity, arm.acceleration, arm.lower,
-            arm.upper, options.joint_margin, slots, options=options.nlp, witnesses=witnesses,
-        )  # fmt: skip
-        timings["nlp"] = timings.get("nlp", 0.0) + time.perf_counter() - stage
-        capped = int(nlp.status is BackendStatus.MAX_ITERATIONS)
-        backends.append(
-            BackendReport("ipopt", nlp.status, nlp.return_status, nlp.iterations, capped)
-        )
-        if nlp.status == "converged":
-            alpha = nlp.alpha
-        status_detail = f"{result.status}; IPOPT {nlp.status} ({nlp.return_status})"
-        kept = "" if nlp.status == "converged" else "; kept the OSQP α"
-        nlp_note = (
-            f"\n  IPOPT: {nlp.status} ({nlp.return_status}), {nlp.iterations} iterations{kept}"
-        )
+    nlp_before = timings.get("nlp", 0.0)
+    smoothed = smooth_context(ctx, solver, timings, bound)
+    _add(timings, "smoothing", stage + timings.get("nlp", 0.0) - nlp_before)
+    if smoothed is None:
+        return None, ctx
 
     stage = time.perf_counter()
     if progress is not None:
         progress(f"exact check, {cfg}", 0, 1)
     resolution = check_alpha(
-        arm, P, t, alpha, e1, cfg, scene, options, feasibility, cost, result.iterations, timings
+        arm, P, t, smoothed.alpha, frame.e1, cfg, frame.scene, frame.options, feasibility,
+        ctx.cost, smoothed.iterations, timings, q_start=frame.q_start,
+    )  # fmt: skip
+    _add(timings, "check", stage)
+    status_detail = smoothed.status.value + "".join(
+        f"; IPOPT {b.status.value} ({b.detail})" for b in smoothed.backends if b.backend == "ipopt"
     )
-    timings["check"] = timings.get("check", 0.0) + time.perf_counter() - stage
-    resolution = replace(resolution, solver_status=status_detail, backends=tuple(backends))
-    too_fast = resolution.violations.velocity > CHECK_TOL
-    if not resolution.ok and (result.status == "infeasible" or too_fast):
-        return _too_fast(arm, P, t, resolution, functions, corridor, timings)
-    if not resolution.ok and status_detail not in ("converged",):
-        return replace(resolution, report=resolution.report + f"\nsolver: {status_detail}")
-    if result.status == "max_iterations":
-        # Feasible by the exact check, but not shown optimal: say so rather than stay silent.
-        nlp_note = (
-            f"\n  SQP: stopped at its cap of {options.max_iterations} iteration(s) before its "
-            "step tolerance, so the cost may be above the optimum (ResolveOptions."
-            "max_iterations, or solver='casadi')" + nlp_note
+    resolution = replace(
+        resolution,
+        solver_status=status_detail,
+        backends=smoothed.backends,
+        report=resolution.report + smoothed.notes,
+    )
+    if not resolution.ok and not smoothed.within_limits:
+        return _speed_verdict(ctx, resolution, smoothed), ctx
+    return resolution, ctx
+
+
+def _no_config_keeps_the_limits(
+    frame: PathFrame, ctx: PathContext, others: list[Config], progress: Progress | None
+) -> bool:
+    """Whether the grid DP over the union of the configurations' feasible α finds no path
+    within the limits: then no single configuration has one on the grid (see
+    :func:`resolver.path.grid.grid_alpha`), and solving them one by one is moot."""
+    contexts = [build_context(frame, cfg, progress) for cfg in others]
+    return grid_alpha(ctx, GRID_BINS, frame.alpha_start, union=contexts).alpha is None
+
+
+def _speed_verdict(ctx: PathContext, resolution: Resolution, smoothed: Smoothed) -> Resolution:
+    """No path within the limits was found: say where the smoothest path breaks them and the
+    stretch of the times that makes it keep them everywhere (its cost does not change under a
+    uniform stretch, so the stretched problem's smoothest path is the same α).
+
+    That is a proof of "too fast" only where joint 4 alone needs more time: it does not move
+    with α, so no choice of α (in any configuration) can help. Otherwise it is a solver
+    failure, reported with the stretch that works and each backend's own status.
+    """
+    ratio = speed_ratio(ctx, smoothed.free_alpha)
+    ranges = _slow_ranges(ratio)
+    q4 = ctx.functions.q4
+    joint4 = np.abs(np.diff(q4)) / (ctx.frame.arm.velocity[3] * np.diff(ctx.times))
+    proven = _slow_ranges(joint4)
+    lines = [f"waypoints {a}–{b} need {f:.4g}× more time" for a, b, f in ranges]
+    if ranges:
+        overall = max(f for _, _, f in ranges)
+        lines.append(f"stretched uniformly by {overall:.4g}×, the smoothest path keeps every limit")
+    if proven:
+        first, last, factor = max(proven, key=lambda r: r[2])
+        head = (
+            "the path is too fast for the joint velocity limits at these times: joint 4, which "
+            f"no α moves, needs {factor:.4g}× more time at waypoints {first}–{last}"
         )
-    return replace(resolution, report=resolution.report + nlp_note) if nlp_note else resolution
+        status = Status.TOO_FAST
+    else:
+        tried = "; ".join(f"{b.backend} {b.status.value} ({b.detail})" for b in smoothed.backends)
+        grid = {None: "not run", True: "no path within the limits", False: "no valid path"}
+        head = (
+            "no trajectory within the joint velocity limits was found at these times: a solver "
+            f"failure, not a proof that none exists (tried: {tried}; grid DP-360: "
+            f"{grid[smoothed.grid_failed]})"
+        )
+        status = Status.SOLVER_FAILED
+    report = head + ":\n  " + "\n  ".join(lines or ["(no step of the smoothest path is too fast)"])
+    return replace(
+        resolution,
+        ok=False,
+        status=status,
+        report=report + "\n" + resolution.report,
+        stretch=tuple(ranges),
+    )
 
 
-def _sqp_report(result: SQPResult) -> BackendReport:
-    return BackendReport("sqp", result.status, result.qp_status, result.iterations, result.capped)
-
-
-def _too_fast(arm, P, t, resolution, functions, corridor, timings) -> Resolution:
-    """Where the velocity limits cannot be met at these times, and by how much to stretch."""
-    q = resolution.q
-    if not np.isfinite(q).all():
-        return resolution
-    ratio = (np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None] / arm.velocity).max(axis=1)
+def _slow_ranges(ratio: np.ndarray) -> list[tuple[int, int, float]]:
+    """Runs of steps with ratio > 1: (first waypoint, last waypoint, largest ratio)."""
     slow = ratio > 1.0 + CHECK_TOL
     ranges = []
     k = 0
@@ -337,27 +328,20 @@ def _too_fast(arm, P, t, resolution, functions, corridor, timings) -> Resolution
             k = j + 1
         else:
             k += 1
-    lines = [f"waypoints {a}–{b} need {f:.2f}× more time" for a, b, f in ranges]
-    report = (
-        "the path is too fast for the joint velocity limits at these times:\n  "
-        + "\n  ".join(
-            lines or ["(no single step exceeds the limits; the optimiser did not converge)"]
-        )
-        + "\n"
-        + resolution.report
-    )
-    return replace(
-        resolution, ok=False, status=Status.TOO_FAST, report=report, stretch=tuple(ranges)
-    )
+    return ranges
 
 
 def _most_informative(attempts: list[Resolution]) -> Resolution:
     order = [
         Status.CHECK_FAILED,
+        Status.SOLVER_FAILED,
         Status.TOO_FAST,
         Status.CORRIDOR_DISCONNECTED,
         Status.NO_FEASIBLE_ALPHA,
-        Status.SOLVER_FAILED,
         Status.UNREACHABLE,
     ]
     return min(attempts, key=lambda a: order.index(a.status) if a.status in order else 99)
+
+
+def _add(timings: dict, key: str, since: float) -> None:
+    timings[key] = timings.get(key, 0.0) + time.perf_counter() - since

@@ -18,9 +18,6 @@ result is re-checked against the exact closed form by the caller.
 
 from __future__ import annotations
 
-import contextlib
-import os
-import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,6 +26,7 @@ import scipy.sparse as sp
 from ..errors import InvalidInput
 from ..model.joint_functions import PathFunctions
 from .cost import PathCost, unwrap_q
+from .qp_backends import QPBackend, QPProblem, make_backend
 from .result import BackendStatus
 
 BANDED = "solved (banded active set)"
@@ -36,6 +34,19 @@ BANDED = "solved (banded active set)"
 
 EXTRAPOLATION = (2.0, 4.0, 8.0, 16.0, 32.0)
 """Multiples of an accepted step tried along its direction (see :func:`_iterate`)."""
+
+RELAXATION = (0.5, 0.0)
+"""How much of a violated speed row a softened QP still demands (see :meth:`SmoothingQP.solve`)."""
+
+STALL_WINDOW = 15
+STALL_PROGRESS = 0.01
+STALL_EXCESS = 1e-6
+"""An SQP whose largest excess over a limit (rad per step) stays above 1e-6 and has not shrunk
+by 1 % in 15 iterations stops with status 'infeasible': from there it does not find the
+limits' inside."""
+
+STALL = 1e-9
+"""An accepted step that lowers the merit by less than this fraction ends the iteration."""
 
 MAX_SLOPE = 1e2
 """|dq/dα| is clipped here: the linearisation is meaningless past it (near q2 or q6 = 0)."""
@@ -75,10 +86,8 @@ class SmoothingQP:
         cost: PathCost,
         velocity: np.ndarray,
         acceleration: np.ndarray | None,
-        eps: float = 1e-7,
+        backend: QPBackend,
     ) -> None:
-        import osqp
-
         if N < 3:
             raise InvalidInput(f"poses: smoothing needs at least 3 waypoints, got {N}")
         self.N = N
@@ -113,17 +122,11 @@ class SmoothingQP:
         self._a_cols = np.concatenate(a_cols)
         self.m = offset
         self._a_perm = _csc_permutation(self._a_rows, self._a_cols, (self.m, N))
-        self._solver = osqp.OSQP()
-        self._settings = dict(
-            verbose=False,
-            eps_abs=eps,
-            eps_rel=eps,
-            eps_prim_inf=1e-9,
-            polishing=True,
-            warm_starting=True,
-            max_iter=20000,
-        )
-        self._ready = False
+        self._p_structure = _csc_structure(self._p_rows, self._p_cols, (N, N))
+        self._a_structure = _csc_structure(self._a_rows, self._a_cols, (self.m, N))
+        self.backend = backend
+        self.capped = 0  # subproblems that stopped at the backend's iteration cap
+        self.rows_bind = False  # once a banded step broke a row, the backend solves the rest
 
     def solve(
         self,
@@ -135,11 +138,17 @@ class SmoothingQP:
         radius: float,
         tighten: np.ndarray,
         h: np.ndarray | None = None,
+        relax: float = 1.0,
     ):
         """One QP for the step δ at α, given q(α) (unwrapped), g = dq/dα and optionally
         h = d²q/dα², which adds the curvature of q(α) to the Gauss-Newton model.
 
-        Returns (δ or None, OSQP status string).
+        ``relax`` < 1 softens the speed and acceleration rows that the current α violates:
+        each such row then asks for only ``1 − relax`` of the way back to its limit being
+        given up (0 keeps the step from making the violation worse), so a start that breaks
+        the limits still has a feasible QP that leads back inside them.
+
+        Returns (δ or None, the backend's status word).
         """
         N, c = self.N, self.cost
         g = np.clip(
@@ -211,8 +220,12 @@ class SmoothingQP:
             upper.append((alim - acc).ravel())
         lower = np.concatenate(lower)
         upper = np.concatenate(upper)
+        if relax < 1.0:
+            rows = slice(N, None)  # the α bounds hold at δ = 0 already (α stays in them)
+            lower[rows] = np.where(lower[rows] > 0.0, relax * lower[rows], lower[rows])
+            upper[rows] = np.where(upper[rows] < 0.0, relax * upper[rows], upper[rows])
         if (lower > upper).any():
-            return None, "infeasible bounds"
+            return None, "infeasible"
         # Most steps touch no constraint: then the QP's solution is the Newton step of the
         # banded (pentadiagonal) system, exact and far cheaper than OSQP's iterations, which
         # also stall in the nearly flat directions of a smoothness cost.
@@ -226,28 +239,33 @@ class SmoothingQP:
                 diag + np.maximum(curvature, 0.0),
             ]
         )
-        for model in models:
+        for model in models if not self.rows_bind else ():
             step = _box_qp(model, off1, off2, lin, lower[:N], upper[:N])
             if step is not None:
                 rows = self._rows_times(a_data, step)
                 if (rows >= lower - 1e-12).all() and (rows <= upper + 1e-12).all():
                     return step, BANDED
+                # Speed or acceleration rows bind: the QP backend takes the next steps too.
+                self.rows_bind = True
                 break
         diag = models[-1]
         p_data = np.concatenate([diag, off1, off2])[self._p_perm]
         a_data = np.concatenate(a_data)[self._a_perm]
-        if not self._ready:
-            P = sp.csc_matrix((p_data, *self._p_indices()), shape=(N, N))
-            A = sp.csc_matrix((a_data, *self._a_indices()), shape=(self.m, N))
-            self._solver.setup(P, lin, A, lower, upper, **self._settings)
-            self._ready = True
-        else:
-            self._solver.update(q=lin, l=lower, u=upper, Px=p_data, Ax=a_data)
-        result = self._solver.solve(raise_error=False)  # the status is checked here
-        status = str(result.info.status)
-        if status not in ("solved", "solved inaccurate"):
-            return None, status
-        return np.asarray(result.x), status
+        # The smoothness cost is tiny (~1e-7) against O(1) bounds: scaled to O(1), the
+        # backends' tolerances mean the same on every path and none crawls to its cap.
+        scale = 1.0 / max(float(np.abs(p_data).max()), 1e-300)
+        problem = QPProblem(
+            P=sp.csc_matrix((p_data * scale, *self._p_structure), shape=(N, N)),
+            q=lin * scale,
+            A=sp.csc_matrix((a_data, *self._a_structure), shape=(self.m, N)),
+            lower=lower,
+            upper=upper,
+        )
+        solution = self.backend.solve(problem, None)
+        self.capped += solution.capped
+        if solution.x is None:
+            return None, solution.status
+        return solution.x, solution.detail
 
     def _rows_times(self, a_parts, x: np.ndarray) -> np.ndarray:
         """A·x from the unpermuted COO parts of A (identity, velocity, acceleration blocks)."""
@@ -255,12 +273,6 @@ class SmoothingQP:
         out = np.zeros(self.m)
         np.add.at(out, self._a_rows, values * x[self._a_cols])
         return out
-
-    def _p_indices(self):
-        return _csc_structure(self._p_rows, self._p_cols, (self.N, self.N))
-
-    def _a_indices(self):
-        return _csc_structure(self._a_rows, self._a_cols, (self.m, self.N))
 
 
 def _banded_solve(diag, off1, off2, rhs):
@@ -347,16 +359,21 @@ def smooth(
     acceleration: np.ndarray | None,
     max_iterations: int = 30,
     tolerance: float = 1e-7,
-    eps: float = 1e-7,
+    eps: float = 1e-6,
+    qp_solver: str = "qpalm",
+    backend: QPBackend | None = None,
 ) -> SQPResult:
     """Sequential QP over α with a trust region, from a feasible start ``alpha0``.
+
+    ``backend`` replaces the ``qp_solver`` named (for instance to record the subproblems).
 
     Steps are accepted when they lower ``cost + μ·(velocity/acceleration excess)`` on the exact
     closed form; rejected steps shrink the trust region. Rows whose exact value still exceeds a
     limit after convergence are tightened by the excess and the iteration continues.
     """
     N = alpha0.size
-    qp = SmoothingQP(N, cost, velocity, acceleration, eps)
+    backend = make_backend(qp_solver, eps) if backend is None else backend
+    qp = SmoothingQP(N, cost, velocity, acceleration, backend)
     alpha = np.clip(alpha0, lo, hi)
     mu = 1e3 * max(1.0, cost.value(unwrap_q(functions.q(alpha)), alpha))
 
@@ -365,11 +382,10 @@ def smooth(
         excess = _excess(cost, q, velocity, acceleration)
         return cost.value(q, a) + mu * float(excess.sum()), q, excess
 
-    with _quiet_stdout():
-        return _iterate(
-            qp, functions, cost, lo, hi, alpha, velocity, acceleration, merit, max_iterations,
-            tolerance,
-        )  # fmt: skip
+    return _iterate(
+        qp, functions, cost, lo, hi, alpha, velocity, acceleration, merit, max_iterations,
+        tolerance,
+    )  # fmt: skip
 
 
 def _iterate(
@@ -382,18 +398,34 @@ def _iterate(
     status = "max_iterations"
     qp_status = ""
     iterations = 0
-    capped = 0
+    history: list[float] = []  # the largest excess over the limits, per iteration
     while iterations < max_iterations:
         iterations += 1
+        history.append(float(excess.max()))
+        stuck = (
+            len(history) > STALL_WINDOW
+            and history[-1] > STALL_EXCESS
+            and history[-1] >= (1.0 - STALL_PROGRESS) * history[-1 - STALL_WINDOW]
+        )
+        if stuck:  # the limits stay broken and the excess has stopped shrinking
+            status = "infeasible"
+            break
         g = functions.dq(alpha)
-        step, qp_status = qp.solve(q, g, alpha, lo, hi, radius, tighten, functions.ddq(alpha))
-        capped += "maximum iterations" in qp_status
+        h = functions.ddq(alpha)
+        step, qp_status = qp.solve(q, g, alpha, lo, hi, radius, tighten, h)
+        for relax in RELAXATION:
+            if step is not None or qp_status != "infeasible":
+                break
+            # The linearised limits cannot all be met from here: ask for part of the way.
+            step, qp_status = qp.solve(q, g, alpha, lo, hi, radius, tighten, h, relax)
         if step is None:
-            status = "infeasible" if "infeasible" in qp_status else "solver_error"
+            status = "infeasible" if qp_status == "infeasible" else "solver_error"
             break
         trial_alpha = np.clip(alpha + step, lo, hi)
         trial, trial_q, trial_excess = merit(trial_alpha)
         small = float(np.abs(step).max()) < tolerance
+        before = current
+        stalled = False
         if trial <= current + 1e-12 * abs(current) or small:
             start = alpha
             alpha, current, q, excess = trial_alpha, trial, trial_q, trial_excess
@@ -412,8 +444,13 @@ def _iterate(
                     if not value < current:
                         break
                     alpha, current, q, excess = far, value, far_q, far_excess
+            # Steps that no longer lower the merit measurably are the QP solver's noise.
+            stalled = before - current <= STALL * abs(before)
         else:
             radius *= 0.25
+        if stalled and not small and excess.max() <= 1e-10:
+            status = "converged"
+            break
         if small or radius < 1e-9:
             if excess.max() <= 1e-10:
                 status = "converged"
@@ -421,27 +458,7 @@ def _iterate(
             # The linearisation let an exact limit slip: tighten those rows and go on.
             tighten += np.where(excess > 0.0, 1.1 * excess + 1e-10, 0.0)
             radius = max(radius, 1e-3)
-    return SQPResult(alpha, iterations, status, cost.value(q, alpha), qp_status, capped)
-
-
-@contextlib.contextmanager
-def _quiet_stdout():
-    """Silence OSQP's C-level prints (it reports skipped polishing even with verbose off)."""
-    try:
-        fd = sys.stdout.fileno()
-    except (AttributeError, OSError, ValueError):
-        yield
-        return
-    sys.stdout.flush()
-    saved = os.dup(fd)
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, fd)
-        yield
-    finally:
-        os.dup2(saved, fd)
-        os.close(devnull)
-        os.close(saved)
+    return SQPResult(alpha, iterations, status, cost.value(q, alpha), qp_status, qp.capped)
 
 
 def _excess(cost: PathCost, q: np.ndarray, velocity, acceleration) -> np.ndarray:

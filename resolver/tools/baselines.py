@@ -3,23 +3,23 @@
 - :func:`pseudo_inverse`: the resolved-rate method of the seed's eq. 6, ω = J⁺v + (I − J⁺J)φ,
   with φ the negative gradient of a joint-limit measure, integrated from a start q.
 - :func:`grid_dp`: the classical grid method, a dynamic program over a uniform α grid with the
-  smoothing objective of :class:`resolver.qp.PathCost` and the same limits and margins.
+  smoothing objective of :class:`resolver.path.cost.PathCost` and the same limits and margins.
 - :func:`fixed_alpha`: one α for the whole path.
 - :func:`greedy`: at each waypoint the feasible α nearest to the previous one.
 
-Every baseline returns a :class:`resolver.Resolution` from :func:`resolver.verify.measure`, so
+Every baseline returns a :class:`resolver.Resolution` from :func:`resolver.path.check.measure`, so
 FK drift, limit violations, clearance and cost mean the same thing as in ``resolve``. Its
 report starts with the method and what the check found wrong.
 
 α is measured as in ``resolve``: from the arm's reference at the first pose, carried along the
-path by parallel transport (:func:`resolver.verify.transported_reference`).
+path by parallel transport (:func:`resolver.path.check.transported_reference`).
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 
@@ -27,60 +27,20 @@ from ..errors import InvalidInput
 from ..model.arm import Arm
 from ..model.config import Config, as_config
 from ..model.ik import ik_batch
-from ..model.joint_functions import path_functions
-from ..path.check import arm_angles, diagnosis, measure, transported_reference
-from ..path.corridor import (
-    Corridor,
-    CorridorBreak,
-    find_corridor,
-    max_alpha_steps,
-    preference_targets,
-    reference_offsets,
-)
-from ..path.cost import PathCost
-from ..path.feasibility import FeasibilityMap, build_feasibility, check_path_inputs
+from ..path.check import arm_angles, diagnosis, measure
+from ..path.context import PathContext, build_context, path_frame, start_joints
+from ..path.feasibility import check_path_inputs
+from ..path.grid import grid_alpha
 from ..path.options import ResolveOptions
-from ..path.resolve import start_joints
 from ..path.result import Resolution, Status, failure_resolution
 from ..scene.scene import Scene
 
 TWO_PI = 2.0 * math.pi
 
 
-@dataclass(frozen=True)
-class ProblemSetup:
-    """What every method of one problem is measured against, built as ``resolve`` builds it.
-
-    Attributes:
-        poses: (N, 4, 4) TCP poses, base frame (m).
-        times: (N,) times, s.
-        config: the configuration.
-        scene: obstacles or None.
-        options: margins and cost weights.
-        e1: (N, 3) transported α reference.
-        feasibility: per waypoint the feasible α (joint limits with the joint margin ∩
-            certified obstacle arcs with the obstacle margin), transported α.
-        corridor: the channel ``resolve`` would smooth in, or None when there is none.
-        steps: (N-1,) the largest α step the joint speed limits could allow, rad.
-        cost: the smoothing objective, with ``resolve``'s preference targets when the
-            corridor exists and without a preference term otherwise.
-    """
-
-    poses: np.ndarray
-    times: np.ndarray
-    config: Config
-    scene: Scene | None
-    options: ResolveOptions
-    e1: np.ndarray
-    feasibility: FeasibilityMap
-    corridor: Corridor | None
-    steps: np.ndarray
-    cost: PathCost
-
-    @property
-    def targets(self) -> np.ndarray | None:
-        """(N,) the preferred α of the cost, rad, or None."""
-        return self.cost.targets if self.cost.lam else None
+ProblemSetup = PathContext
+"""What every method of one problem is measured against: the :class:`PathContext` that
+``resolve`` builds for the configuration (the name the baselines have always used)."""
 
 
 def setup_problem(
@@ -91,35 +51,16 @@ def setup_problem(
     config: Config | int,
     scene: Scene | None = None,
     options: ResolveOptions | None = None,
-) -> ProblemSetup:
+) -> PathContext:
     """The reference α, feasibility map, corridor and cost of ``resolve`` for one
-    configuration (without a start q).
+    configuration (without a start q): the same :func:`resolver.path.context.build_context`.
 
     Raises:
         InvalidInput: malformed poses, times, config, scene or options.
         Unreachable: a pose is out of reach.
     """
-
-    P, t = check_path_inputs(arm, poses, times)
-    cfg = as_config(config, "config")
-    options = options or ResolveOptions()
-    if not isinstance(options, ResolveOptions):
-        raise InvalidInput(f"options: expected a ResolveOptions, got {type(options).__name__}")
-    if scene is not None and not isinstance(scene, Scene):
-        raise InvalidInput(f"scene: expected a Scene or None, got {type(scene).__name__}")
-    path_functions(arm, P, cfg)  # raises Unreachable naming the first pose out of reach
-    e1 = transported_reference(arm, P)
-    feasibility = build_feasibility(arm, P, cfg, e1, scene, options, reference_offsets(arm, P, e1))
-    steps = max_alpha_steps(arm, P, t)
-    corridor = None
-    if not any(w.arcs.is_empty for w in feasibility.waypoints):
-        try:
-            corridor = find_corridor(feasibility, steps, None)
-        except CorridorBreak:
-            corridor = None
-    targets = None if corridor is None else preference_targets(arm, P, e1, corridor, options)
-    cost = PathCost(t, options.cost_weights(t), targets)
-    return ProblemSetup(P, t, cfg, scene, options, e1, feasibility, corridor, steps, cost)
+    frame = path_frame(arm, poses, times, scene, options)
+    return build_context(frame, as_config(config, "config"))
 
 
 def _use_setup(
@@ -433,136 +374,24 @@ def grid_dp(
     """
     if not isinstance(bins, (int, np.integer)) or isinstance(bins, bool) or bins < 3:
         raise InvalidInput(f"bins: expected an integer ≥ 3, got {bins!r}")
-    bins = int(bins)
     started = time.perf_counter()
     setup = _use_setup(arm, poses, times, config, scene, options, setup)
     timings = {"setup": time.perf_counter() - started}
     stage = time.perf_counter()
-    h = TWO_PI / bins
-    if alpha_start is None:
-        grid = -math.pi + h * np.arange(bins)
-    else:
-        start = _finite(alpha_start, "alpha_start")
-        grid = _wrapped(start + h * np.arange(bins))
-    functions = path_functions(arm, setup.poses, setup.config, setup.e1)
-    N = len(setup.times)
-    # Joint values at every node: (N, bins, 7), one vectorised call per grid angle.
-    nodes = np.stack([functions.q(np.full(N, a)) for a in grid], axis=1)
-    low = arm.lower + setup.options.joint_margin
-    high = arm.upper - setup.options.joint_margin
-    node_ok = ((nodes >= low) & (nodes <= high)).all(axis=2)
-    if setup.scene is not None and len(setup.scene):
-        node_ok &= np.array([w.arcs.contains(grid) for w in setup.feasibility.waypoints])
-    if alpha_start is not None:
-        node_ok[0, 1:] = False  # the start state fixes the first node
-    node_cost = np.where(node_ok, 0.0, math.inf)
-    cost = setup.cost
-    if cost.lam:
-        gap = (grid[None, :] - cost.targets[:, None] + math.pi) % TWO_PI - math.pi
-        node_cost = node_cost + cost.lam * gap**2
-    timings["grid"] = time.perf_counter() - stage
-
-    stage = time.perf_counter()
-    band = min(int(np.ceil(float(setup.steps.max()) / h - 1e-9)), bins // 2)
-    offsets = np.arange(-band, band + 1)
-    path = _grid_path(arm, nodes, node_cost, cost, offsets)
+    start = None if alpha_start is None else _finite(alpha_start, "alpha_start")
+    path = grid_alpha(setup, int(bins), start)
     timings["dp"] = time.perf_counter() - stage
-    if isinstance(path, int):
-        k = path
-        if not node_ok[k].any():
+    if path.alpha is None:
+        k = path.failed_at
+        if path.no_node:
             status, why = Status.NO_FEASIBLE_ALPHA, "no grid α is feasible there"
         else:
             status = Status.CORRIDOR_DISCONNECTED
             why = f"no feasible grid α there is reachable from waypoint {k - 1} within the limits"
         report = f"grid of {bins} α: waypoint {k}: {why}"
         res = failure_resolution(
-            arm,
-            setup.poses,
-            setup.times,
-            status,
-            report,
-            timings,
-            setup.config,
+            arm, setup.poses, setup.times, status, report, timings, setup.config,
             setup.feasibility,
-        )
+        )  # fmt: skip
         return _labelled(f"grid DP-{bins}", arm, setup, res)
-    first, steps = path
-    alpha = grid[first] + h * np.concatenate([[0.0], np.cumsum(offsets[steps])])
-    return _from_alpha(f"grid DP-{bins}", arm, setup, alpha, timings)
-
-
-def _wrapped(x: np.ndarray) -> np.ndarray:
-    return (x + math.pi) % TWO_PI - math.pi
-
-
-def _grid_path(
-    arm: Arm, Q: np.ndarray, node_cost: np.ndarray, cost: PathCost, offsets: np.ndarray
-) -> tuple[int, np.ndarray] | int:
-    """The DP over (bin at k−1, step to k) states.
-
-    Args:
-        Q: (N, bins, 7) joint values at the nodes, rad.
-        node_cost: (N, bins) node terms, inf where infeasible.
-        offsets: (D,) the allowed bin steps.
-
-    Returns:
-        (first bin, (N−1,) indices into ``offsets`` of the steps) of the optimum, or the first
-        waypoint no feasible path reaches.
-    """
-    N, bins, _ = Q.shape
-    D = offsets.size
-    rows = np.arange(bins)
-    ahead = (rows[:, None] + offsets[None, :]) % bins  # bin after a step from bin i
-    behind = (rows[:, None] - offsets[None, :]) % bins  # bin before a step into bin j
-    columns = np.arange(D)[None, :]
-    w = cost.w
-    s2 = cost.scale**2
-    vmax = arm.velocity
-    amax = arm.acceleration
-
-    def edges(k: int) -> tuple[np.ndarray, np.ndarray]:
-        """Joint steps (bins, D, 7) from bin i at k−1 by each offset, and their edge cost."""
-        delta = _wrapped(Q[k][ahead] - Q[k - 1][:, None, :])
-        dt = cost.dt[k - 1]
-        speed_ok = (np.abs(delta) <= vmax * dt).all(axis=2)
-        velocity = cost.eps * s2 * (w * delta * delta).sum(axis=2) / (dt * dt)
-        return delta, np.where(speed_ok, velocity, math.inf) + node_cost[k][ahead]
-
-    delta, edge = edges(1)
-    value = node_cost[0][:, None] + edge  # U_1[i, e]: path to waypoint 1 ending with step e
-    if not np.isfinite(value).any():
-        return 0 if not np.isfinite(node_cost[0]).any() else 1
-    choice = np.empty((N, bins, D), dtype=np.int16)
-    for k in range(1, N - 1):
-        # Acceleration at k couples the step into k (d, seen from bin j at k) with the step
-        # out of k (e): Σ w (−cm Δ_in + cp Δ_out)², expanded so the cross term is one matmul.
-        into = delta[behind, columns]  # (bins j, D d, 7)
-        reach = value[behind, columns]
-        out, edge = edges(k + 1)  # out[j, e]: step from bin j at k
-        cm, cp = cost.cm[k - 1], cost.cp[k - 1]
-        s4 = s2 * s2
-        wi = w * into
-        total = (
-            reach[:, :, None]
-            + (s4 * cm * cm) * (wi * into).sum(axis=2)[:, :, None]
-            + (s4 * cp * cp) * (w * out * out).sum(axis=2)[:, None, :]
-            - (2.0 * s4 * cm * cp) * np.matmul(wi, out.transpose(0, 2, 1))
-        )
-        if amax is not None:
-            acc = -cm * into[:, :, None, :] + cp * out[:, None, :, :]
-            total = np.where((np.abs(acc) <= amax).all(axis=3), total, math.inf)
-        best = np.argmin(total, axis=1)  # (bins j, D e): the best step into j
-        choice[k + 1] = best
-        value = np.take_along_axis(total, best[:, None, :], axis=1)[:, 0, :] + edge
-        delta = out
-        if not np.isfinite(value).any():
-            return k + 1
-    i, e = np.unravel_index(int(np.argmin(value)), value.shape)
-    steps = np.empty(N - 1, dtype=np.int64)
-    for k in range(N - 1, 0, -1):
-        # State (i = bin at k−1, e = step into k); its predecessor steps into i by choice[k].
-        steps[k - 1] = e
-        if k > 1:
-            e = int(choice[k][i, e])
-            i = int((i - offsets[e]) % bins)
-    return int(i), steps
+    return _from_alpha(f"grid DP-{bins}", arm, setup, path.alpha, timings)

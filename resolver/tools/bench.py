@@ -18,6 +18,7 @@ from ..path.tracker import Tracker
 from ..scene.fcl_backend import fcl_capsule
 from ..scene.obstacles import Box, Capsule, Cylinder, Plane, Sphere
 from ..scene.scene import Scene
+from .bench_qp import suite_qp
 from .bench_robustness import suite_robustness
 from .bench_table import Row, format_rows, median_per_call
 
@@ -386,6 +387,7 @@ SUITES: dict[str, Callable[[bool], list[Row]]] = {
     "obstacles": suite_obstacles,
     "trajectory": suite_trajectory,
     "robustness": suite_robustness,
+    "qp": suite_qp,
 }
 
 

@@ -12,6 +12,7 @@ import resolver as rs
 from resolver.model.joint_functions import path_functions
 from resolver.path import sqp as qp
 from resolver.path.cost import CostWeights, PathCost
+from resolver.path.qp_backends import make_backend
 from resolver.tools.bench import line_path
 
 
@@ -255,7 +256,7 @@ def test_smooth_reports_infeasible_speed_limits():
 def test_smoothing_qp_needs_three_waypoints():
     cost = PathCost(np.array([0.0, 1.0]), CostWeights(np.ones(7), 0.0, 0.0), None)
     with pytest.raises(rs.InvalidInput, match="3 waypoints"):
-        qp.SmoothingQP(2, cost, np.ones(7), None)
+        qp.SmoothingQP(2, cost, np.ones(7), None, make_backend("qpalm", 1e-6))
 
 
 def test_unwrap_q_removes_two_pi_jumps():
