@@ -28,6 +28,16 @@ from .joint_arcs import JointArcs, LimitWindows
 from .joint_functions import JointFunctions, joint_functions
 from .joint_values import is_single, joint_array, joint_floats
 from .kinematics import ARRAY_OPS, FLOAT_OPS, chain
+from .mounting import (
+    base_matrix,
+    model_array,
+    model_values,
+    points_to_user,
+    poses_to_model,
+    poses_to_user,
+    rows_to_user,
+    vectors_to_user,
+)
 from .pose import compose_rows, pose_rows
 
 IIWA_LIMITS_DEG = (170.0, 120.0, 170.0, 120.0, 170.0, 120.0, 175.0)
@@ -60,6 +70,11 @@ class Arm:
         name: a label for messages and reports.
         collision: the links' capsule radii, tool capsules and self-collision switch; the
             presets use the iiwa models, a custom arm :class:`CollisionModel`'s defaults.
+        base: optional 4×4 pose of the model frame (the chain above starts there, joint 1 about
+            its z) in the user's base frame; default identity. Poses, points and vectors that
+            the arm takes and returns are in the user's base frame.
+        offsets: optional (7,) joint zero offsets, rad: the chain turns joint i by
+            ``signs[i] * (q[i] + offsets[i])``. Joint values and limits are the user's q.
 
     Attributes:
         geometry: the :class:`ArmGeometry` (plain-float lengths, signs, reference, tool rows)
@@ -83,6 +98,8 @@ class Arm:
     reference: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
     name: str = "custom"
     collision: CollisionModel = field(default_factory=CollisionModel)
+    base: np.ndarray | None = None
+    offsets: np.ndarray | None = None
     geometry: ArmGeometry = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -132,6 +149,11 @@ class Arm:
         if ref_norm < 1e-9:
             raise InvalidInput(f"Arm.reference: expected a non-zero vector, got {reference}")
         reference = reference / ref_norm
+        base = np.eye(4)
+        if self.base is not None:
+            rows = pose_rows(self.base, "Arm.base")
+            base = np.array([*rows, 0.0, 0.0, 0.0, 1.0]).reshape(4, 4)
+        offsets = np.zeros(7) if self.offsets is None else _vector7(self.offsets, "offsets")
         if not isinstance(self.collision, CollisionModel):
             raise InvalidInput(
                 f"Arm.collision: expected a CollisionModel, got {type(self.collision).__name__}"
@@ -146,6 +168,8 @@ class Arm:
             ("acceleration", acceleration),
             ("tool", tool),
             ("reference", reference),
+            ("base", base),
+            ("offsets", offsets),
         ):
             if value is not None:
                 value.setflags(write=False)
@@ -153,7 +177,16 @@ class Arm:
         object.__setattr__(
             self,
             "geometry",
-            ArmGeometry.build((self.d_bs, self.d_se, self.d_ew, self.d_wf), signs, reference, tool),
+            ArmGeometry.build(
+                (self.d_bs, self.d_se, self.d_ew, self.d_wf),
+                signs,
+                reference,
+                tool,
+                # Exactly the identity and zeros stay None, so that such arms (the presets) run
+                # the very operations they ran before base and offsets existed.
+                None if np.array_equal(base, np.eye(4)) else base,
+                None if not offsets.any() else offsets,
+            ),
         )
         object.__setattr__(self, "_window_cache", {})
 
@@ -195,8 +228,8 @@ class Arm:
 
     @property
     def shoulder(self) -> np.ndarray:
-        """Shoulder centre S = (0, 0, d_bs) in the base frame, m."""
-        return np.array([0.0, 0.0, self.d_bs])
+        """Shoulder centre S in the user's base frame, m: (0, 0, d_bs) in the model frame."""
+        return points_to_user(self.geometry, np.array([0.0, 0.0, self.d_bs]))
 
     def within_limits(self, q: np.ndarray, margin: float = 0.0) -> np.ndarray | bool:
         """Whether q (7,) or (N,7) lies in [lower + margin, upper − margin] for every joint."""
@@ -216,16 +249,17 @@ class Arm:
             (4, 4) or (N, 4, 4) homogeneous transform(s) in the base frame, m.
         """
         if is_single(q):
-            values = joint_floats(q)
+            values = model_values(self.geometry, joint_floats(q))
             s = self.geometry.signs
             th = [s[i] * values[i] for i in range(7)]
             R, _, _, F = chain(FLOAT_OPS, self.geometry.lengths, th)
             rows = [R[0], R[1], R[2], F[0], R[3], R[4], R[5], F[1], R[6], R[7], R[8], F[2]]
             if self.geometry.tool_rows is not None:
                 rows = compose_rows(rows, self.geometry.tool_rows)
+            rows = rows_to_user(self.geometry, rows)
             rows.extend((0.0, 0.0, 0.0, 1.0))
             return np.array(rows).reshape(4, 4)
-        Q = joint_array(q)
+        Q = model_array(self.geometry, joint_array(q))
         th = (Q * np.asarray(self.signs)).T
         R, _, _, F = chain(ARRAY_OPS, self.geometry.lengths, th)
         T = np.zeros((Q.shape[0], 4, 4))
@@ -234,15 +268,16 @@ class Arm:
         T[:, 3, 3] = 1.0
         if self.tool is not None:
             T = T @ self.tool
-        return T
+        return poses_to_user(self.geometry, T)
 
     def joint_points(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Shoulder, elbow, wrist centres S, E, W in m: (3,) each for q (7,), (N, 3) for (N, 7)."""
-        Q = joint_array(q)
+        """Shoulder, elbow, wrist centres S, E, W in m, user's base frame: (3,) each for q (7,),
+        (N, 3) for (N, 7)."""
+        Q = model_array(self.geometry, joint_array(q))
         th = (Q * np.asarray(self.signs)).T
         _, E, W, _ = chain(ARRAY_OPS, self.geometry.lengths, th)
-        E = np.stack(E, axis=-1)
-        W = np.stack(W, axis=-1)
+        E = points_to_user(self.geometry, np.stack(E, axis=-1))
+        W = points_to_user(self.geometry, np.stack(W, axis=-1))
         S = np.broadcast_to(self.shoulder, E.shape).copy()
         if np.ndim(q) == 1:
             return S[0], E[0], W[0]
@@ -255,7 +290,7 @@ class Arm:
         flange = self.fk(q)
         if self.tool is not None:
             flange = flange @ np.linalg.inv(self.tool)
-        fixed = fixed_capsules(self.collision, self.d_bs, W, flange)
+        fixed = fixed_capsules(self.collision, self.d_bs, W, flange, base_matrix(self.geometry))
         moving = [
             ("upper_arm", S, E, self.collision.upper_arm),
             ("forearm", E, W, self.collision.forearm),
@@ -263,9 +298,10 @@ class Arm:
         return [fixed[0], *moving, *fixed[1:]]
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
-        """Geometric Jacobian (6, 7) at the TCP, base frame: rows (v; ω) per unit joint rate."""
+        """Geometric Jacobian (6, 7) at the TCP, user's base frame: rows (v; ω) per unit joint
+        rate."""
         values = np.array(joint_floats(q))
-        th = values * self.signs
+        th = model_array(self.geometry, values) * self.signs
         frame = np.eye(3)
         origin = np.array([0.0, 0.0, self.d_bs])
         axes, points = [], []
@@ -276,12 +312,16 @@ class Arm:
             axes.append(frame[:, axis_index] * self.signs[i])
             points.append(origin)
             frame = frame @ (_rz(th[i]) if axis_index == 2 else _ry(th[i]))
-        tcp = self.fk(values)[:3, 3]
+        tcp = poses_to_model(self.geometry, self.fk(values))[:3, 3]
         J = np.zeros((6, 7))
         for i in range(7):
             J[:3, i] = np.cross(axes[i], tcp - points[i])
             J[3:, i] = axes[i]
-        return J
+        if self.geometry.base_rows is None:
+            return J
+        return np.vstack(
+            [vectors_to_user(self.geometry, J[:3].T).T, vectors_to_user(self.geometry, J[3:].T).T]
+        )
 
     # ------------------------------------------------------------------ redundancy
 
@@ -330,8 +370,15 @@ class Arm:
         return _ik.arm_angle(self, q)
 
     def config_of(self, q: np.ndarray) -> Config:
-        """The configuration of q (7,): the signs of q2, q4 and q6, with 0 counting as +."""
-        return _ik.config_of(q)
+        """The configuration of q (7,): the signs of q2, q4 and q6, with 0 counting as +.
+
+        With joint zero offsets, the signs of the model values q + offsets (wrapped into
+        (−π, π]): the configuration is the geometric branch, as :meth:`ik` takes it.
+        """
+        if self.geometry.offsets is None:
+            return _ik.config_of(q)
+        model = np.array(model_values(self.geometry, joint_floats(q)))
+        return _ik.config_of(np.remainder(model + math.pi, 2.0 * math.pi) - math.pi)
 
     def joint_functions(self, T: np.ndarray, cfg: Config | int = 0) -> JointFunctions:
         """q(α) and dq/dα of configuration cfg at TCP pose T in closed form (vectorised in α)."""

@@ -21,6 +21,7 @@ import numpy as np
 from ..errors import InvalidInput, Unreachable
 from .geometry import ArmModel
 from .kinematics import ARRAY_OPS, FLOAT_OPS, circle_geometry, reference_basis
+from .mounting import points_to_user, poses_to_model, require_plain, rows_to_model, vectors_to_user
 from .pose import as_pose_array, compose_rows, pose_rows
 
 REACH_TOL = 1e-12
@@ -69,16 +70,18 @@ class Circle:
 
 
 def flange_rows(arm: ArmModel, T: object, field: str = "T") -> list[float]:
-    """Validate a TCP pose and return the flange pose's top rows as 12 floats."""
-    rows = pose_rows(T, field)
+    """Validate a TCP pose (user's base frame) and return the flange pose's top rows as 12
+    floats, in the model frame: ``base⁻¹ · T · tool⁻¹``."""
+    rows = rows_to_model(arm.geometry, pose_rows(T, field))
     if arm.geometry.tool_inv_rows is not None:
         rows = compose_rows(rows, arm.geometry.tool_inv_rows)
     return rows
 
 
 def flange_arrays(arm: ArmModel, Ts: object, field: str = "poses") -> list[np.ndarray]:
-    """Validate N TCP poses and return the flange poses' 12 top entries as (N,) arrays."""
-    arr = as_pose_array(Ts, field)
+    """Validate N TCP poses (user's base frame) and return the flange poses' 12 top entries as
+    (N,) arrays, in the model frame."""
+    arr = poses_to_model(arm.geometry, as_pose_array(Ts, field))
     if arm.tool is not None:
         arr = arr @ np.linalg.inv(arm.tool)
     return list(arr[:, :3, :].reshape(-1, 12).T)
@@ -104,19 +107,38 @@ def check_reach(arm: ArmModel, geometry: tuple, field: str = "T") -> None:
 
 
 def redundancy_circle(arm: ArmModel, T: np.ndarray) -> Circle:
-    """The redundancy circle for TCP pose T (4, 4), measured with the arm's fixed reference.
+    """The redundancy circle for TCP pose T (4, 4), measured with the arm's fixed reference; its
+    points and vectors in the user's base frame (the frame T is given in).
 
     Raises:
         Unreachable: the wrist is out of reach.
         InvalidInput: T is not a valid pose.
     """
+    c = model_circle(arm, T)
+    g = arm.geometry
+    if g.base_rows is None:
+        return c
+    return Circle(
+        center=points_to_user(g, c.center),
+        radius=c.radius,
+        axis=vectors_to_user(g, c.axis),
+        e1=vectors_to_user(g, c.e1),
+        e2=vectors_to_user(g, c.e2),
+        shoulder=points_to_user(g, c.shoulder),
+        wrist=points_to_user(g, c.wrist),
+        distance=c.distance,
+    )
+
+
+def model_circle(arm: ArmModel, T: np.ndarray) -> Circle:
+    """:func:`redundancy_circle` in the model frame (the frame of the chain's first joint)."""
     rows = flange_rows(arm, T)
     geometry = circle_geometry(FLOAT_OPS, arm.geometry.lengths, rows)
     check_reach(arm, geometry)
     n, L, a, R, _ = geometry
     e1, e2 = reference_basis(FLOAT_OPS, n, arm.geometry.reference, arm.geometry.fallback)
     n = np.array(n)
-    S = arm.shoulder
+    S = np.array([0.0, 0.0, arm.d_bs])
     return Circle(
         center=S + a * n,
         radius=R,
@@ -130,7 +152,12 @@ def redundancy_circle(arm: ArmModel, T: np.ndarray) -> Circle:
 
 
 def circle_axes(arm: ArmModel, Ts: object) -> np.ndarray:
-    """Unit shoulder-wrist axes n (N, 3) of N TCP poses (no reach check)."""
+    """Unit shoulder-wrist axes n (N, 3) of N TCP poses (no reach check), in the model frame.
+
+    The path layer measures α along a path from these; it does not map a base transform or
+    joint offsets yet, so such an arm is refused here, where every path starts.
+    """
+    require_plain(arm, "resolving a path (resolve, check, Tracker)")
     rows = flange_arrays(arm, Ts)
     n, *_ = circle_geometry(ARRAY_OPS, arm.geometry.lengths, rows)
     return np.stack(n, axis=-1)

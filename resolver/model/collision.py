@@ -115,15 +115,26 @@ def _check_radius(value: object, field: str) -> None:
         raise InvalidInput(f"{field}: expected a radius ≥ 0 in m, got {value!r}")
 
 
-def fixed_capsules(model: CollisionModel, d_bs: float, W: np.ndarray, flange: np.ndarray):
+def fixed_capsules(
+    model: CollisionModel,
+    d_bs: float,
+    W: np.ndarray,
+    flange: np.ndarray,
+    base: np.ndarray | None = None,
+):
     """The capsules that do not move with α: [(name, p0, p1, radius)] in the base frame.
 
     Args:
         W: the wrist centre (3,).
         flange: the 4×4 flange pose.
+        base: the arm's base transform (4×4) when W and the flange are in the user's frame
+            and it is not the identity: the base column runs from its origin along its z.
     """
+    p0, p1 = np.zeros(3), np.array([0.0, 0.0, d_bs])
+    if base is not None:
+        p0, p1 = base[:3, 3].copy(), base[:3, :3] @ p1 + base[:3, 3]
     out = [
-        ("base", np.zeros(3), np.array([0.0, 0.0, d_bs]), model.base),
+        ("base", p0, p1, model.base),
         ("hand", np.asarray(W, dtype=float), flange[:3, 3].copy(), model.hand),
     ]
     R, p = flange[:3, :3], flange[:3, 3]

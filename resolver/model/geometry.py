@@ -23,7 +23,8 @@ class ArmGeometry:
     Attributes:
         lengths: (d_bs, d_se, d_ew, d_wf), m.
         signs: the seven joint axis signs, ±1.0.
-        reference: the unit vector v (base frame) that fixes α = 0.
+        reference: the unit vector v that fixes α = 0, in the model frame (the frame of the
+            chain's first joint; the user's base frame turned by ``base``).
         fallback: a unit vector normal to ``reference``; the circle's reference when the
             shoulder-wrist axis is parallel to v.
         tool_rows: the top three rows (12 floats, row-major) of the flange-to-TCP transform, or
@@ -31,6 +32,11 @@ class ArmGeometry:
         tool_inv_rows: the same rows of its inverse (TCP to flange), or None.
         branches: per configuration (keyed by :class:`Config` and by index), the signs of the
             geometric θ2, θ4, θ6.
+        base_rows: the top three rows of the model frame's pose in the user's base frame, or
+            None when it is the identity (then both frames are one).
+        base_inv_rows: the same rows of its inverse, or None.
+        offsets: the seven joint zero offsets (rad, model value = user value + offset), or None
+            when all are zero.
     """
 
     lengths: tuple[float, float, float, float]
@@ -40,6 +46,9 @@ class ArmGeometry:
     tool_rows: list[float] | None
     tool_inv_rows: list[float] | None
     branches: dict
+    base_rows: list[float] | None = None
+    base_inv_rows: list[float] | None = None
+    offsets: tuple[float, ...] | None = None
 
     @classmethod
     def build(
@@ -48,9 +57,15 @@ class ArmGeometry:
         signs: np.ndarray,
         reference: np.ndarray,
         tool: np.ndarray | None,
+        base: np.ndarray | None = None,
+        offsets: np.ndarray | None = None,
     ) -> ArmGeometry:
-        """The constants from validated inputs: ``reference`` a unit 3-vector, ``tool`` a
-        4×4 rigid transform or None."""
+        """The constants from validated inputs: ``reference`` a unit 3-vector in the user's
+        base frame, ``tool`` and ``base`` 4×4 rigid transforms or None, ``offsets`` (7,) rad or
+        None."""
+        if base is not None:
+            # α is measured in the model frame: the user's reference turned into it.
+            reference = base[:3, :3].T @ reference
         fallback = np.eye(3)[int(np.argmin(np.abs(reference)))]
         fallback = fallback - (fallback @ reference) * reference
         fallback /= np.linalg.norm(fallback)
@@ -66,6 +81,9 @@ class ArmGeometry:
             tool_rows=None if tool is None else tool[:3].ravel().tolist(),
             tool_inv_rows=None if tool is None else np.linalg.inv(tool)[:3].ravel().tolist(),
             branches=branches,
+            base_rows=None if base is None else base[:3].ravel().tolist(),
+            base_inv_rows=None if base is None else np.linalg.inv(base)[:3].ravel().tolist(),
+            offsets=None if offsets is None else tuple(float(v) for v in offsets),
         )
 
 
@@ -80,6 +98,8 @@ class ArmModel(Protocol):
     d_ew: float
     d_wf: float
     tool: np.ndarray | None
+    base: np.ndarray
+    offsets: np.ndarray
 
     @property
     def reach(self) -> tuple[float, float]:

@@ -38,6 +38,7 @@ from .kinematics import (
     reference_basis,
     solve,
 )
+from .mounting import model_array, model_values, user_array, user_values
 
 PI = math.pi
 TWO_PI = 2.0 * math.pi
@@ -104,6 +105,7 @@ def _hints(arm: ArmModel, q_hint: object) -> tuple[float, float]:
         h = np.full(1, np.nan)
     if h.shape != (7,) or not np.isfinite(h).all():
         raise InvalidInput(f"q_hint: expected 7 finite joint values in rad, got {q_hint!r}")
+    h = model_values(arm.geometry, h.tolist())
     return arm.geometry.signs[0] * float(h[0]), arm.geometry.signs[4] * float(h[4])
 
 
@@ -161,7 +163,7 @@ def ik(
         hint1,
         hint5,
     )
-    return np.array(to_joint_values(arm.geometry.signs, th))
+    return np.array(user_values(arm.geometry, to_joint_values(arm.geometry.signs, th)))
 
 
 def _custom_basis(arm: ArmModel, n, e1: object):
@@ -189,13 +191,13 @@ def ik_all(arm: ArmModel, T: object, alpha: float) -> np.ndarray:
     th = solve(FLOAT_OPS, lengths, rows, geometry, e1, e2, ca, sa, _branch(arm, _PLUS), 0.0, 0.0)
     if min(abs(math.sin(th[1])), abs(math.sin(th[5]))) <= 1e3 * SINGULAR_TOL:
         signs = arm.geometry.signs
-        return np.array(
+        return user_array(arm.geometry, np.array(
             [
                 to_joint_values(signs, solve(FLOAT_OPS, lengths, rows, geometry, e1, e2, ca, sa,
                                         _branch(arm, cfg), 0.0, 0.0))
                 for cfg in Config.all()
             ]
-        )  # fmt: skip
+        ))  # fmt: skip
     q1, q2, q3, q4, q5, q6, q7 = to_joint_values(arm.geometry.signs, th)
     # Index bits: shoulder 1, elbow 2, wrist 4; q3 turns with shoulder xor elbow, q5 with
     # elbow xor wrist.
@@ -209,7 +211,7 @@ def ik_all(arm: ArmModel, T: object, alpha: float) -> np.ndarray:
                 out.append(
                     (q1s[sh], q2s[sh], q3s[sh ^ el], q4s[el], q5s[el ^ wr], q6s[wr], q7s[wr])
                 )
-    return np.array(out)
+    return user_array(arm.geometry, np.array(out))
 
 
 def _plus_pi(v: float) -> float:
@@ -284,7 +286,7 @@ def ik_batch(
             0.0,
         )
     q = np.stack(th, axis=-1) * np.asarray(arm.signs)
-    q = np.where(q <= -PI, q + TWO_PI, q)
+    q = user_array(arm.geometry, np.where(q <= -PI, q + TWO_PI, q))
     q[~ok] = np.nan
     status = np.where(too_far, IKStatus.TOO_FAR, np.where(too_close, IKStatus.TOO_CLOSE, 0))
     return IKBatch(q=q, ok=ok, status=status.astype(np.int8), distance=L, reach=arm.reach)
@@ -299,13 +301,18 @@ def arm_angle(arm: ArmModel, q: object) -> float | np.ndarray:
 
     s = arm.geometry.signs
     if is_single(q):
-        values = joint_floats(q)
+        values = model_values(arm.geometry, joint_floats(q))
         th = [s[i] * values[i] for i in range(7)]
-        t4 = s[3] * (-1.0 if values[3] < 0.0 else 1.0)
+        q4 = values[3] if arm.geometry.offsets is None else (values[3] + PI) % TWO_PI - PI
+        t4 = s[3] * (-1.0 if q4 < 0.0 else 1.0)
         return _angle(FLOAT_OPS, arm, th, t4)
-    Q = joint_array(q)
+    Q = model_array(arm.geometry, joint_array(q))
     th = list((Q * np.asarray(arm.signs)).T)
-    t4 = s[3] * np.where(Q[:, 3] < 0.0, -1.0, 1.0)
+    q4 = Q[:, 3]
+    if arm.geometry.offsets is not None:
+        # The elbow's sign is that of the model value, wrapped: an offset may move it past ±π.
+        q4 = np.remainder(q4 + PI, TWO_PI) - PI
+    t4 = s[3] * np.where(q4 < 0.0, -1.0, 1.0)
     return _angle(ARRAY_OPS, arm, th, t4)
 
 

@@ -25,7 +25,7 @@ import numpy as np
 from ..errors import InvalidInput
 from ..validate import finite_number
 from .arcs import ArcSet
-from .circle import flange_rows, redundancy_circle
+from .circle import flange_rows, model_circle
 from .config import Config, as_config
 from .geometry import ArmModel
 from .joint_functions import (
@@ -36,6 +36,7 @@ from .joint_functions import (
     pose_frame,
     sinusoids,
 )
+from .mounting import model_array
 
 TWO_PI = 2.0 * math.pi
 COSINE_JOINTS = (1, 5)
@@ -60,7 +61,8 @@ class JointArcs:
 
 def _limit_window(arm: ArmModel, margin: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per joint: the lowest allowed value, the window's width and whether it is the full turn."""
-    lo = arm.lower + margin
+    # The arcs are computed on model joint values: the user's window moved by the offsets.
+    lo = model_array(arm.geometry, arm.lower) + margin
     width = arm.upper - arm.lower - 2.0 * margin
     return lo, width, width >= TWO_PI
 
@@ -390,7 +392,7 @@ def _reason(
         for j in empty:
             if j == 3:
                 parts.append(
-                    f"joint 4 needs {math.degrees(functions.q4):.1f}°, "
+                    f"joint 4 needs {math.degrees(float(functions.q(0.0)[3])):.1f}°, "
                     f"limits [{lo_deg[3]:.1f}°, {hi_deg[3]:.1f}°]"
                 )
             else:
@@ -425,7 +427,7 @@ def seed_wrist_forbidden_arc(arm: ArmModel, T: np.ndarray, limit: float = math.p
     """
     if not 0.0 < limit <= math.pi / 2:
         raise InvalidInput(f"limit: the construction needs 0 < limit ≤ π/2 rad, got {limit}")
-    circle = redundancy_circle(arm, T)
+    circle = model_circle(arm, T)  # in the model frame, as the flange rows
     rows = flange_rows(arm, T)
     hand = np.array([rows[2], rows[6], rows[10]])
     cos_phi = float(np.clip(hand @ circle.axis, -1.0, 1.0))

@@ -59,8 +59,11 @@ class JointFunctions:
         tangent: (8, 3): rows N1, D1, N3, D3, N5, D5, N7, D7; q_j = atan2(N_j, D_j).
         cosine: (2, 3): C2, C6; q_j = σ_j acos(C_j).
         cosine_sign: (2,): σ2 and σ6, the configuration's shoulder and wrist signs.
-        q4: the constant joint 4 value, rad.
+        q4: the constant joint 4 value, rad, in model coordinates (the user's value plus the
+            arm's joint 4 offset; the same without offsets).
         config: the configuration.
+        offsets: the arm's joint zero offsets (rad), or None when zero; :meth:`q` returns the
+            user's values, model value − offset.
     """
 
     tangent: np.ndarray
@@ -68,6 +71,7 @@ class JointFunctions:
     cosine_sign: np.ndarray
     q4: float
     config: Config
+    offsets: tuple[float, ...] | None = None
 
     def q(self, alphas: np.ndarray) -> np.ndarray:
         """Joint values (M, 7) in (−π, π] at M redundancy angles (rad); (7,) for a scalar."""
@@ -84,6 +88,12 @@ class JointFunctions:
         np.arccos(np.clip(cos, -1.0, 1.0, out=cos), out=out[1::4])
         out[1::4] *= self.cosine_sign[:, None]
         out[3] = self.q4
+        if self.offsets is not None:
+            out -= np.asarray(self.offsets)[:, None]
+            out += math.pi
+            np.remainder(out, TWO_PI, out=out)
+            out -= math.pi
+            np.putmask(out, out <= -math.pi, math.pi)
         # atan2 of a −0.0 numerator and −acos(−1) give −π; the contract is (−π, π].
         np.putmask(out, out == -math.pi, math.pi)
         return out.T[0] if a.ndim == 0 else out.T
@@ -254,6 +264,7 @@ def functions_from_coefficients(arm: ArmModel, coef, config: Config) -> JointFun
         cosine_sign=np.array([config.shoulder, config.wrist], dtype=float),
         q4=q4,
         config=config,
+        offsets=arm.geometry.offsets,
     )
 
 
