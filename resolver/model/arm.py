@@ -39,6 +39,8 @@ from .mounting import (
     vectors_to_user,
 )
 from .pose import compose_rows, pose_rows
+from .srs_detect import DEFAULT_TOLERANCE
+from .urdf import read_urdf
 
 IIWA_LIMITS_DEG = (170.0, 120.0, 170.0, 120.0, 170.0, 120.0, 175.0)
 IIWA_SIGNS = (1, 1, 1, -1, 1, 1, 1)
@@ -218,6 +220,43 @@ class Arm:
             name=name,
             collision=collision,
         )
+
+    @classmethod
+    def from_urdf(
+        cls,
+        source: object,
+        *,
+        base_link: str | None = None,
+        tip_link: str | None = None,
+        tool: np.ndarray | None = None,
+        name: str | None = None,
+        velocity: object = None,
+        tolerance: object = DEFAULT_TOLERANCE,
+    ) -> Arm:
+        """An SRS arm read from a URDF (a path or the XML text; not xacro).
+
+        The chain runs from ``base_link`` (default: the root) to ``tip_link`` (default: the
+        single leaf reached through exactly seven revolute joints); the SRS structure is
+        decided from the joint axes in the zero pose. Poses are in ``base_link``'s frame, the
+        TCP is ``tip_link`` times ``tool``, joint values and limits are the URDF's. Link
+        capsules are the iiwa 14's scaled to the lengths. See
+        :func:`resolver.model.urdf.read_urdf` for the arguments, and
+        :func:`resolver.model.urdf.describe` for a report of what was found.
+
+        Raises:
+            InvalidInput: the file cannot be read, the chain is not found or not SRS (naming
+                the first joint that breaks it and by how much), or a limit is missing.
+        """
+        found = read_urdf(
+            source,
+            base_link=base_link,
+            tip_link=tip_link,
+            tool=tool,
+            name=name,
+            velocity=velocity,
+            tolerance=tolerance,
+        )
+        return cls(**found.arm_kwargs)
 
     # ------------------------------------------------------------------ geometry
 
