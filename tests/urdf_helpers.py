@@ -355,3 +355,33 @@ class UrdfFK:
 
     def many(self, Q: np.ndarray) -> np.ndarray:
         return np.array([self(q) for q in Q])
+
+
+def urdf_limits(text: str) -> tuple[np.ndarray, np.ndarray]:
+    """The revolute joints' (lower, upper) limits in document order, rad, from the XML."""
+    root = ET.fromstring(text)
+    lower, upper = [], []
+    for j in root.iter("joint"):
+        if j.get("type") == "revolute":
+            limit = j.find("limit")
+            lower.append(float(limit.get("lower")))
+            upper.append(float(limit.get("upper")))
+    return np.array(lower), np.array(upper)
+
+
+def joint_frames(text: str, base_link: str, tip_link: str, q: np.ndarray):
+    """Per actuated joint at q: (a point on its axis, its unit axis) in the base link's frame."""
+    fk = UrdfFK(text, base_link, tip_link)
+    T = np.eye(4)
+    out = []
+    i = 0
+    for kind, origin, axis in fk.path:
+        T = T @ origin
+        if kind in ("revolute", "continuous"):
+            a = T[:3, :3] @ (axis / np.linalg.norm(axis))
+            out.append((T[:3, 3].copy(), a))
+            J = np.eye(4)
+            J[:3, :3] = _rot(axis, float(q[i]))
+            T = T @ J
+            i += 1
+    return out
