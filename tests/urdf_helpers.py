@@ -295,7 +295,7 @@ def _to_rpy(R: np.ndarray) -> tuple[float, float, float]:
     return (r, p, y)
 
 
-def _rot(axis, angle: float) -> np.ndarray:
+def rot(axis, angle: float) -> np.ndarray:
     k = np.asarray(axis, dtype=float)
     k = k / np.linalg.norm(k)
     K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
@@ -348,7 +348,7 @@ class UrdfFK:
             T = T @ origin
             if kind in ("revolute", "continuous"):
                 J = np.eye(4)
-                J[:3, :3] = _rot(axis, float(q[i]))
+                J[:3, :3] = rot(axis, float(q[i]))
                 T = T @ J
                 i += 1
         return T
@@ -381,7 +381,7 @@ def joint_frames(text: str, base_link: str, tip_link: str, q: np.ndarray):
             a = T[:3, :3] @ (axis / np.linalg.norm(axis))
             out.append((T[:3, 3].copy(), a))
             J = np.eye(4)
-            J[:3, :3] = _rot(axis, float(q[i]))
+            J[:3, :3] = rot(axis, float(q[i]))
             T = T @ J
             i += 1
     return out

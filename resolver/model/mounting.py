@@ -111,6 +111,12 @@ def vectors_to_user(geometry: ArmGeometry, v: np.ndarray) -> np.ndarray:
     return np.asarray(v) @ base[:3, :3].T
 
 
+def rotations_to_user(geometry: ArmGeometry, R: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) from the model frame into the user's base frame."""
+    base = base_matrix(geometry)
+    return R if base is None else base[:3, :3] @ R
+
+
 def is_plain(geometry: ArmGeometry) -> bool:
     """True when the model frame is the user's base frame and every joint offset is zero."""
     return geometry.base_rows is None and geometry.offsets is None

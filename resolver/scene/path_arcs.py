@@ -10,6 +10,7 @@ from ..errors import Unreachable
 from ..model.arcs import ArcSet
 from ..model.circle import MIN_WRIST_DISTANCE, REACH_TOL, flange_arrays
 from ..model.kinematics import ARRAY_OPS, circle_geometry, reference_basis
+from ..model.mounting import points_to_user, rotations_to_user, vectors_to_user
 from . import distance as dist
 from .certify import certify
 from .evaluator import BatchEvaluator, CircleBatch
@@ -37,14 +38,21 @@ class PathArcs:
             except Unreachable as exc:
                 raise Unreachable(f"poses[{k}]: {exc}") from None
         e1, e2 = reference_basis(ARRAY_OPS, n, arm.geometry.reference, arm.geometry.fallback)
-        self.axis = np.stack(n, -1)
-        self.e1, self.e2 = np.stack(e1, -1), np.stack(e2, -1)
+        # Computed in the model frame; obstacles are in the user's base frame, so everything
+        # below is turned into it (a no-op for an arm without a base transform).
+        g = arm.geometry
+        self.axis = vectors_to_user(g, np.stack(n, -1))
+        self.e1, self.e2 = (
+            vectors_to_user(g, np.stack(e1, -1)),
+            vectors_to_user(g, np.stack(e2, -1)),
+        )
         S = arm.shoulder
         self.R = np.asarray(R, dtype=float)
         self.center = S + np.asarray(a)[:, None] * self.axis
         self.wrist = S + np.asarray(L)[:, None] * self.axis
         flange = np.stack(rows, -1).reshape(-1, 3, 4)
-        self.flange_rotation, self.flange_position = flange[:, :, :3], flange[:, :, 3]
+        self.flange_rotation = rotations_to_user(g, flange[:, :, :3])
+        self.flange_position = points_to_user(g, flange[:, :, 3])
         self.circles = CircleBatch(
             self.center,
             self.R[:, None] * self.e1,
@@ -89,7 +97,11 @@ class PathArcs:
         N, count = len(self.poses), len(scene)
         p, Rf = self.flange_position, self.flange_rotation
         links = [
-            (np.zeros((N, 3)), np.tile([0.0, 0.0, self.arm.d_bs], (N, 1)), model.base),
+            (
+                np.tile(points_to_user(self.arm.geometry, np.zeros(3)), (N, 1)),
+                np.tile(self.arm.shoulder, (N, 1)),
+                model.base,
+            ),
             (self.wrist, p, model.hand),
         ]
         for tool in model.tool:

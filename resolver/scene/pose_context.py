@@ -11,6 +11,7 @@ import numpy as np
 from ..model.arcs import ArcSet
 from ..model.circle import flange_rows
 from ..model.collision import MOVING_LINKS, SELF_PAIRS, fixed_capsules
+from ..model.mounting import base_matrix, rows_to_user
 from ..validate import finite_number
 from . import distance as dist
 from .certify import certify, hint_angles
@@ -38,14 +39,15 @@ class PoseContext:
 
     def __init__(self, scene: SceneView, arm: Arm, T: np.ndarray) -> None:
         circle = arm.circle(T)
-        rows = flange_rows(arm, T)
+        # The circle is in the user's base frame (where the obstacles are); so must the flange be.
+        rows = rows_to_user(arm.geometry, flange_rows(arm, T))
         flange = np.array([*rows, 0.0, 0.0, 0.0, 1.0]).reshape(4, 4)
         self.scene = scene
         self.model = arm.collision
         self.circle = circle
         self.S, self.W = circle.shoulder, circle.wrist
         self.R = circle.radius
-        self.fixed = fixed_capsules(self.model, arm.d_bs, self.W, flange)
+        self.fixed = fixed_capsules(self.model, arm.d_bs, self.W, flange, base_matrix(arm.geometry))
         self.queries = 0
         # Broad phase: every moving point lies within ρ of the circle's centre.
         rho = max(

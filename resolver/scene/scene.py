@@ -142,7 +142,7 @@ class Scene:
             flange = flange @ np.linalg.inv(arm.tool)
         model = arm.collision
         links = {
-            "base": (np.zeros_like(S), S, model.base),
+            "base": (np.broadcast_to(arm.base[:3, 3], S.shape), S, model.base),
             "upper_arm": (S, E, model.upper_arm),
             "forearm": (E, W, model.forearm),
             "hand": (W, flange[:, :3, 3], model.hand),

@@ -114,7 +114,7 @@ def test_iiwa14_description_equals_the_preset():
     # The flange is the tip link: with a tool on both, the TCPs agree too.
     tool = np.eye(4)
     tool[:3, 3] = [0.01, -0.02, 0.15]
-    tool[:3, :3] = uh._rot((1, 2, 3), 0.4)
+    tool[:3, :3] = uh.rot((1, 2, 3), 0.4)
     with_tool = rs.Arm.from_urdf(text, tool=tool)
     assert np.abs(with_tool.fk(Q) - rs.Arm.iiwa14(tool=tool).fk(Q)).max() <= 1e-12
     # The same constants, so the preset's code path (no base, no offsets, no tool) runs.
