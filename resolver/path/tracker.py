@@ -24,6 +24,7 @@ from ..model.joint_arcs import check_margin, intersect_intervals, joint_sets
 from ..model.joint_functions import branch_coefficients, pose_frame
 from ..model.joint_values import joint_floats
 from ..model.kinematics import FLOAT_OPS, solve
+from ..model.mounting import require_plain
 from ..scene.scene import Scene
 
 TWO_PI = 2.0 * math.pi
@@ -82,6 +83,7 @@ class Tracker:
         joint_margin: float = 0.0,
         obstacle_margin: float = 0.02,
     ) -> None:
+        require_plain(arm, "Tracker")
         self.arm = arm
         self.scene = scene
         self.joint_margin = check_margin(joint_margin)

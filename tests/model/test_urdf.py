@@ -272,3 +272,9 @@ def test_resolve_refuses_an_arm_it_cannot_map_yet():
     poses = np.repeat(fk(q)[None], 5, axis=0)
     with pytest.raises(rs.InvalidInput, match="does not support"):
         rs.resolve(arm, poses, np.linspace(0.0, 1.0, 5))
+
+
+def test_tracker_refuses_an_arm_it_cannot_map_yet():
+    _, arm, _ = _case("offset_rotated")
+    with pytest.raises(rs.InvalidInput, match="Tracker does not support a base transform"):
+        rs.Tracker(arm, q_start=np.zeros(7))
