@@ -145,7 +145,7 @@ def parse_problem(data: dict, base_dir: str | Path = ".", *, source: Path | None
                 errors.append((path, message))
             return None
 
-    arm = attempt("arm", spec.arm.build)
+    arm = attempt("arm", lambda: spec.arm.build(Path(base_dir)))
     scene = None
     if spec.scene is not None:
         obstacles = [attempt(f"scene[{k}]", o.build) for k, o in enumerate(spec.scene)]

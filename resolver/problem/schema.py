@@ -4,7 +4,9 @@ See :mod:`resolver.problem` for the file format."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
@@ -19,6 +21,7 @@ from pydantic import (
 from ..model.arm import Arm
 from ..model.collision import CollisionModel
 from ..model.config import Config
+from ..model.mounting import require_plain
 from ..path.options import ResolveOptions
 from ..path.result import Status
 from .fields import (
@@ -43,10 +46,15 @@ GEOMETRY = ("d_bs", "d_se", "d_ew", "d_wf", "signs")
 
 
 class ArmSpec(Spec):
-    """A preset, optionally with other limits, or a custom SRS arm.
+    """A preset, optionally with other limits, a custom SRS arm, or an arm from a URDF.
 
     Attributes:
         preset: ``iiwa14`` or ``iiwa7``; then the lengths and signs are the preset's.
+        urdf: a URDF file, relative to the problem file; then the lengths, signs, limits and
+            speeds are the URDF's (``velocity_deg_s`` with all seven joints replaces the speeds).
+        base_link, tip_link: the URDF chain's ends (defaults: the root, and the single leaf
+            reached through seven revolute joints); with ``urdf`` only. ``tool`` then goes from
+            ``tip_link`` to the TCP.
         name: label for reports (default: the preset's name, or ``custom``).
         d_bs, d_se, d_ew, d_wf: a custom arm's lengths, m.
         signs: a custom arm's seven joint signs, ±1.
@@ -59,6 +67,9 @@ class ArmSpec(Spec):
     """
 
     preset: Literal["iiwa14", "iiwa7"] | None = None
+    urdf: Text | None = None
+    base_link: Text | None = None
+    tip_link: Text | None = None
     name: Text | None = None
     d_bs: Positive | None = None
     d_se: Positive | None = None
@@ -75,6 +86,12 @@ class ArmSpec(Spec):
 
     @model_validator(mode="after")
     def _complete(self) -> ArmSpec:
+        if self.urdf is None:
+            links = [k for k in ("base_link", "tip_link") if getattr(self, k) is not None]
+            if links:
+                raise FieldError((links[0],), "only with urdf: the link names a URDF chain's end")
+        else:
+            return self._complete_urdf()
         if self.preset is not None:
             fixed = [k for k in GEOMETRY if getattr(self, k) is not None]
             if fixed:
@@ -124,9 +141,44 @@ class ArmSpec(Spec):
         self._limits = limits
         return self
 
-    def build(self) -> Arm:
-        """The arm; InvalidInput from the library passes through (the caller adds the path)."""
+    def _complete_urdf(self) -> ArmSpec:
+        fixed = [k for k in ("preset", *GEOMETRY) if getattr(self, k) is not None]
+        if fixed:
+            raise FieldError((fixed[0],), "not allowed with urdf, which gives the arm's geometry")
+        limits = [k for k in ("lower_deg", "upper_deg", "acceleration_deg_s2")]
+        given = [k for k in limits if getattr(self, k) is not None]
+        if given:
+            raise FieldError((given[0],), "not allowed with urdf: the limits are the URDF's")
+        if self.velocity_deg_s is not None and len(self.velocity_deg_s) != 7:
+            raise FieldError(("velocity_deg_s",), "with urdf, give all 7 joints' speeds")
+        self._limits = {}
+        return self
+
+    def build(self, base_dir: Path = Path(".")) -> Arm:
+        """The arm; InvalidInput from the library passes through (the caller adds the path).
+
+        Args:
+            base_dir: the directory a relative ``urdf`` path starts from (the problem file's).
+        """
         tool = None if self.tool is None else self.tool.matrix4
+        if self.urdf is not None:
+            path = Path(self.urdf)
+            speeds = None
+            if self.velocity_deg_s is not None:
+                speeds = np.radians([self.velocity_deg_s[j] for j in range(1, 8)])
+            arm = Arm.from_urdf(
+                path if path.is_absolute() else Path(base_dir) / path,
+                base_link=self.base_link,
+                tip_link=self.tip_link,
+                tool=tool,
+                name=self.name,
+                velocity=speeds,
+            )
+            # Refused here, with the field path, rather than when the problem is solved.
+            require_plain(arm, "a problem file's arm (resolve)")
+            if self.collision is None:
+                return arm
+            return dataclasses.replace(arm, collision=self.collision.build(arm.collision))
         if self.preset is not None:
             base = PRESETS[self.preset]()
             lengths = {k: getattr(base, k) for k in GEOMETRY}

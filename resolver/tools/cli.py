@@ -84,6 +84,17 @@ def _build_parser() -> argparse.ArgumentParser:
     arcs.add_argument("problem", help="the problem file")
     arcs.add_argument("--waypoint", type=int, default=0, help="waypoint index (default 0)")
 
+    arm = sub.add_parser(
+        "arm",
+        help="read an arm from a URDF: its SRS chain, or why it is not SRS",
+        description="Read a URDF, find its 7-joint chain and print what the model makes of it: "
+        "joints, lengths, axis signs, zero offsets, base and tool transforms, limits and "
+        "speeds; or the reason it is not an SRS arm (exit code 2).",
+    )
+    arm.add_argument("urdf", help="the .urdf file (xacro must be expanded first)")
+    arm.add_argument("--base-link", help="the chain's first link (default: the root)")
+    arm.add_argument("--tip-link", help="the chain's last link (default: the single leaf)")
+
     bench = sub.add_parser("bench", help="run benchmark suites and print median timings")
     bench.add_argument("suites", nargs="*", help="suites to run (default: all)")
     bench.add_argument("--quick", action="store_true", help="fewer repetitions, for a smoke test")
@@ -257,6 +268,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _run_check(args)
         if args.command == "arcs":
             return _run_arcs(args)
+        if args.command == "arm":
+            from ..model.urdf import describe, read_urdf
+
+            print(describe(read_urdf(args.urdf, base_link=args.base_link, tip_link=args.tip_link)))
+            return EXIT_OK
         if args.command == "bench":
             if args.compare:
                 if args.suites != ["trajectory"]:
