@@ -41,11 +41,19 @@ def urdf_text(robot: str, joints: list[dict], collision: dict | None = None) -> 
     for link in links:
         body = ""
         if collision and link in collision:
-            r, length = collision[link]
-            body = (
-                f'<collision><geometry><cylinder radius="{r}" length="{length}"/></geometry>'
-                "</collision>"
-            )
+            # (radius, length[, xyz, rpy]) of a collision cylinder, or the string "mesh".
+            spec = collision[link]
+            if spec == "mesh":
+                geometry = '<mesh filename="package://arm/link.stl"/>'
+                origin = ""
+            else:
+                r, length, *place = spec
+                xyz, rpy = place if place else ((0, 0, 0), (0, 0, 0))
+                geometry = f'<cylinder radius="{r}" length="{length}"/>'
+                origin = (
+                    f'<origin xyz="{" ".join(map(str, xyz))}" rpy="{" ".join(map(str, rpy))}"/>'
+                )
+            body = f"<collision>{origin}<geometry>{geometry}</geometry></collision>"
         out.append(f'  <link name="{link}">{body}</link>')
     for j in joints:
         xyz = " ".join(repr(float(v)) for v in j["xyz"])
@@ -105,7 +113,9 @@ def iiwa14_ros() -> str:
     return urdf_text("iiwa14", joints)
 
 
-def straight(robot, heights, axes, limits, speeds, lateral=None, tip=0.0, base=None) -> str:
+def straight(
+    robot, heights, axes, limits, speeds, lateral=None, tip=0.0, base=None, collision=None
+) -> str:
     """An arm whose link frames stay parallel to the base: joint i at height heights[i] above
     the base (m) plus lateral[i] (3,), turning about axes[i]; a fixed tip link ``tip`` above
     joint 7's height. ``base`` (xyz, rpy) puts a fixed mount between 'world' and link 0."""
@@ -123,7 +133,7 @@ def straight(robot, heights, axes, limits, speeds, lateral=None, tip=0.0, base=N
         position = target
     top = np.array([0.0, 0.0, heights[6] + tip])
     joints.append(joint("joint_flange", "link_7", "flange", top - position, kind="fixed"))
-    return urdf_text(robot, joints)
+    return urdf_text(robot, joints, collision)
 
 
 def iiwa7_offset_wrist() -> str:
@@ -136,13 +146,14 @@ def iiwa7_offset_wrist() -> str:
     return straight("iiwa7_offset", heights, axes, IIWA_LIMITS, IIWA7_SPEEDS, lateral, 0.066)
 
 
-def sia10f_like() -> str:
-    """A Yaskawa SIA10F-like chain: axes z, y, z, −y, −z, −y, −z, lengths 0.36 m."""
+def sia10f_like(collision: dict | None = None) -> str:
+    """A Yaskawa SIA10F-like chain: axes z, y, z, −y, −z, −y, −z, lengths 0.36 m; optional
+    collision cylinders per link (see :func:`urdf_text`)."""
     heights = (0.2, 0.36, 0.5, 0.72, 0.9, 1.08, 1.12)
     axes = [(0, 0, 1), (0, 1, 0), (0, 0, 1), (0, -1, 0), (0, 0, -1), (0, -1, 0), (0, 0, -1)]
     limits = np.radians([180, 110, 170, 130, 180, 110, 180])
     speeds = np.radians([130, 130, 170, 130, 200, 200, 400])
-    return straight("sia10f_like", heights, axes, limits, speeds, tip=0.115)
+    return straight("sia10f_like", heights, axes, limits, speeds, tip=0.115, collision=collision)
 
 
 OFFSETS = np.array([0.3, 0.4, -0.7, 1.1, 0.5, -0.9, 0.6])

@@ -40,6 +40,7 @@ class SRSMapping:
         tool: (4, 4) transform from the model's flange to the tip link (the caller's tool is
             not included).
         shoulder, elbow, wrist: (3,) the points S, E, W in the base_link frame, zero pose, m.
+        flange: (3,) the model's flange point W + d_wf · (joint 7's model axis), same frame.
         notes: what was chosen where the URDF leaves a choice (e.g. a d_bs fallback).
     """
 
@@ -51,6 +52,7 @@ class SRSMapping:
     shoulder: np.ndarray
     elbow: np.ndarray
     wrist: np.ndarray
+    flange: np.ndarray
     notes: tuple[str, ...]
 
 
@@ -260,7 +262,7 @@ def _map(a, S, E, W, upper, fore, tip, mount) -> SRSMapping:
     offsets = signs * theta  # θ = s (q + offset) at q = 0
     offsets = np.where(np.abs(offsets) < 1e-15, 0.0, offsets)
     lengths = (d_bs, float(np.linalg.norm(E - S)), float(np.linalg.norm(W - E)), d_wf)
-    return SRSMapping(lengths, signs, offsets, base, tool, S, E, W, tuple(notes))
+    return SRSMapping(lengths, signs, offsets, base, tool, S, E, W, flange[:3, 3], tuple(notes))
 
 
 def _meet(p1: np.ndarray, a1: np.ndarray, p2: np.ndarray, a2: np.ndarray):

@@ -19,6 +19,7 @@ from .collision import CollisionModel
 from .pose import pose_rows
 from .srs_detect import DEFAULT_TOLERANCE, SRSMapping, as_tolerance, detect_srs
 from .urdf_chain import UrdfChain, load_robot, pick_chain
+from .urdf_collision import capsule_radii
 
 CONTINUOUS_LIMIT = 4.0 * math.pi
 """Limits (±, rad) given to continuous joints: two full turns each way, wide enough that the
@@ -102,22 +103,7 @@ def read_urdf(
     speeds = _velocities(joints, velocity)
     user_tool = None if tool is None else _matrix(tool, "tool")
     full_tool = mapping.tool if user_tool is None else mapping.tool @ user_tool
-    scale = (mapping.lengths[1] + mapping.lengths[2]) / IIWA14_REACH
-    iiwa = CollisionModel.iiwa14()
-    collision = CollisionModel(
-        base=iiwa.base * scale,
-        upper_arm=iiwa.upper_arm * scale,
-        forearm=iiwa.forearm * scale,
-        hand=iiwa.hand * scale,
-    )
-    note = (
-        f"link capsules: the iiwa 14's radii scaled by {scale:.3g} to the arm's lengths "
-        f"(base {collision.base:.3g}, upper arm {collision.upper_arm:.3g}, forearm "
-        f"{collision.forearm:.3g}, hand {collision.hand:.3g} m)"
-    )
-    described = sorted(link for link in chain.links if chain.collision.get(link))
-    if described:
-        note += f"; the URDF's collision geometry (on {', '.join(described)}) is not read"
+    collision, note = _collision(chain, mapping)
     arm_name = name if name is not None else chain.robot
     if not isinstance(arm_name, str):
         raise InvalidInput(f"name: expected a string, got {arm_name!r}")
@@ -138,6 +124,40 @@ def read_urdf(
     }
     efforts = np.array([np.nan if j.effort is None else j.effort for j in joints])
     return UrdfArm(kwargs, chain, mapping, efforts, note)
+
+
+def _collision(chain: UrdfChain, mapping: SRSMapping) -> tuple[CollisionModel, str]:
+    """Capsule radii from the URDF's collision boxes, cylinders and spheres where the chain's
+    links have them, else the iiwa 14's scaled to the arm's lengths; and a note saying which."""
+    S, E, W = mapping.shoulder, mapping.elbow, mapping.wrist
+    segments = {
+        "base": (mapping.base[:3, 3], S),
+        "upper_arm": (S, E),
+        "forearm": (E, W),
+        "hand": (W, mapping.flange),
+    }
+    found, skipped = capsule_radii(chain, segments)
+    scale = (mapping.lengths[1] + mapping.lengths[2]) / IIWA14_REACH
+    iiwa = CollisionModel.iiwa14()
+    radii = {name: found.get(name, getattr(iiwa, name) * scale) for name in segments}
+    collision = CollisionModel(**radii)
+    from_urdf = [n for n in segments if n in found]
+    scaled = [n for n in segments if n not in found]
+    parts = []
+    if from_urdf:
+        parts.append(
+            "from the URDF's collision geometry: "
+            + ", ".join(f"{n} {radii[n]:.3g}" for n in from_urdf)
+        )
+    if scaled:
+        parts.append(
+            f"the iiwa 14's radii scaled by {scale:.3g} to the arm's lengths: "
+            + ", ".join(f"{n} {radii[n]:.3g}" for n in scaled)
+        )
+    note = "link capsules (m): " + "; ".join(parts)
+    if skipped:
+        note += "; scaled defaults where the URDF has " + ", ".join(skipped)
+    return collision, note
 
 
 def _velocities(joints, velocity: object) -> np.ndarray:

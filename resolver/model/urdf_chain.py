@@ -58,7 +58,11 @@ class UrdfChain:
         tip: (4, 4) pose of ``tip_link`` in the ``base_link`` frame in the zero pose.
         mount: (4, 4) pose of joint 1's parent link in the ``base_link`` frame: where the arm's
             base column starts.
-        collision: per link, the collision geometries' kinds ('cylinder', 'mesh', ...).
+        collision: per link of the chain, its collision geometries as
+            ``(kind, dimensions, pose)``: kind 'box' (size (3,)), 'cylinder' ((radius, length)),
+            'sphere' ((radius,)) or 'mesh' (()), pose (4, 4) in the base_link frame at zero.
+        stage: per link of the chain, how many of the seven joints lie between base_link and
+            it (0 for base_link, 7 for the links beyond joint 7).
     """
 
     robot: str
@@ -69,6 +73,7 @@ class UrdfChain:
     tip: np.ndarray
     mount: np.ndarray
     collision: dict
+    stage: dict
 
 
 def load_robot(source: object):
@@ -183,11 +188,15 @@ def pick_chain(robot, base_link: str | None, tip_link: str | None) -> UrdfChain:
     frame = np.eye(4)
     mount = None
     joints = []
+    poses = {base_link: np.eye(4)}
+    stage = {base_link: 0}
     for joint in path:
         if mount is None and joint.type in ACTUATED:
             mount = frame.copy()
         origin = np.eye(4) if joint.origin is None else np.asarray(joint.origin, dtype=float)
         frame = frame @ origin
+        poses[joint.child] = frame.copy()
+        stage[joint.child] = len(joints) + (joint.type in ACTUATED)
         if joint.type not in ACTUATED:
             continue
         axis = np.array([1.0, 0.0, 0.0]) if joint.axis is None else np.asarray(joint.axis, float)
@@ -196,9 +205,9 @@ def pick_chain(robot, base_link: str | None, tip_link: str | None) -> UrdfChain:
             raise InvalidInput(f"joint {joint.name!r}: axis {axis.tolist()} is not a direction")
         joints.append(_joint(joint, frame[:3, :3] @ (axis / norm), frame[:3, 3].copy()))
     collision = {
-        link.name: [_kind(c.geometry) for c in link.collisions]
+        link.name: [_geometry(c, poses[link.name]) for c in link.collisions]
         for link in robot.links
-        if link.collisions
+        if link.collisions and link.name in poses
     }
     return UrdfChain(
         robot=robot.name or "urdf",
@@ -209,6 +218,7 @@ def pick_chain(robot, base_link: str | None, tip_link: str | None) -> UrdfChain:
         tip=frame,
         mount=mount,
         collision=collision,
+        stage=stage,
     )
 
 
@@ -256,11 +266,18 @@ def _joint(joint, axis: np.ndarray, point: np.ndarray) -> UrdfJoint:
     return UrdfJoint(joint.name, joint.type, axis, point, lower, upper, velocity, effort)
 
 
-def _kind(geometry) -> str:
-    for kind in ("box", "cylinder", "sphere", "mesh"):
-        if getattr(geometry, kind, None) is not None:
-            return kind
-    return "unknown"
+def _geometry(collision, link_pose: np.ndarray) -> tuple[str, tuple, np.ndarray]:
+    """One <collision> element as (kind, dimensions, pose in the base_link frame at zero)."""
+    origin = np.eye(4) if collision.origin is None else np.asarray(collision.origin, float)
+    pose = link_pose @ origin
+    g = collision.geometry
+    if g.box is not None:
+        return "box", tuple(float(v) for v in g.box.size), pose
+    if g.cylinder is not None:
+        return "cylinder", (float(g.cylinder.radius), float(g.cylinder.length)), pose
+    if g.sphere is not None:
+        return "sphere", (float(g.sphere.radius),), pose
+    return "mesh", (), pose
 
 
 def source_label(source: object) -> str:
