@@ -288,14 +288,17 @@ class Arm:
             (4, 4) or (N, 4, 4) homogeneous transform(s) in the base frame, m.
         """
         if is_single(q):
-            values = model_values(self.geometry, joint_floats(q))
+            values = joint_floats(q)
+            if self.geometry.offsets is not None:
+                values = model_values(self.geometry, values)
             s = self.geometry.signs
             th = [s[i] * values[i] for i in range(7)]
             R, _, _, F = chain(FLOAT_OPS, self.geometry.lengths, th)
             rows = [R[0], R[1], R[2], F[0], R[3], R[4], R[5], F[1], R[6], R[7], R[8], F[2]]
             if self.geometry.tool_rows is not None:
                 rows = compose_rows(rows, self.geometry.tool_rows)
-            rows = rows_to_user(self.geometry, rows)
+            if self.geometry.base_rows is not None:
+                rows = rows_to_user(self.geometry, rows)
             rows.extend((0.0, 0.0, 0.0, 1.0))
             return np.array(rows).reshape(4, 4)
         Q = model_array(self.geometry, joint_array(q))

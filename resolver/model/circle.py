@@ -72,7 +72,9 @@ class Circle:
 def flange_rows(arm: ArmModel, T: object, field: str = "T") -> list[float]:
     """Validate a TCP pose (user's base frame) and return the flange pose's top rows as 12
     floats, in the model frame: ``base⁻¹ · T · tool⁻¹``."""
-    rows = rows_to_model(arm.geometry, pose_rows(T, field))
+    rows = pose_rows(T, field)
+    if arm.geometry.base_inv_rows is not None:  # inline test: this is the single-IK hot path
+        rows = rows_to_model(arm.geometry, rows)
     if arm.geometry.tool_inv_rows is not None:
         rows = compose_rows(rows, arm.geometry.tool_inv_rows)
     return rows

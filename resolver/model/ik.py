@@ -163,7 +163,10 @@ def ik(
         hint1,
         hint5,
     )
-    return np.array(user_values(arm.geometry, to_joint_values(arm.geometry.signs, th)))
+    q = to_joint_values(arm.geometry.signs, th)
+    if arm.geometry.offsets is not None:  # inline test: this is the single-IK hot path
+        q = user_values(arm.geometry, q)
+    return np.array(q)
 
 
 def _custom_basis(arm: ArmModel, n, e1: object):
@@ -211,6 +214,8 @@ def ik_all(arm: ArmModel, T: object, alpha: float) -> np.ndarray:
                 out.append(
                     (q1s[sh], q2s[sh], q3s[sh ^ el], q4s[el], q5s[el ^ wr], q6s[wr], q7s[wr])
                 )
+    if arm.geometry.offsets is None:
+        return np.array(out)
     return user_array(arm.geometry, np.array(out))
 
 
