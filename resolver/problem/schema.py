@@ -67,9 +67,6 @@ class ArmSpec(Spec):
     """
 
     preset: Literal["iiwa14", "iiwa7"] | None = None
-    urdf: Text | None = None
-    base_link: Text | None = None
-    tip_link: Text | None = None
     name: Text | None = None
     d_bs: Positive | None = None
     d_se: Positive | None = None
@@ -82,6 +79,9 @@ class ArmSpec(Spec):
     acceleration_deg_s2: JointRates | None = None
     tool: PoseSpec | None = None
     collision: CollisionSpec | None = None
+    urdf: Text | None = None
+    base_link: Text | None = None
+    tip_link: Text | None = None
     _limits: dict[str, np.ndarray | None] = PrivateAttr()
 
     @model_validator(mode="after")
