@@ -12,6 +12,7 @@ import io
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from xml.etree import ElementTree
 
 import numpy as np
 
@@ -93,8 +94,18 @@ def load_robot(source: object):
             f"source: {where} is a xacro file; xacro is not supported: expand it first "
             "(xacro robot.urdf.xacro > robot.urdf) and pass the URDF"
         )
-    if "<robot" not in text:
-        raise InvalidInput(f"source: {where} is not a URDF: expected a <robot> element")
+    try:
+        # Well-formedness first: yourdfpy would log the parser's error and retry in recovery
+        # mode, which can hide where the file is broken.
+        root = ElementTree.fromstring(text)
+    except ElementTree.ParseError as exc:
+        raise InvalidInput(f"source: {where} is not well-formed XML: {exc}") from None
+    if root.tag != "robot":
+        raise InvalidInput(
+            f"source: {where} is not a URDF: expected a <robot> root element, got <{root.tag}>"
+        )
+    if root.find("link") is None:
+        raise InvalidInput(f"source: {where} defines no <link>")
     try:
         urdf = yourdfpy.URDF.load(
             io.BytesIO(text.encode("utf-8")),

@@ -220,6 +220,17 @@ def test_bad_sources_say_what_is_wrong(tmp_path):
         rs.Arm.from_urdf('<robot name="r" xmlns:xacro="http://www.ros.org/wiki/xacro"></robot>')
     with pytest.raises(rs.InvalidInput, match="source"):
         rs.Arm.from_urdf(42)
+    with pytest.raises(rs.InvalidInput, match=r"not well-formed XML: .*line 1"):
+        rs.Arm.from_urdf('<robot name="x"><link name="a"/><joint name="j" type="revolute">')
+    with pytest.raises(rs.InvalidInput, match="defines no <link>"):
+        rs.Arm.from_urdf('<robot name="x"></robot>')
+    with pytest.raises(rs.InvalidInput, match="link 'b' is not defined"):
+        rs.Arm.from_urdf(
+            '<robot name="x"><link name="a"/><joint name="j" type="fixed"><parent link="a"/>'
+            '<child link="b"/></joint></robot>'
+        )
+    with pytest.raises(rs.InvalidInput, match="needs <limit lower"):
+        rs.Arm.from_urdf(uh.iiwa14_ros().replace("<limit lower", "<limitx lower", 1))
 
 
 def test_missing_velocity_names_the_joint_unless_given():
