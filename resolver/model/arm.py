@@ -258,6 +258,31 @@ class Arm:
         )
         return cls(**found.arm_kwargs)
 
+    def unmounted(self) -> Arm:
+        """The same arm seen from its model frame: no base transform, no joint offsets.
+
+        Its poses are ``base⁻¹ · T`` of this arm's (``self.base``), its joint values
+        ``q + self.offsets`` and its limits moved likewise; α is the same (its reference is
+        this arm's turned into the model frame). Routines that refuse an arm with a base or
+        offsets (resolve, Tracker) take this one; subtract ``self.offsets`` from the joint
+        values they return.
+        """
+        return Arm(
+            d_bs=self.d_bs,
+            d_se=self.d_se,
+            d_ew=self.d_ew,
+            d_wf=self.d_wf,
+            signs=self.signs,
+            lower=self.lower + self.offsets,
+            upper=self.upper + self.offsets,
+            velocity=self.velocity,
+            acceleration=self.acceleration,
+            tool=self.tool,
+            reference=np.array(self.geometry.reference),
+            name=self.name,
+            collision=self.collision,
+        )
+
     # ------------------------------------------------------------------ geometry
 
     @property

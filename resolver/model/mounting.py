@@ -142,7 +142,7 @@ def require_plain(arm: object, what: str) -> None:
     raise InvalidInput(
         f"arm {getattr(arm, 'name', '?')!r}: {what} does not support {' and '.join(parts)} yet; "
         "the arm's own queries (fk, ik, ik_all, ik_batch, arm_angle, circle, feasible_arcs, "
-        "joint_functions, collision_capsules) and the Scene's do. To resolve a path, use the "
-        "same arm without them (Arm(..., base=None, offsets=None)): poses as base⁻¹·T, joint "
-        "values and limits plus the offsets"
+        "joint_functions, collision_capsules) and the Scene's do. To resolve a path, use "
+        "arm.unmounted() with poses arm.base⁻¹·T (and obstacles likewise), then subtract "
+        "arm.offsets from the joint values"
     )

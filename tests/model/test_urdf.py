@@ -289,3 +289,23 @@ def test_tracker_refuses_an_arm_it_cannot_map_yet():
     _, arm, _ = _case("offset_rotated")
     with pytest.raises(rs.InvalidInput, match="Tracker does not support a base transform"):
         rs.Tracker(arm, q_start=np.zeros(7))
+
+
+def test_unmounted_twin_resolves_a_path_that_maps_back_through_the_urdf_fk():
+    _, arm, fk = _case("offset_rotated")
+    twin = arm.unmounted()
+    assert twin.geometry.base_rows is None and twin.geometry.offsets is None
+    # Model values q + offsets away from the shoulder and wrist singularities (q2, q6 ≠ 0).
+    q0 = np.array([0.3, 0.3, 0.9, 0.6, -0.6, 1.6, 0.2])
+    q1 = np.array([0.5, 0.5, 0.7, 0.8, -0.4, 1.5, 0.5])
+    times = np.linspace(0.0, 3.0, 61)
+    s = (1 - np.cos(np.pi * times / 3.0)) / 2  # eased from q0's pose to q1's position
+    start, goal = fk(q0), fk(q1)
+    poses = np.repeat(start[None], times.size, axis=0)
+    poses[:, :3, 3] = start[:3, 3] + s[:, None] * (goal[:3, 3] - start[:3, 3])
+    res = rs.resolve(twin, np.linalg.inv(arm.base) @ poses, times, q_start=q0 + arm.offsets)
+    assert res.ok, res.report
+    q = res.q - arm.offsets
+    assert max(float(np.abs(fk(x) - P).max()) for x, P in zip(q, poses, strict=True)) <= 1e-9
+    assert (q >= arm.lower - 1e-12).all() and (q <= arm.upper + 1e-12).all()
+    assert np.allclose(arm.arm_angle(q), twin.arm_angle(res.q), atol=1e-9)
