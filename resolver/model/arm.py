@@ -239,7 +239,8 @@ class Arm:
         single leaf reached through exactly seven revolute joints); the SRS structure is
         decided from the joint axes in the zero pose. Poses are in ``base_link``'s frame, the
         TCP is ``tip_link`` times ``tool``, joint values and limits are the URDF's. Link
-        capsules are the iiwa 14's scaled to the lengths. See
+        capsules come from the chain links' collision boxes, cylinders and spheres, else are
+        the iiwa 14's scaled to the lengths. See
         :func:`resolver.model.urdf.read_urdf` for the arguments, and
         :func:`resolver.model.urdf.describe` for a report of what was found.
 
