@@ -17,6 +17,7 @@ from .arm import Arm
 from .config import Config
 from .errors import Infeasible, InvalidInput, ResolverError, Unreachable
 from .pose import pose_from_quaternion
+from .tools.service.limits import add_arguments as add_serve_arguments
 
 ARMS = {"iiwa14": Arm.iiwa14, "iiwa7": Arm.iiwa7}
 EXIT_OK, EXIT_INFEASIBLE, EXIT_BAD_INPUT = 0, 1, 2
@@ -83,6 +84,14 @@ def _build_parser() -> argparse.ArgumentParser:
     arcs = sub.add_parser("arcs", help="the feasible α at one waypoint, with their causes")
     arcs.add_argument("problem", help="the problem file")
     arcs.add_argument("--waypoint", type=int, default=0, help="waypoint index (default 0)")
+
+    serve = sub.add_parser(
+        "serve",
+        help="run the HTTP service (FastAPI on uvicorn; needs the 'service' extra)",
+        description="Serve /v1/health, arms, ik, arcs, resolve and jobs on HTTP, with "
+        "the OpenAPI schema at /openapi.json. Binds to loopback unless --host says otherwise.",
+    )
+    add_serve_arguments(serve)
 
     bench = sub.add_parser("bench", help="run benchmark suites and print median timings")
     bench.add_argument("suites", nargs="*", help="suites to run (default: all)")
@@ -257,6 +266,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _run_check(args)
         if args.command == "arcs":
             return _run_arcs(args)
+        if args.command == "serve":
+            from .tools.service.app import run as run_serve
+
+            return run_serve(args)
         if args.command == "bench":
             if args.compare:
                 if args.suites != ["trajectory"]:
