@@ -267,7 +267,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "arcs":
             return _run_arcs(args)
         if args.command == "serve":
-            from .tools.service.app import run as run_serve
+            try:
+                from .tools.service.app import run as run_serve
+            except ImportError as exc:
+                raise InvalidInput(
+                    f"serve: needs the 'service' extra (pip install 'resolver[service]'): {exc}"
+                ) from None
 
             return run_serve(args)
         if args.command == "bench":
