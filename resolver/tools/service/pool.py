@@ -124,19 +124,28 @@ class _Worker:
         self.process.start()
         child.close()
         self.inbox: asyncio.Queue = asyncio.Queue()
+        # A blocking reader thread, not loop.add_reader: uvloop makes a watched descriptor
+        # non-blocking, and a pipe message read half-way would then fail.
         loop = asyncio.get_running_loop()
-        loop.add_reader(self.conn.fileno(), self._readable)
+        self._reader = threading.Thread(
+            target=self._read, args=(loop,), daemon=True, name="resolver-worker-reader"
+        )
+        self._reader.start()
 
-    def _readable(self) -> None:
-        try:
-            self.inbox.put_nowait(self.conn.recv())
-        except (EOFError, OSError):
-            asyncio.get_running_loop().remove_reader(self.conn.fileno())
-            self.inbox.put_nowait(("dead",))
+    def _read(self, loop: asyncio.AbstractEventLoop) -> None:
+        while True:
+            try:
+                message = self.conn.recv()
+            except (EOFError, OSError, ValueError):
+                message = ("dead",)
+            try:
+                loop.call_soon_threadsafe(self.inbox.put_nowait, message)
+            except RuntimeError:  # the loop is closed: the server is stopping
+                return
+            if message == ("dead",):
+                return
 
     def kill(self) -> None:
-        with contextlib.suppress(ValueError, OSError):
-            asyncio.get_running_loop().remove_reader(self.conn.fileno())
         self.process.kill()
         self.process.join(5)
         self.conn.close()
