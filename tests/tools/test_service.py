@@ -291,8 +291,9 @@ def test_a_job_runs_to_the_in_process_result(client):
 
 
 def test_unknown_jobs_routes_and_methods_have_the_error_shape(client):
-    assert_error(client.get("/v1/jobs/nope"), 404, "not_found")
-    assert_error(client.delete("/v1/jobs/nope"), 404, "not_found")
+    assert_error(client.get("/v1/jobs/" + "0" * 32), 404, "not_found")
+    assert_error(client.delete("/v1/jobs/" + "0" * 32), 404, "not_found")
+    assert paths(client.get("/v1/jobs/nope")) == ["path.job_id"]
     assert_error(client.get("/v1/nothing"), 404, "not_found")
     assert_error(client.put("/v1/ik", json={}), 405, "method_not_allowed")
 
@@ -347,7 +348,7 @@ def test_a_full_job_queue_gives_503_with_retry_after(tight):
 def test_the_token_is_required_everywhere_but_health(tight):
     bare = {"Authorization": ""}
     assert tight.get("/v1/health", headers=bare).status_code == 200
-    for method, path in [("GET", "/v1/arms"), ("POST", "/v1/ik"), ("GET", "/v1/jobs/x")]:
+    for method, path in [("GET", "/v1/arms"), ("POST", "/v1/ik"), ("GET", "/v1/jobs/" + "0" * 32)]:
         r = tight.request(method, path, headers=bare)
         assert_error(r, 401, "unauthorized")
         assert r.headers["WWW-Authenticate"] == "Bearer"

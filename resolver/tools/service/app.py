@@ -17,9 +17,9 @@ import asyncio
 import hmac
 import sys
 from contextlib import asynccontextmanager
-from typing import Any
+from typing import Annotated, Any
 
-from fastapi import FastAPI, Request
+from fastapi import FastAPI, Path, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import Response
 from pydantic.json_schema import models_json_schema
@@ -45,6 +45,7 @@ from .models import (
 )
 from .pool import Cancelled, QueueFull, TimeLimit, WorkerFailed, WorkerPool
 
+JobId = Annotated[str, Path(pattern="^[0-9a-f]{32}$", description="a job id: 32 hex digits")]
 RETRY_AFTER = 1
 """s a client is told to wait after a 503 (queue full)."""
 
@@ -207,7 +208,7 @@ def _errors(*codes: int) -> dict[int | str, dict[str, Any]]:
         404: "no such job",
         409: "the job has finished",
         413: "body too large",
-        422: "invalid body: every field at fault with its path",
+        422: "invalid body or job id: every field at fault with its path",
         503: "queue full (see Retry-After)",
         504: "past the time limit",
     }
@@ -364,9 +365,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return _json({"id": job, "state": "queued", "url": url}, 202, {"Location": url})
 
     @app.get(
-        "/v1/jobs/{job_id}", response_model=JobBody, responses=_errors(401, 404), tags=["jobs"]
+        "/v1/jobs/{job_id}", response_model=JobBody, responses=_errors(401, 404, 422), tags=["jobs"]
     )
-    async def job(job_id: str) -> Response:
+    async def job(job_id: JobId) -> Response:
         """A job's state, progress and, when done, its resolution."""
         row = service.store.get(job_id)
         if row is None:
@@ -374,9 +375,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return _json(service.job_body(row))
 
     @app.delete(
-        "/v1/jobs/{job_id}", response_model=JobBody, responses=_errors(401, 404, 409), tags=["jobs"]
+        "/v1/jobs/{job_id}",
+        response_model=JobBody,
+        responses=_errors(401, 404, 409, 422),
+        tags=["jobs"],
     )
-    async def cancel(job_id: str) -> Response:
+    async def cancel(job_id: JobId) -> Response:
         """Cancel a queued or running job (a running one's worker is replaced)."""
         row = service.store.get(job_id)
         if row is None:

@@ -1,0 +1,89 @@
+"""Property-based fuzzing of the whole API from its own OpenAPI schema (schemathesis): valid and
+invalid bodies, parameters and methods against a live `resolver serve`; no response may be a
+5xx other than the documented 503 and 504, and every response must match the schema."""
+
+from __future__ import annotations
+
+import collections
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from service_helpers import Server
+
+schemathesis = pytest.importorskip("schemathesis")
+pytest.importorskip("uvicorn")
+from schemathesis.checks import (  # noqa: E402
+    content_type_conformance,
+    not_a_server_error,
+    response_schema_conformance,
+    status_code_conformance,
+)
+
+EXAMPLES = 30
+"""Examples per operation; the seed is fixed (derandomize), so runs are repeatable."""
+
+
+@pytest.fixture(scope="module")
+def api_schema(tmp_path_factory):
+    # Small limits keep generated problems quick to solve; the limits themselves are fuzzed.
+    args = ["--workers", "2", "--max-waypoints", "60", "--max-obstacles", "4"]
+    args += ["--max-triangles", "40", "--time-limit", "5", "--max-body-mb", "1"]
+    with Server(tmp_path_factory.mktemp("fuzz"), *args) as server:
+        yield schemathesis.openapi.from_url(server.url + "/openapi.json")
+
+
+OPERATIONS = [
+    "GET /v1/health",
+    "GET /v1/arms",
+    "POST /v1/ik",
+    "POST /v1/arcs",
+    "POST /v1/resolve",
+    "POST /v1/jobs",
+    "GET /v1/jobs/{job_id}",
+    "DELETE /v1/jobs/{job_id}",
+]
+
+
+def test_the_schema_lists_exactly_these_operations(api_schema):
+    labels = {op.ok().label for op in api_schema.get_all_operations()}
+    assert labels == set(OPERATIONS)
+
+
+# schemathesis' own pytest plugin (from_fixture) does not run under this pytest, so each
+# operation's strategies are driven by hypothesis directly.
+# Operations without parameters or body have no invalid requests to generate.
+CASES = [
+    (label, mode)
+    for label in OPERATIONS
+    for mode in schemathesis.GenerationMode
+    if label.startswith(("POST", "DELETE")) or "{" in label or mode.value == "positive"
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("label", "mode"), CASES, ids=[f"{lb}-{m.value}" for lb, m in CASES])
+def test_no_server_errors_and_responses_match_the_schema(api_schema, label, mode):
+    operation = api_schema.find_operation_by_label(label)
+    seen: list[int] = []
+
+    @given(case=operation.as_strategy(generation_mode=mode))
+    @settings(
+        max_examples=EXAMPLES,
+        deadline=None,
+        derandomize=True,
+        database=None,
+        suppress_health_check=list(HealthCheck),
+    )
+    def check(case) -> None:
+        response = case.call(timeout=60)
+        seen.append(response.status_code)
+        # 503 (queue full) and 504 (time limit) are documented answers, not failures.
+        checks = [content_type_conformance, response_schema_conformance, status_code_conformance]
+        if response.status_code not in (503, 504):
+            checks.append(not_a_server_error)
+        case.validate_response(response, checks=checks)
+        assert response.status_code < 500 or response.status_code in (503, 504)
+
+    check()
+    assert seen  # the strategy produced requests
+    print(label, mode.value, dict(collections.Counter(seen)))
