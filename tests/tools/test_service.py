@@ -40,8 +40,8 @@ def client(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def tight(tmp_path_factory):
-    """One worker, a 0.3 s time limit, a queue of 1 and a token."""
-    limits = Limits(time_limit=0.3, queue_size=1)
+    """One worker, a 0.3 s time limit, queues of 1 and a token."""
+    limits = Limits(time_limit=0.3, queue_size=1, job_queue=1)
     settings = Settings(
         workers=1, data=tmp_path_factory.mktemp("tight"), token=TOKEN, limits=limits
     )

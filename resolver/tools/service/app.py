@@ -28,6 +28,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 import resolver as rs
 
 from . import work
+from .fastpath import FastPath
 from .jobs import FINAL, JobRunner, JobStore
 from .limits import Settings, settings_from_args
 from .models import (
@@ -175,6 +176,19 @@ class _Service:
                 raise ApiError(422, "invalid_input", _fields([("(body)", str(exc))])) from None
             raise ApiError(500, "internal", str(exc)) from None
 
+    def health(self) -> dict[str, Any]:
+        runner = self.runner
+        return {
+            "status": "ok",
+            "version": rs.__version__,
+            "workers": self.pool.workers,
+            "workers_busy": self.pool.busy,
+            "workers_free": self.pool.free,
+            "requests_queued": self.pool.requests_queued,
+            "jobs_queued": runner.queued if runner else 0,
+            "jobs_running": runner.running if runner else 0,
+        }
+
     def job_body(self, row: dict[str, Any]) -> bytes:
         progress = None
         if row["state"] == "running" and self.runner is not None:
@@ -195,6 +209,10 @@ class _Service:
         # The stored result is already JSON: splice it in rather than parse and re-encode it.
         result = bytes(row["result"]) if row["result"] is not None else b"null"
         return work.dumps(head)[:-1] + b',"result":' + result + b"}"
+
+
+def _ik(body: bytes) -> bytes:
+    return work.ik(work.parse_json(body))
 
 
 def _body_doc(model: str) -> dict[str, Any]:
@@ -241,7 +259,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         redoc_url=None,
     )
     app.state.service = service
-    if service.settings.token:
+    # Answered by the fast path; the routes below document them (and serve them without it).
+    fast = {
+        ("GET", "/v1/health"): lambda body: work.dumps(service.health()),
+        ("POST", "/v1/ik"): _ik,
+    }
+    app.add_middleware(FastPath, routes=fast, max_body=service.limits.max_body)
+    if service.settings.token:  # added last, so it runs first
         app.add_middleware(_Auth, token=service.settings.token)
 
     @app.exception_handler(ApiError)
@@ -269,19 +293,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @app.get("/v1/health", response_model=Health, tags=["service"])
     async def health() -> Response:
         """Status, version, workers busy and free, requests and jobs waiting (no token)."""
-        runner = service.runner
-        return _json(
-            {
-                "status": "ok",
-                "version": rs.__version__,
-                "workers": service.pool.workers,
-                "workers_busy": service.pool.busy,
-                "workers_free": service.pool.free,
-                "requests_queued": service.pool.requests_queued,
-                "jobs_queued": runner.queued if runner else 0,
-                "jobs_running": runner.running if runner else 0,
-            }
-        )
+        return _json(service.health())
 
     @app.get("/v1/arms", response_model=Arms, responses=_errors(401), tags=["arms"])
     async def arms() -> Response:
@@ -309,8 +321,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def ik(request: Request) -> Response:
         """The IK solutions of a TCP pose at redundancy angle α: all 8, or one configuration's.
         An unreachable pose is an answer with ``reachable`` false."""
-        data = work.parse_json(await service.body(request))
-        return _json(work.ik(data))
+        return _json(_ik(await service.body(request)))
 
     @app.post(
         "/v1/arcs",
@@ -352,7 +363,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         """Accept a problem document as a durable job (stored before the answer); 202 with its
         id. Poll ``GET /v1/jobs/{id}``."""
         runner = service.runner
-        if runner.queued >= service.limits.queue_size:
+        if runner.queued >= service.limits.job_queue:
             raise ApiError(
                 503, "busy", f"{runner.queued} jobs are queued", {"Retry-After": str(RETRY_AFTER)}
             )

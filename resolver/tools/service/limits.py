@@ -44,7 +44,8 @@ class Limits:
         max_triangles: faces of all meshes of a scene together.
         time_limit: s one synchronous request may take in a worker (504 above it).
         job_time_limit: s one job may take in a worker (it fails with ``timeout`` above it).
-        queue_size: requests waiting for a worker, and jobs waiting, before 503.
+        queue_size: synchronous requests waiting for a worker before 503.
+        job_queue: jobs waiting before 503 (they wait on disk, so there can be many).
     """
 
     max_body: int = 32 * 2**20
@@ -54,6 +55,7 @@ class Limits:
     time_limit: float = 60.0
     job_time_limit: float = 3600.0
     queue_size: int = 64
+    job_queue: int = 10_000
 
 
 @dataclass(frozen=True)
@@ -98,7 +100,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--time-limit", type=float, default=d.time_limit, help="s per synchronous request"
     )
     parser.add_argument("--job-time-limit", type=float, default=d.job_time_limit, help="s per job")
-    parser.add_argument("--queue-size", type=int, default=d.queue_size)
+    parser.add_argument(
+        "--queue-size", type=int, default=d.queue_size, help="requests waiting before 503"
+    )
+    parser.add_argument(
+        "--job-queue", type=int, default=d.job_queue, help="jobs waiting before 503"
+    )
 
 
 def settings_from_args(args: argparse.Namespace) -> Settings:
@@ -122,6 +129,7 @@ def settings_from_args(args: argparse.Namespace) -> Settings:
         "time-limit": args.time_limit,
         "job-time-limit": args.job_time_limit,
         "queue-size": args.queue_size,
+        "job-queue": args.job_queue,
     }
     if args.workers is not None:
         checks["workers"] = args.workers
@@ -142,6 +150,7 @@ def settings_from_args(args: argparse.Namespace) -> Settings:
             time_limit=args.time_limit,
             job_time_limit=args.job_time_limit,
             queue_size=args.queue_size,
+            job_queue=args.job_queue,
         ),
     )
 

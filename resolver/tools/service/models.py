@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, Strict
 
 from resolver.problem import (
     ArmSpec,
@@ -56,12 +56,15 @@ class IKRequest(Spec):
         alpha: the redundancy angle α, rad.
         config: one configuration (an index 0..7 or ``{shoulder, elbow, wrist}`` signs); left
             out, all 8 are returned in index order.
+        fk_error: also measure each solution's FK closure error (costs about as much as the
+            IK itself, so it is off by default).
     """
 
     arm: ArmSpec = Field(default_factory=_default_arm)
     pose: PoseSpec
     alpha: Number
     config: Annotated[Any, BeforeValidator(_config)] | None = None
+    fk_error: Annotated[bool, Strict()] = False
 
 
 class ArcsRequest(Spec):
@@ -154,7 +157,8 @@ class ConfigBody(_Out):
 
 class IKSolution(_Out):
     """One configuration's solution: ``q`` in rad (null entries when it does not exist),
-    whether it is inside the joint limits, and its FK closure error (m and rotation)."""
+    whether it is inside the joint limits, and, when asked for, its FK closure error (largest
+    entry of fk(q) − T: m and rotation)."""
 
     config: ConfigBody
     q: list[float | None]

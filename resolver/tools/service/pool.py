@@ -26,6 +26,8 @@ PRIORITY_REQUEST, PRIORITY_JOB = 0, 1
 PROGRESS_EVERY = 0.1
 """s between two progress messages of a worker (stage changes are always sent)."""
 START_TIMEOUT = 120.0
+WORKER_NICENESS = 10
+"""Added to the workers' nice value: the server's own process is served first."""
 """s a new worker may take to import the package and say it is ready."""
 
 
@@ -75,6 +77,9 @@ class _Progress:
 
 def _worker_main(conn: Connection, parent: int) -> None:
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+    with contextlib.suppress(AttributeError, OSError):  # not on Windows
+        # Solves yield the CPU to the server's event loop, which keeps answering.
+        os.nice(WORKER_NICENESS)
     import resolver as rs
 
     from .work import run_in_worker, warm_up

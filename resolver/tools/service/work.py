@@ -31,7 +31,7 @@ Progress = Callable[[str, int, int], None]
 _NOWHERE = Path("/nonexistent/resolver-service")
 """The base directory given to :func:`resolver.parse_problem`: no request may read a file."""
 
-_ARMS: dict[bytes, tuple[ArmSpec, rs.Arm]] = {}
+_ARMS: dict[bytes, rs.Arm] = {}
 _ARM_CACHE_SIZE = 64
 
 
@@ -60,38 +60,67 @@ def validate(model: type[M], data: Any) -> M:
         raise rs.ProblemError(_validation_errors(exc)) from None
 
 
-def _with_cached_arm(data: Any) -> tuple[Any, rs.Arm | None, bytes | None]:
-    """``data`` with its ``arm`` replaced by the cached validated spec, and the cached arm.
-
-    Validating an arm section builds a preset (about 0.5 ms, longer than the IK itself), so
-    arms are cached by their raw JSON; pydantic takes an already validated spec as it is.
-    """
-    if not isinstance(data, dict):
-        return data, None, None
+def _arm(data: dict) -> rs.Arm:
+    """The arm of a request's ``arm`` section (default ``{preset: iiwa14}``), cached by its
+    raw JSON: validating an arm section builds a preset (about 0.5 ms, longer than the IK)."""
+    raw = data.get("arm", {"preset": "iiwa14"})
     try:
-        # An explicit null is an error and must not share the key of a missing arm.
-        key = orjson.dumps(data["arm"], option=orjson.OPT_SORT_KEYS) if "arm" in data else b""
+        key = orjson.dumps(raw, option=orjson.OPT_SORT_KEYS)
     except TypeError:
-        return data, None, None
-    hit = _ARMS.get(key)
-    if hit is None:
-        return data, None, key
-    spec, arm = hit
-    return {**data, "arm": spec}, arm, key
-
-
-def _arm_of(req: IKRequest | ArcsRequest, arm: rs.Arm | None, key: bytes | None) -> rs.Arm:
+        key = None
+    arm = _ARMS.get(key) if key is not None else None
     if arm is not None:
         return arm
     try:
-        arm = req.arm.build()
+        spec = ArmSpec.model_validate(raw)
+    except ValidationError as exc:
+        raise rs.ProblemError([(_under("arm", p), m) for p, m in _validation_errors(exc)]) from None
+    try:
+        arm = spec.build()
     except rs.InvalidInput as exc:
         raise rs.ProblemError([("arm", str(exc))]) from None
     if key is not None:
         if len(_ARMS) >= _ARM_CACHE_SIZE:
             _ARMS.pop(next(iter(_ARMS)))
-        _ARMS[key] = (req.arm, arm)
+        _ARMS[key] = arm
     return arm
+
+
+def _under(prefix: str, path: str) -> str:
+    if path == "(top level)":
+        return prefix
+    return f"{prefix}{path}" if path.startswith("[") else f"{prefix}.{path}"
+
+
+def _request(model: type[M], data: Any) -> tuple[M, rs.Arm]:
+    """``data`` validated as ``model`` (its ``arm`` left raw) and its arm; the errors of both
+    together."""
+    errors: list[tuple[str, str]] = []
+    req = arm = None
+    try:
+        req = validate(model, data)
+    except rs.ProblemError as exc:
+        errors += exc.errors
+    if isinstance(data, dict):
+        try:
+            arm = _arm(data)
+        except rs.ProblemError as exc:
+            errors += exc.errors
+    if errors:
+        raise rs.ProblemError(errors)
+    return req, arm
+
+
+class _IKFields(IKRequest):
+    """:class:`IKRequest` with its ``arm`` left raw: :func:`_arm` validates it, cached."""
+
+    arm: Any = None
+
+
+class _ArcsFields(ArcsRequest):
+    """:class:`ArcsRequest` with its ``arm`` left raw."""
+
+    arm: Any = None
 
 
 def _config(cfg: rs.Config) -> dict[str, int]:
@@ -164,9 +193,7 @@ def solve(data: Any, limits: Limits, progress: Progress | None = None) -> bytes:
 
 def ik(data: Any) -> bytes:
     """``POST /v1/ik``: every (or one) configuration's IK solution at the pose and α."""
-    data, arm, key = _with_cached_arm(data)
-    req = validate(IKRequest, data)
-    arm = _arm_of(req, arm, key)
+    req, arm = _request(_IKFields, data)
     T = req.pose.matrix4
     configs = rs.Config.all() if req.config is None else (req.config,)
     body: dict[str, Any] = {"arm": arm.name, "alpha": req.alpha, "reachable": True, "reason": ""}
@@ -178,15 +205,16 @@ def ik(data: Any) -> bytes:
     rows = [cfg.index for cfg in configs]
     Q = Q[rows]
     finite = np.isfinite(Q).all(axis=1)
-    # The closure error is measured by FK, independently of the IK that produced q.
-    errors = np.abs(arm.fk(np.where(finite[:, None], Q, 0.0)) - T).max(axis=(1, 2))
+    errors = np.full(len(Q), np.nan)
+    if req.fk_error:  # measured by FK, independently of the IK that produced q
+        errors = np.abs(arm.fk(np.where(finite[:, None], Q, 0.0)) - T).max(axis=(1, 2))
     inside = arm.within_limits(Q)
     body["solutions"] = [
         {
             "config": _config(cfg),
             "q": Q[k],
             "within_limits": bool(finite[k] and inside[k]),
-            "fk_error": float(errors[k]) if finite[k] else None,
+            "fk_error": float(errors[k]) if finite[k] and req.fk_error else None,
         }
         for k, cfg in enumerate(configs)
     ]
@@ -206,9 +234,7 @@ def arcs(data: Any, limits: Limits) -> bytes:
         errors += scene_over_limits(data.get("scene"), limits, "scene")
     if errors:
         raise rs.ProblemError(errors)
-    data, arm, key = _with_cached_arm(data)
-    req = validate(ArcsRequest, data)
-    arm = _arm_of(req, arm, key)
+    req, arm = _request(_ArcsFields, data)
     T = req.pose.matrix4
     scene = None
     if req.scene:
