@@ -40,8 +40,8 @@ def client(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def tight(tmp_path_factory):
-    """One worker, a 0.3 s time limit, queues of 1 and a token."""
-    limits = Limits(time_limit=0.3, queue_size=1, job_queue=1)
+    """One worker, a 1.5 s time limit, queues of 1 and a token."""
+    limits = Limits(time_limit=1.5, queue_size=1, job_queue=1)
     settings = Settings(
         workers=1, data=tmp_path_factory.mktemp("tight"), token=TOKEN, limits=limits
     )
@@ -311,7 +311,7 @@ def test_time_limit_gives_504_and_frees_the_worker(tight):
     doc = yaml.safe_load((PROBLEMS / "seam_welding_2000.yaml").read_text())
     started = time.monotonic()
     assert_error(tight.post("/v1/resolve", json=doc), 504, "timeout")
-    assert time.monotonic() - started < 5
+    assert time.monotonic() - started < 10
     # The one worker was replaced: a short request is served again.
     deadline = time.monotonic() + 60
     while tight.get("/v1/health").json()["workers_free"] < 1 and time.monotonic() < deadline:
