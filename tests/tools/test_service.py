@@ -26,6 +26,8 @@ from resolver.tools.service.limits import Limits, Settings
 
 POSE = {"position": [0.5, 0.1, 0.5], "rpy_deg": [180, 0, 0]}
 TOKEN = "s3cret"
+LONG = 20_000
+"""Waypoints of a line that takes seconds to resolve on any machine."""
 
 
 @pytest.fixture(scope="module")
@@ -308,7 +310,7 @@ def test_finished_jobs_cannot_be_cancelled(client):
 
 
 def test_time_limit_gives_504_and_frees_the_worker(tight):
-    doc = yaml.safe_load((PROBLEMS / "seam_welding_2000.yaml").read_text())
+    doc = line_document(samples=LONG)
     started = time.monotonic()
     assert_error(tight.post("/v1/resolve", json=doc), 504, "timeout")
     assert time.monotonic() - started < 10
@@ -321,7 +323,7 @@ def test_time_limit_gives_504_and_frees_the_worker(tight):
 
 
 def test_a_running_job_is_cancelled_and_its_worker_replaced(tight):
-    job = tight.post("/v1/jobs", json=line_document(samples=3000)).json()["id"]
+    job = tight.post("/v1/jobs", json=line_document(samples=LONG)).json()["id"]
     deadline = time.monotonic() + 30
     while tight.get(f"/v1/jobs/{job}").json()["state"] == "queued":
         assert time.monotonic() < deadline
@@ -334,7 +336,7 @@ def test_a_running_job_is_cancelled_and_its_worker_replaced(tight):
 
 
 def test_a_full_job_queue_gives_503_with_retry_after(tight):
-    doc = line_document(samples=3000)
+    doc = line_document(samples=LONG)
     answers = [tight.post("/v1/jobs", json=doc) for _ in range(4)]
     full = [r for r in answers if r.status_code == 503]
     assert full, [r.status_code for r in answers]
