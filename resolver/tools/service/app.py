@@ -22,7 +22,6 @@ from typing import Annotated, Any
 from fastapi import FastAPI, Path, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import Response
-from pydantic.json_schema import models_json_schema
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 import resolver as rs
@@ -32,19 +31,17 @@ from .fastpath import FastPath
 from .jobs import FINAL, JobRunner, JobStore
 from .limits import Settings, settings_from_args
 from .models import (
-    ArcsRequest,
     ArcsResponse,
     Arms,
     ErrorBody,
     Health,
-    IKRequest,
     IKResponse,
     JobAccepted,
     JobBody,
-    ProblemBody,
     ResolutionBody,
 )
 from .pool import Cancelled, QueueFull, TimeLimit, WorkerFailed, WorkerPool
+from .schema import request_schemas
 
 JobId = Annotated[str, Path(pattern="^[0-9a-f]{32}$", description="a job id: 32 hex digits")]
 RETRY_AFTER = 1
@@ -411,12 +408,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 description=app.description,
                 routes=app.routes,
             )
-            _, defs = models_json_schema(
-                [(m, "validation") for m in (IKRequest, ArcsRequest, ProblemBody)],
-                ref_template="#/components/schemas/{model}",
-            )
+            defs = request_schemas(service.limits)
             components = schema.setdefault("components", {}).setdefault("schemas", {})
-            for name, sub in defs["$defs"].items():
+            for name, sub in defs.items():
                 if name in components and components[name] != sub:
                     raise RuntimeError(f"two OpenAPI schemas are named {name!r}")
                 components[name] = sub

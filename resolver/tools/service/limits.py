@@ -214,7 +214,10 @@ def _via_samples(via: dict) -> int | None:
                 xyz.append([float(row[3]) for row in p["matrix"][:3]])
         steps = 1
         for a, b in itertools.pairwise(xyz):
-            steps += max(1, math.ceil(math.dist(a, b) / speed / dt))
+            ratio = math.dist(a, b) / speed / dt
+            if not ratio < 2.0**62:  # inf, nan or beyond any limit: no int conversion
+                return 2**62
+            steps += max(1, math.ceil(ratio))
         return steps
     except (KeyError, TypeError, ValueError, IndexError):
         return None  # malformed: the schema's validation reports it
