@@ -8,6 +8,7 @@ import collections
 
 import pytest
 from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from service_helpers import Server
 
 schemathesis = pytest.importorskip("schemathesis")
@@ -87,3 +88,58 @@ def test_no_server_errors_and_responses_match_the_schema(api_schema, label, mode
     check()
     assert seen  # the strategy produced requests
     print(label, mode.value, dict(collections.Counter(seen)))
+
+
+def _pose(position, rpy):
+    return {"position": list(position), "rpy_deg": list(rpy)}
+
+
+coordinate = st.floats(-0.6, 0.6, allow_nan=False)
+height = st.floats(0.15, 0.9, allow_nan=False)
+angle = st.floats(-180, 180, allow_nan=False)
+lines = st.builds(
+    lambda a, b, ra, rb, n, v: {
+        "schema_version": 1,
+        "name": "fuzzed_line",
+        "description": "A line between two random poses.",
+        "arm": {"preset": "iiwa14"},
+        "task": {
+            "line": {
+                "start": _pose(a, ra),
+                "end": _pose(b, rb),
+                "duration": v,
+                "samples": n,
+            }
+        },
+    },
+    st.tuples(coordinate, coordinate, height),
+    st.tuples(coordinate, coordinate, height),
+    st.tuples(angle, angle, angle),
+    st.tuples(angle, angle, angle),
+    st.integers(3, 40),
+    st.floats(0.5, 20.0),
+)
+
+
+@pytest.mark.slow
+def test_valid_problems_get_a_resolution_that_matches_the_schema(api_schema):
+    """Schema-driven bodies are mostly invalid (their rules are not all expressible in JSON
+    Schema); valid ones come from this strategy: random lines, reachable or not."""
+    operation = api_schema.find_operation_by_label("POST /v1/resolve")
+    statuses: collections.Counter = collections.Counter()
+
+    @given(doc=lines)
+    @settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None)
+    def check(doc) -> None:
+        case = operation.Case(body=doc, media_type="application/json")
+        response = case.call(timeout=60)
+        statuses[response.status_code] += 1
+        checks = [content_type_conformance, response_schema_conformance, status_code_conformance]
+        case.validate_response(response, checks=[*checks, not_a_server_error])
+        assert response.status_code in (200, 504)  # valid documents: an answer or the limit
+        if response.status_code == 200:
+            statuses[response.json()["status"]] += 1
+
+    check()
+    print(dict(statuses))
+    assert statuses[200] > 0
