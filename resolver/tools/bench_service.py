@@ -32,9 +32,10 @@ HOST = "127.0.0.1"
 START_TIMEOUT = 120.0
 
 
-def line_problem(samples: int, y_end: float = 0.3) -> dict[str, Any]:
-    """A feasible straight line of ``samples`` waypoints in front of an iiwa14."""
-    return {
+def line_problem(samples: int, config: int | None = None) -> dict[str, Any]:
+    """A feasible straight line of ``samples`` waypoints in front of an iiwa14, in one
+    configuration (``config``, as ``resolver bench trajectory`` does) or the best of all 8."""
+    doc: dict[str, Any] = {
         "schema_version": 1,
         "name": f"bench_line_{samples}",
         "description": "A straight line in front of the robot, hand pointing down.",
@@ -42,12 +43,15 @@ def line_problem(samples: int, y_end: float = 0.3) -> dict[str, Any]:
         "task": {
             "line": {
                 "start": {"position": [0.5, -0.3, 0.4], "rpy_deg": [180, 0, 0]},
-                "end": {"position": [0.5, y_end, 0.4], "rpy_deg": [180, 0, 0]},
+                "end": {"position": [0.5, 0.3, 0.4], "rpy_deg": [180, 0, 0]},
                 "speed": 0.1,
                 "samples": samples,
             }
         },
     }
+    if config is not None:
+        doc["solve"] = {"config": config}
+    return doc
 
 
 def ik_bodies(count: int, seed: int = 7) -> list[bytes]:
@@ -157,6 +161,11 @@ class _Server:
 # ---------------------------------------------------------------- measurements
 
 
+def _share(count: int, clients: int, i: int) -> int:
+    """Client i's part of ``count`` requests (the parts add up to ``count``)."""
+    return count // clients + (i < count % clients)
+
+
 def _percentile(values: list[float], p: float) -> float:
     return float(np.percentile(np.asarray(values), p)) if values else math.nan
 
@@ -193,12 +202,11 @@ async def ik_throughput(
     conns = [await Connection(port).open() for _ in range(clients)]
     statuses: Counter = Counter()
     stop = time.monotonic() + budget
-    per = count // clients
 
     async def client(i: int) -> int:
         done = 0
-        for k in range(per):
-            status, _ = await conns[i].send(raws[(i * per + k) % len(raws)])
+        for k in range(_share(count, clients, i)):
+            status, _ = await conns[i].send(raws[(i * 31 + k) % len(raws)])
             statuses[status] += 1
             done += 1
             if time.monotonic() > stop:
@@ -215,7 +223,7 @@ async def ik_throughput(
 
 async def resolve_ratio(port: int, samples: int, repeats: int) -> dict:
     """Median time of ``POST /v1/resolve`` against in-process parse + resolve, same problem."""
-    doc = line_problem(samples)
+    doc = line_problem(samples, config=0)
     body = json.dumps(doc).encode()
     conn = await Connection(port).open()
     await conn.send(_raw("POST", "/v1/resolve", body))  # warm both workers' caches
@@ -303,13 +311,12 @@ async def mixed(port: int, bodies: list[bytes], clients: int, count: int, budget
     lost = 0
     jobs: list[str] = []
     stop = time.monotonic() + budget
-    per = count // clients
 
     async def client(i: int) -> int:
         nonlocal lost
         conn = await Connection(port).open()
         sent = 0
-        for k in range(per):
+        for k in range(_share(count, clients, i)):
             method, path, body = mix[(i * 7 + k) % len(mix)]
             sent += 1
             try:
