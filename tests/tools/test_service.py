@@ -373,3 +373,37 @@ def test_openapi_describes_every_endpoint_and_body(client):
     body = schema["paths"]["/v1/resolve"]["post"]["requestBody"]
     assert body["content"]["application/json"]["schema"]["$ref"].endswith("/ProblemSpec")
     assert client.get("/docs").status_code == 200
+
+
+# ---------------------------------------------------------------- checks before any work
+
+
+def test_size_estimates_of_via_tasks_need_no_build():
+    from resolver.tools.service.limits import over_limits
+
+    via = {
+        "points": [{"position": [0, 0, 0]}, {"position": [1, 0, 0]}, {"position": [1, 1, 0]}],
+        "speed": 0.1,
+        "dt": 0.001,
+    }
+    # 1 m at 0.1 m/s in 1 ms steps: 10,000 steps per segment, plus the first pose.
+    (error,) = over_limits({"task": {"via": via}}, Limits(max_waypoints=20_000))
+    assert error == ("task.via", "20001 waypoints exceed this server's limit of 20000")
+    assert over_limits({"task": {"via": via}}, Limits(max_waypoints=20_001)) == []
+    via["points"][1]["position"] = [1e308, 0, 0]
+    assert over_limits({"task": {"via": via}}, Limits())[0][0] == "task.via"
+
+
+def test_file_names_are_found_anywhere_in_a_request():
+    from resolver.tools.service.limits import named_files
+
+    data = {"arm": {"urdf": "/robot.urdf"}, "scene": [{"type": "mesh", "path": "x.stl"}]}
+    assert [p for p, _ in named_files(data)] == ["arm.urdf", "scene[0].path"]
+    assert named_files({"task": {"line": {"samples": 3}}}) == []
+
+
+def test_serve_flags_out_of_range_are_refused_by_name(capsys):
+    from resolver.cli import main
+
+    assert main(["serve", "--workers", "0"]) == 2
+    assert "--workers: expected a positive number, got 0" in capsys.readouterr().err
