@@ -370,6 +370,13 @@ def test_openapi_describes_every_endpoint_and_body(client):
     components = schema["components"]["schemas"]
     for name in ["IKRequest", "ArcsRequest", "ProblemSpec", "ResolutionBody", "ErrorBody"]:
         assert name in components
+    # What the validators check is published: counts, forms, the version, the limits.
+    position = components["PoseSpec"]["properties"]["position"]["anyOf"][0]
+    assert (position["minItems"], position["maxItems"]) == (3, 3)
+    assert len(components["PoseSpec"]["oneOf"]) == 3
+    assert components["ProblemSpec"]["properties"]["schema_version"]["const"] == 1
+    assert "csv" not in components["TaskSpec"]["properties"]
+    assert components["LineSpec"]["properties"]["samples"]["maximum"] == 3000
     body = schema["paths"]["/v1/resolve"]["post"]["requestBody"]
     assert body["content"]["application/json"]["schema"]["$ref"].endswith("/ProblemSpec")
     assert client.get("/docs").status_code == 200

@@ -16,8 +16,8 @@ from typing import Any
 
 from pydantic.json_schema import GenerateJsonSchema, models_json_schema
 
+import resolver as rs
 from resolver.problem import GEOMETRY, _config, _preference, _rows, _schema_version
-from resolver.trajectory import Status
 
 from .limits import Limits
 from .models import ArcsRequest, IKRequest, ProblemBody
@@ -86,7 +86,7 @@ class _Generate(GenerateJsonSchema):
                 ]
             }
         if getattr(function, "__name__", "") == "_status":
-            return {"enum": [s.value for s in Status], "type": "string"}
+            return {"enum": [s.value for s in rs.Status], "type": "string"}
         return super().function_before_schema(schema)
 
 
