@@ -124,10 +124,11 @@ def _free_port() -> int:
 
 
 class _Server:
-    def __init__(self, data: Path, workers: int) -> None:
+    def __init__(self, data: Path, workers: int, niceness: int) -> None:
         self.port = _free_port()
         command = [sys.executable, "-m", "resolver.cli", "serve", "--host", HOST]
         command += ["--port", str(self.port), "--workers", str(workers), "--data", str(data)]
+        command += ["--worker-nice", str(niceness)]
         env = dict(os.environ)
         env.pop("RESOLVER_TOKEN", None)
         self.log = (data / "server.log").open("wb")
@@ -361,11 +362,11 @@ async def mixed(port: int, bodies: list[bytes], clients: int, count: int, budget
 # ---------------------------------------------------------------- the suite
 
 
-async def _run(quick: bool, workers: int) -> dict:
+async def _run(quick: bool, workers: int, niceness: int) -> dict:
     scale = 0.25 if quick else 1.0
     results: dict[str, Any] = {}
     with tempfile.TemporaryDirectory(prefix="resolver-bench-") as tmp:
-        server = _Server(Path(tmp), workers)
+        server = _Server(Path(tmp), workers, niceness)
         try:
             await server.wait_ready()
             port = server.port
@@ -436,13 +437,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The ``resolver bench service`` flags."""
     parser.add_argument("--quick", action="store_true", help="fewer requests, for a smoke test")
     parser.add_argument("--workers", type=int, default=2, help="server worker processes")
+    parser.add_argument(
+        "--worker-nice", type=int, default=10, help="the server's --worker-nice (default 10)"
+    )
     parser.add_argument("--json", help="also write the raw results to this JSON file")
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the suite and print the table; exit code 0 (timings are not pass/fail)."""
-    print(f"resolver bench service: loopback, {args.workers} workers, {os.cpu_count()} cores")
-    results = asyncio.run(_run(args.quick, args.workers))
+    print(
+        f"resolver bench service: loopback, {args.workers} workers at nice +{args.worker_nice}, "
+        f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}"
+    )
+    results = asyncio.run(_run(args.quick, args.workers, args.worker_nice))
     print(report(results))
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2))

@@ -118,7 +118,9 @@ class _Service:
     def __init__(self, settings: Settings) -> None:
         self.settings = settings
         self.limits = settings.limits
-        self.pool = WorkerPool(settings.workers, settings.limits.queue_size)
+        self.pool = WorkerPool(
+            settings.workers, settings.limits.queue_size, settings.worker_niceness
+        )
         self.store: JobStore | None = None
         self.runner: JobRunner | None = None
 

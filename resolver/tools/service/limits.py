@@ -68,6 +68,9 @@ class Settings:
         data: the folder of the job database.
         token: when set, every endpoint but ``/v1/health`` needs ``Authorization: Bearer``.
         limits: the request limits.
+        worker_niceness: added to the worker processes' nice value (Unix): the server's event
+            loop is served first when every core is busy, at the cost of slower solves when
+            other programs compete for the CPU.
     """
 
     host: str = "127.0.0.1"
@@ -76,6 +79,7 @@ class Settings:
     data: Path = field(default_factory=default_data_dir)
     token: str | None = None
     limits: Limits = Limits()
+    worker_niceness: int = 10
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -91,6 +95,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--token", default=None, help="require 'Authorization: Bearer TOKEN' (or RESOLVER_TOKEN)"
+    )
+    parser.add_argument(
+        "--worker-nice", type=int, default=10, help="added to the workers' nice value (default 10)"
     )
     parser.add_argument("--max-body-mb", type=float, default=d.max_body / 2**20)
     parser.add_argument("--max-waypoints", type=int, default=d.max_waypoints)
@@ -142,6 +149,7 @@ def settings_from_args(args: argparse.Namespace) -> Settings:
         workers=args.workers or os.cpu_count() or 1,
         data=Path(args.data) if args.data else default_data_dir(),
         token=token,
+        worker_niceness=args.worker_nice,
         limits=Limits(
             max_body=int(args.max_body_mb * 2**20),
             max_waypoints=args.max_waypoints,

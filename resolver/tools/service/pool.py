@@ -27,7 +27,7 @@ PROGRESS_EVERY = 0.1
 """s between two progress messages of a worker (stage changes are always sent)."""
 START_TIMEOUT = 120.0
 WORKER_NICENESS = 10
-"""Added to the workers' nice value: the server's own process is served first."""
+"""Default added to the workers' nice value: the server's own process is served first."""
 """s a new worker may take to import the package and say it is ready."""
 
 
@@ -75,11 +75,11 @@ class _Progress:
             self.conn.send(("progress", stage, int(done), int(total)))
 
 
-def _worker_main(conn: Connection, parent: int) -> None:
+def _worker_main(conn: Connection, parent: int, niceness: int) -> None:
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
     with contextlib.suppress(AttributeError, OSError):  # not on Windows
         # Solves yield the CPU to the server's event loop, which keeps answering.
-        os.nice(WORKER_NICENESS)
+        os.nice(niceness)
     import resolver as rs
 
     from .work import run_in_worker, warm_up
@@ -120,11 +120,14 @@ class _Task:
 
 
 class _Worker:
-    def __init__(self) -> None:
+    def __init__(self, niceness: int) -> None:
         ctx = mp.get_context("spawn")
         self.conn, child = ctx.Pipe()
         self.process = ctx.Process(
-            target=_worker_main, args=(child, os.getpid()), daemon=True, name="resolver-worker"
+            target=_worker_main,
+            args=(child, os.getpid(), niceness),
+            daemon=True,
+            name="resolver-worker",
         )
         self.process.start()
         child.close()
@@ -162,10 +165,13 @@ class WorkerPool:
     Args:
         workers: number of worker processes.
         queue_size: synchronous requests that may wait; more get :class:`QueueFull`.
+        niceness: added to the workers' nice value (Unix), so that the server's event loop
+            gets the CPU first when every core is busy.
     """
 
-    def __init__(self, workers: int, queue_size: int) -> None:
+    def __init__(self, workers: int, queue_size: int, niceness: int = WORKER_NICENESS) -> None:
         self.workers = workers
+        self.niceness = niceness
         self.queue_size = queue_size
         self._queue: asyncio.PriorityQueue[_Task] = asyncio.PriorityQueue()
         self._seq = itertools.count()
@@ -268,7 +274,7 @@ class WorkerPool:
 
     async def _spawn(self, started: asyncio.Future | None) -> _Worker:
         for attempt in itertools.count():
-            worker = _Worker()
+            worker = _Worker(self.niceness)
             try:
                 message = await asyncio.wait_for(worker.inbox.get(), START_TIMEOUT)
             except asyncio.TimeoutError:
