@@ -4,7 +4,9 @@ resolver.client.Client; and the durability of jobs across a SIGKILL."""
 from __future__ import annotations
 
 import concurrent.futures
+import re
 import time
+from pathlib import Path
 
 import httpx
 import numpy as np
@@ -91,7 +93,7 @@ def test_wait_mode_runs_a_job_and_reports_progress(client):
 
 
 def test_a_full_request_queue_gives_503_with_retry_after(tmp_path):
-    doc = line_document(samples=400)
+    doc = line_document(samples=150)
     with Server(tmp_path, "--workers", "1", "--queue-size", "1") as s:
 
         def post(_):
@@ -113,16 +115,16 @@ def test_jobs_survive_a_sigkill_and_finish_equal_to_in_process(tmp_path):
         with Client(server.url) as c:
             jobs = [c.submit(doc) for doc in docs]
             deadline = time.monotonic() + 120
-            while True:  # kill while some are done and some are not
-                states = [c.job(j)["state"] for j in jobs]
-                if states.count("done") >= 2 and "running" in states:
+            while True:  # kill while some are done and some are not (health is one cheap call)
+                h = c.health()
+                unfinished = h["jobs_queued"] + h["jobs_running"]
+                if h["jobs_running"] >= 1 and len(jobs) - unfinished >= 2:
                     break
-                assert time.monotonic() < deadline, states
-                time.sleep(0.05)
+                assert unfinished > 0 and time.monotonic() < deadline, h
+                time.sleep(0.01)
         workers = server.kill()
     finally:
         server.stop()
-    assert states.count("done") < 20
     # The workers notice that the server is gone and exit.
     deadline = time.monotonic() + 10
     while any(alive(pid) for pid in workers) and time.monotonic() < deadline:
@@ -138,6 +140,9 @@ def test_jobs_survive_a_sigkill_and_finish_equal_to_in_process(tmp_path):
             assert all(b["state"] in ("queued", "running", "done") for b in bodies)
             assert time.monotonic() < deadline, [b["state"] for b in bodies]
             time.sleep(0.2)
+    # The restarted server took up the jobs the killed one had not finished.
+    resumed = re.search(r"(\d+) resumed", Path(again.log.name).read_text())
+    assert resumed and 1 <= int(resumed[1]) <= len(jobs) - 2
     for doc, body in zip(docs, bodies, strict=True):
         res = rs.parse_problem(doc).solve()
         assert same(np.array(body["result"]["q"], dtype=float), res.q)
