@@ -239,8 +239,8 @@ def test_resolve_422_has_the_same_paths_and_messages_as_problem_files(client):
 
 def test_problems_that_name_files_are_refused(client):
     doc = yaml.safe_load((PROBLEMS / "iiwa7_polishing_csv.yaml").read_text())
-    assert "task.csv" in paths(client.post("/v1/resolve", json=doc))
-    assert "task.csv" in paths(client.post("/v1/jobs", json=doc))
+    assert "task.csv.file" in paths(client.post("/v1/resolve", json=doc))
+    assert "task.csv.file" in paths(client.post("/v1/jobs", json=doc))
     doc = fig8()
     doc["scene"] = [{"type": "mesh", "name": "m", "file": "../../etc/shadow"}]
     assert "scene[0].file" in paths(client.post("/v1/resolve", json=doc))

@@ -184,9 +184,10 @@ def named_files(data: Any) -> list[tuple[str, str]]:
     errors = []
     task = data.get("task") if isinstance(data, dict) else None
     if isinstance(task, dict) and "csv" in task:
+        named = isinstance(task["csv"], dict) and "file" in task["csv"]
         errors.append(
             (
-                "task.csv",
+                "task.csv.file" if named else "task.csv",
                 "refused: a CSV task reads a file on the server; the service takes inline data "
                 "only, so give the poses as task.waypoints",
             )
