@@ -195,10 +195,20 @@ async def ik_latency(port: int, bodies: list[bytes], count: int, budget: float) 
     }
 
 
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of process ``pid`` in s (Linux /proc; NaN elsewhere)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return math.nan
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 async def ik_throughput(
-    port: int, bodies: list[bytes], clients: int, count: int, budget: float
+    port: int, bodies: list[bytes], clients: int, count: int, budget: float, pid: int
 ) -> dict:
-    """``clients`` connections sending back to back: requests per second."""
+    """``clients`` connections sending back to back: requests per second, and the server
+    process's CPU time per request (what the rate would be bound by on a core of its own)."""
     raws = [_raw("POST", "/v1/ik", b) for b in bodies]
     conns = [await Connection(port).open() for _ in range(clients)]
     statuses: Counter = Counter()
@@ -214,12 +224,13 @@ async def ik_throughput(
                 break
         return done
 
-    t0 = time.perf_counter()
+    cpu0, t0 = cpu_seconds(pid), time.perf_counter()
     done = sum(await asyncio.gather(*(client(i) for i in range(clients))))
     elapsed = time.perf_counter() - t0
+    cpu = (cpu_seconds(pid) - cpu0) / max(done, 1)
     for c in conns:
         await c.close()
-    return {"rate": done / elapsed, "n": done, "statuses": dict(statuses)}
+    return {"rate": done / elapsed, "n": done, "cpu_per_request": cpu, "statuses": dict(statuses)}
 
 
 async def resolve_ratio(port: int, samples: int, repeats: int) -> dict:
@@ -372,7 +383,9 @@ async def _run(quick: bool, workers: int, niceness: int) -> dict:
             port = server.port
             bodies = ik_bodies(500)
             results["ik_latency"] = await ik_latency(port, bodies, int(4000 * scale), 30)
-            results["ik_throughput"] = await ik_throughput(port, bodies, 16, int(16000 * scale), 30)
+            results["ik_throughput"] = await ik_throughput(
+                port, bodies, 16, int(16000 * scale), 30, server.process.pid
+            )
             results["resolve"] = await resolve_ratio(port, 1000, 5 if not quick else 2)
             results["health_busy"] = await health_while_busy(port, workers, int(600 * scale), 15)
             results["mixed"] = await mixed(port, bodies, 32, 2000, 120)
@@ -395,7 +408,12 @@ def report(results: dict) -> str:
     )
     th = results["ik_throughput"]
     rows.append(
-        ("POST /v1/ik, 16 clients", f"{th['rate']:.0f} req/s", "≥ 1,000 req/s", th["rate"] >= 1000)
+        (
+            "POST /v1/ik, 16 clients",
+            f"{th['rate']:.0f} req/s (server CPU {th['cpu_per_request'] * 1e6:.0f} µs/request)",
+            "≥ 1,000 req/s",
+            th["rate"] >= 1000,
+        )
     )
     r = results["resolve"]
     rows.append(
