@@ -17,6 +17,7 @@ from ..errors import Infeasible, InvalidInput, ResolverError, Unreachable
 from ..model.arm import Arm
 from ..model.config import Config
 from ..model.pose import pose_from_quaternion
+from .service.limits import add_arguments as add_serve_arguments
 
 ARMS = {"iiwa14": Arm.iiwa14, "iiwa7": Arm.iiwa7}
 EXIT_OK, EXIT_INFEASIBLE, EXIT_BAD_INPUT = 0, 1, 2
@@ -94,6 +95,14 @@ def _build_parser() -> argparse.ArgumentParser:
     arm.add_argument("urdf", help="the .urdf file (xacro must be expanded first)")
     arm.add_argument("--base-link", help="the chain's first link (default: the root)")
     arm.add_argument("--tip-link", help="the chain's last link (default: the single leaf)")
+
+    serve = sub.add_parser(
+        "serve",
+        help="run the HTTP service (FastAPI on uvicorn; needs the 'service' extra)",
+        description="Serve /v1/health, arms, ik, arcs, resolve and jobs on HTTP, with "
+        "the OpenAPI schema at /openapi.json. Binds to loopback unless --host says otherwise.",
+    )
+    add_serve_arguments(serve)
 
     bench = sub.add_parser("bench", help="run benchmark suites and print median timings")
     bench.add_argument("suites", nargs="*", help="suites to run (default: all)")
@@ -273,6 +282,15 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             print(describe(read_urdf(args.urdf, base_link=args.base_link, tip_link=args.tip_link)))
             return EXIT_OK
+        if args.command == "serve":
+            try:
+                from .service.app import run as run_serve
+            except ImportError as exc:
+                raise InvalidInput(
+                    f"serve: needs the 'service' extra (pip install 'resolver[service]'): {exc}"
+                ) from None
+
+            return run_serve(args)
         if args.command == "bench":
             if args.compare:
                 if args.suites != ["trajectory"]:

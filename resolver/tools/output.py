@@ -143,7 +143,7 @@ def _load_json(path: Path) -> dict[str, Any]:
     return data
 
 
-def _config_dict(res: Resolution) -> dict[str, int] | None:
+def config_dict(res: Resolution) -> dict[str, int] | None:
     cfg = res.config
     if cfg is None:
         return None
@@ -154,7 +154,7 @@ def _result_dict(res: Resolution, arm: Arm | None) -> dict[str, Any]:
     data: dict[str, Any] = {"schema_version": SCHEMA_VERSION}
     data.update({name: _nullable(getattr(res, name)) for name in _ARRAYS})
     data.update(
-        config=_config_dict(res),
+        config=config_dict(res),
         status=res.status.value,
         ok=bool(res.ok),
         report=res.report,
@@ -176,7 +176,7 @@ def _read_json(path: Path) -> dict[str, Any]:
 
 
 def _npz_arrays(res: Resolution, arm: Arm | None) -> dict[str, np.ndarray]:
-    cfg = _config_dict(res)
+    cfg = config_dict(res)
     arrays = {name: np.asarray(getattr(res, name), dtype=float) for name in _ARRAYS}
     arrays.update(
         schema_version=np.array(SCHEMA_VERSION),

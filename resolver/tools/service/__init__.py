@@ -1,0 +1,1 @@
+"""The HTTP service: FastAPI on uvicorn, worker processes, durable jobs (`resolver serve`)."""
