@@ -58,11 +58,14 @@ class FieldError(ValueError):
 
 
 def count_field(n: int):
+    """A validator of lists of exactly ``n`` numbers; ``.count`` says n (for JSON schemas)."""
+
     def check(values: list) -> list:
         if len(values) != n:
             raise ValueError(f"needs {n} numbers, got {len(values)}")
         return values
 
+    check.count = n
     return check
 
 

@@ -31,12 +31,11 @@ _SIGN = {"enum": [-1, 1], "type": "integer"}
 
 
 def _fixed_count(function: Any) -> int | None:
-    """The n of a ``resolver.problem._count(n)`` validator, or 4 for ``_rows``."""
+    """The n of a ``resolver.problem.fields.count_field(n)`` validator, or 4 for matrix rows."""
     if function is _rows:
         return 4
-    if getattr(function, "__qualname__", "") == "_count.<locals>.check" and function.__closure__:
-        return int(function.__closure__[0].cell_contents)
-    return None
+    count = getattr(function, "count", None)
+    return int(count) if isinstance(count, int) else None
 
 
 class _Generate(GenerateJsonSchema):
