@@ -126,7 +126,7 @@ def _free_port() -> int:
 class _Server:
     def __init__(self, data: Path, workers: int, niceness: int) -> None:
         self.port = _free_port()
-        command = [sys.executable, "-m", "resolver.cli", "serve", "--host", HOST]
+        command = [sys.executable, "-m", "resolver.tools.cli", "serve", "--host", HOST]
         command += ["--port", str(self.port), "--workers", str(workers), "--data", str(data)]
         command += ["--worker-nice", str(niceness)]
         env = dict(os.environ)

@@ -64,7 +64,7 @@ def alive(pid: int) -> bool:
 
 
 class Server:
-    """``python -m resolver.cli serve`` on a free loopback port; stops itself on exit."""
+    """``python -m resolver.tools.cli serve`` on a free loopback port; stops itself on exit."""
 
     def __init__(self, data: Path, *args: str, token: str | None = None) -> None:
         self.data = data
@@ -77,7 +77,7 @@ class Server:
     def start(self) -> Server:
         env = dict(os.environ, PYTHONPATH=str(ROOT))
         env.pop("RESOLVER_TOKEN", None)
-        command = [sys.executable, "-m", "resolver.cli", "serve", "--port", str(self.port)]
+        command = [sys.executable, "-m", "resolver.tools.cli", "serve", "--port", str(self.port)]
         command += ["--data", str(self.data), *self.args]
         if self.token:
             command += ["--token", self.token]

@@ -1,4 +1,4 @@
-"""End to end: `python -m resolver.cli serve` as a subprocess on a free loopback port, driven by
+"""End to end: `python -m resolver.tools.cli serve` as a subprocess on a free loopback port, driven by
 resolver.client.Client; and the durability of jobs across a SIGKILL."""
 
 from __future__ import annotations
