@@ -1,0 +1,396 @@
+"""The valid IK solution nearest to a seed joint vector, exact over α and all configurations.
+
+A planner's question "which joint state reaching T is nearest to q_seed?" has an exact answer
+here: for each configuration the valid set is a union of arcs of α (joint limits with a margin,
+:func:`resolver.limits.feasible_arcs`, intersected with a scene's certified free arcs), and on
+each arc every joint, hence the distance to the seed, is a closed-form function of α
+(:mod:`resolver.model.seed_distance`). The minimum is found per arc by
+
+1. a modest sampling of the arc (spacing ≤ 2π/128 rad) that brackets each local minimum;
+2. a safeguarded Newton iteration on the bracket: on the L∞ upper envelope, Newton on the
+   active joint's stationary point or on the crossing of the two joints that form the kink,
+   falling back to bisection on the envelope's slope sign; stopped when the step or the bracket
+   is below 1e-10 rad;
+3. arc ends taken as candidates where the distance decreases out of the arc (a joint limit or
+   an obstacle binds).
+
+Configurations are visited in order of a closed-form lower bound on their distance (joint 4
+is constant in α, joints 2 and 6 range over an interval known from their cosines) and skipped
+once the bound reaches the best distance found.
+
+The scene is duck-typed (it needs ``clearance(arm, T, alpha, cfg)`` and ``free_arcs(arm, T,
+cfg, margin=...)``, and optionally ``obstacle_arcs`` to name obstacles): this layer imports
+nothing from the scene layer. The arm's collision capsules are the same in all 8
+configurations, so the free arcs are computed once per pose, and only when the nearest
+solution within the joint limits alone does not already clear the obstacles by the margin
+(then it is also the nearest valid one).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from resolver import limits as _limits
+from resolver.arcs import ArcSet
+from resolver.config import Config, as_config
+from resolver.errors import Infeasible
+from resolver.model import seed_distance as _sd
+from resolver.validate import finite_number
+
+if TYPE_CHECKING:
+    from resolver.arm import Arm
+
+PI = math.pi
+GRID_STEP = 2.0 * math.pi / 128
+"""Largest sampling step (rad) used to bracket minima on an arc."""
+ALPHA_TOL = 1e-10
+"""Bracket width or Newton step (rad) at which a minimum is taken as located."""
+MAX_ITERATIONS = 80
+
+
+@dataclass(frozen=True)
+class NearestIK:
+    """The nearest valid IK solution to a seed.
+
+    Attributes:
+        q: (7,) joint values, rad (read-only). Joints whose limits lie within ±π are in
+            (−π, π]; a joint whose limits exceed ±π takes the winding nearest the seed.
+        alpha: redundancy angle α of q, rad, in [−π, π].
+        config: the configuration of q.
+        distance: the seed metric from q_seed to q (rad; weighted if weights were given).
+        metric: ``"linf"`` or ``"l2"``.
+    """
+
+    q: np.ndarray
+    alpha: float
+    config: Config
+    distance: float
+    metric: str
+
+
+@dataclass
+class _Branch:
+    """One configuration at one pose: its lower bound, then (lazily) sinusoids and limit arcs."""
+
+    config: Config
+    bound: float
+    const: float  # the metric's share of joint 4 (linf: w|Δq4|; l2: (wΔq4)²)
+    fn: _sd.Sinusoids | None = None
+    coef: tuple | None = None  # the elbow branch's coefficients (resolver.limits._coefficients)
+    arcs: ArcSet | None = None
+
+
+def ik_nearest(
+    arm: Arm,
+    T: np.ndarray,
+    q_seed: np.ndarray,
+    *,
+    scene: object = None,
+    margin: float = 0.0,
+    obstacle_margin: float = 0.02,
+    config: Config | int | None = None,
+    metric: str = "linf",
+    weights: np.ndarray | None = None,
+) -> NearestIK:
+    """The valid joint state reaching TCP pose T nearest to ``q_seed``.
+
+    Args:
+        arm: the arm.
+        T: (4, 4) TCP pose in the base frame (m).
+        q_seed: (7,) seed joint values, rad (need not be within limits).
+        scene: optional obstacles (a :class:`resolver.Scene` or any object with its
+            ``clearance`` and ``free_arcs`` methods).
+        margin: joint margin, rad: every joint stays in [lower + margin, upper − margin].
+        obstacle_margin: clearance the arm keeps from the scene's obstacles, m.
+        config: restrict to one configuration (a :class:`Config`, index 0..7 or sign triple);
+            None searches all 8.
+        metric: ``"linf"`` (largest single-joint move) or ``"l2"`` (Euclidean), rad.
+        weights: optional (7,) positive per-joint weights of the moves.
+
+    Returns:
+        :class:`NearestIK`.
+
+    Raises:
+        Unreachable: the pose is out of reach.
+        Infeasible: reachable, but no α of the configuration(s) keeps the joints within their
+            limits (naming the joints) or clears the obstacles (naming them).
+        InvalidInput: a malformed pose, seed, margin, configuration, metric or weights.
+    """
+    margin = _limits._margin(margin)
+    clearance = finite_number(obstacle_margin, "obstacle_margin", "a finite clearance in m")
+    m = _sd.make_metric(arm, q_seed, metric, weights, margin)
+    configs = Config.all() if config is None else (as_config(config, "config"),)
+    pose = _Pose(arm, T, m, configs, margin)
+    best = pose.search(None)
+    clear = scene is None or best is None
+    if not clear and float(scene.clearance(arm, T, best[1], best[0].config)) < clearance:
+        free = scene.free_arcs(arm, T, None, margin=clearance)
+        best = pose.search(free)
+        if best is None:
+            raise Infeasible(_obstacle_reason(arm, T, scene, pose.branches, clearance))
+    if best is None:
+        raise Infeasible(_limit_reason(arm, T, pose.branches, margin))
+    branch, alpha, value = best
+    q, _, _ = _sd.evaluate(branch.fn, alpha)
+    offsets = _sd.joint_offsets(m, q)
+    for j in m.wide:  # report the winding the distance was measured to
+        q[j] = m.seed[j] + offsets[j]
+    out = np.array(q)
+    out.setflags(write=False)
+    return NearestIK(q=out, alpha=alpha, config=branch.config, distance=value, metric=m.kind)
+
+
+# ---------------------------------------------------------------- per configuration
+
+
+class _Pose:
+    """One pose's configurations, ordered by their lower bounds, searched lazily."""
+
+    def __init__(self, arm: Arm, T, m: _sd.Metric, configs, margin: float) -> None:
+        self.arm, self.m, self.margin = arm, m, margin
+        self.rows, self.geometry, self.e1, self.e2 = _limits._prepare(arm, T)  # Unreachable
+        self.coef: dict[int, tuple] = {1: self._coefficients(1)}
+        plus = self.coef[1]
+        # Joints 2 and 6 (z3·z and z4·z_flange) do not depend on the elbow sign, and joint 4
+        # flips sign with it: the bounds of all 8 configurations come from one branch.
+        s4, c4 = plus[10]
+        sg4 = arm._signs[3]
+        q4 = {1: sg4 * math.atan2(s4, c4), -1: sg4 * math.atan2(-s4, c4)}
+        ranges = {j: _acos_range(c) for j, c in ((1, plus[2]), (5, plus[7]))}
+        self.branches = sorted(
+            (_Branch(cfg, *_bounds(m, cfg, q4[cfg.elbow], ranges)) for cfg in configs),
+            key=lambda b: b.bound,
+        )
+
+    def _coefficients(self, elbow: int) -> tuple:
+        t4 = self.arm._signs[3] * elbow
+        return _limits._coefficients(self.arm, self.rows, self.geometry, self.e1, self.e2, t4)
+
+    def _prepare(self, branch: _Branch) -> None:
+        """Sinusoids and exact limit arcs, as resolver.limits.feasible_arcs builds them."""
+        elbow = branch.config.elbow
+        if elbow not in self.coef:
+            self.coef[elbow] = self._coefficients(elbow)
+        coef = self.coef[elbow]
+        tangent, cosine, q4 = _limits._sinusoids(self.arm, coef, branch.config)
+        branch.fn = _sd.sinusoids_of(tangent, cosine, q4)
+        windows = _limits._windows(self.arm, self.margin)
+        sets = _limits._joint_sets(self.arm, coef, branch.config, windows)
+        branch.arcs = ArcSet._from_intervals(_limits._intersect(sets))
+
+    def search(self, free: ArcSet | None):
+        """The best (branch, α, distance) over the arcs (∩ free), or None if all are empty."""
+        best = None
+        for branch in self.branches:
+            if best is not None and branch.bound >= best[2]:
+                break  # sorted by bound: no later configuration can do better
+            if branch.arcs is None:
+                self._prepare(branch)
+            arcs = branch.arcs if free is None else branch.arcs & free
+            if arcs.is_empty:
+                continue
+            found = _minimise_on(self.m, branch, arcs.intervals)
+            if found is not None and (best is None or found[1] < best[2]):
+                best = (branch, found[0], found[1])
+        return best
+
+
+def _acos_range(c: tuple) -> tuple[float, float]:
+    """The range of acos(a sin α + b cos α + c) over every α, rad."""
+    r = math.hypot(c[0], c[1])
+    return math.acos(min(1.0, c[2] + r)), math.acos(max(-1.0, c[2] - r))
+
+
+def _bounds(m: _sd.Metric, cfg: Config, q4: float, ranges: dict) -> tuple[float, float]:
+    """A lower bound on the metric over every α, and joint 4's share of it.
+
+    Per joint: joint 4 is constant; joints 2 and 6 are σ acos(C) within the range of the
+    cosine; every joint lies within its limits (less the margin).
+    """
+    w, s = m.weights, m.seed
+    lows = [0.0] * 7
+    for j in range(7):
+        if j not in m.wide:
+            lows[j] = max(m.lo[j] - s[j], s[j] - m.hi[j], 0.0)
+    for j, sigma in ((1, cfg.shoulder), (5, cfg.wrist)):
+        if j in m.wide:
+            continue
+        near, far = ranges[j]
+        lo, hi = (near, far) if sigma > 0 else (-far, -near)
+        lows[j] = max(lows[j], lo - s[j], s[j] - hi)
+    q4 = q4 + _sd.TWO_PI if q4 <= -PI else q4
+    d4 = _sd.joint_offsets(m, [0.0, 0.0, 0.0, q4, 0.0, 0.0, 0.0])[3]
+    d4 = math.inf if math.isnan(d4) else abs(d4)
+    lows[3] = d4
+    if m.kind == "linf":
+        return max(w[j] * lows[j] for j in range(7)), w[3] * d4
+    return math.sqrt(sum((w[j] * lows[j]) ** 2 for j in range(7))), (w[3] * d4) ** 2
+
+
+def _minimise_on(m: _sd.Metric, branch: _Branch, intervals) -> tuple[float, float] | None:
+    """(α, distance) minimising the seed metric over intervals of α for one configuration.
+
+    The local minima of the samples are refined in order of their sampled values, and a
+    minimum whose samples stand above the best refined value by more than three times their
+    rise to the neighbours is not refined: between samples the envelope cannot dip that far.
+    """
+    fn = branch.fn
+    pieces = _split(intervals, _sd.winding_breaks(m, fn) if m.wide else ())
+    grids = []
+    for lo, hi in pieces:
+        count = max(2, math.ceil((hi - lo) / GRID_STEP)) + 1
+        grids.append(lo + ((hi - lo) / (count - 1)) * np.arange(count))
+    xs = np.concatenate(grids) if len(grids) > 1 else grids[0]
+    v = _sd.grid_values(m, fn, xs)
+    # Each sample's neighbours within its piece (+inf past a piece's ends).
+    left = np.empty_like(v)
+    right = np.empty_like(v)
+    left[1:], right[:-1] = v[:-1], v[1:]
+    ends = np.cumsum([g.size for g in grids])
+    left[0] = right[-1] = math.inf
+    left[ends[:-1]] = math.inf
+    right[ends[:-1] - 1] = math.inf
+    minima = np.flatnonzero((v <= left) & (v <= right))
+    minima = minima[np.argsort(v[minima])]
+    first = int(np.argmin(v)) if v.size else 0
+    best_alpha, best_value = float(xs[first]), float(v[first])
+    if not math.isfinite(best_value):
+        return None
+    starts = np.concatenate([[0], ends[:-1]])
+    for i in minima.tolist():
+        vi = float(v[i])
+        sides = [x - vi for x in (float(left[i]), float(right[i])) if x != math.inf]
+        rise = max(sides, default=0.0)
+        if vi - best_value > 3.0 * rise:
+            break  # sorted: no later minimum is closer either
+        piece = int(np.searchsorted(ends, i, side="right"))
+        lo_i, hi_i = int(starts[piece]), int(ends[piece]) - 1
+        alpha, value = _refine(m, fn, xs, i, lo_i, hi_i)
+        if value < best_value:
+            best_alpha, best_value = alpha, value
+    if m.kind == "linf":
+        return best_alpha, max(best_value, branch.const)
+    return best_alpha, math.sqrt(best_value + branch.const)
+
+
+def _split(intervals, breaks) -> list[tuple[float, float]]:
+    """Intervals cut at the given α (the winding breaks of wide joints)."""
+    if not breaks:
+        return list(intervals)
+    out = []
+    for lo, hi in intervals:
+        cuts = sorted(b for b in breaks if lo < b < hi)
+        edges = [lo, *cuts, hi]
+        out.extend((a, b) for a, b in itertools.pairwise(edges) if b - a > 1e-12)
+    return out
+
+
+def _refine(m, fn, xs: np.ndarray, i: int, first: int, last: int) -> tuple[float, float]:
+    """Locate the local minimum around sample i (samples first..last are one piece): (α, value)."""
+    x = float(xs[i])
+    value, left, right, pieces = _sd.components(m, fn, x)
+    if left <= 0.0 <= right:
+        return x, value
+    if right < 0.0:
+        if i == last:
+            return x, value  # decreasing out of the arc: the end binds
+        lo, hi = x, float(xs[i + 1])
+    else:
+        if i == first:
+            return x, value
+        lo, hi = float(xs[i - 1]), x
+    return _bracketed(m, fn, lo, hi, x, value, left, right, pieces)
+
+
+def _bracketed(m, fn, lo, hi, x, value, left, right, pieces) -> tuple[float, float]:
+    """Safeguarded Newton on the envelope's slope in [lo, hi]; x is the last point evaluated.
+
+    The slope is negative at lo and positive at hi (or that end is the arc's own end); each
+    step either shrinks the bracket by Newton's proposal or bisects it.
+    """
+    best_x, best_v = x, value
+    step_prev = hi - lo
+    for _ in range(MAX_ITERATIONS):
+        delta = _newton_step(m, pieces, value, left, right)
+        target = x + delta if delta is not None else math.nan
+        if not (lo < target < hi) or abs(delta) > 0.5 * step_prev:
+            target = 0.5 * (lo + hi)
+        step_prev = abs(target - x)
+        x = target
+        value, left, right, pieces = _sd.components(m, fn, x)
+        if value < best_v:
+            best_x, best_v = x, value
+        if left <= 0.0 <= right:
+            break
+        if right < 0.0:
+            lo = x
+        else:
+            hi = x
+        if hi - lo <= ALPHA_TOL or step_prev <= 0.1 * ALPHA_TOL:
+            break
+    return best_x, best_v
+
+
+def _newton_step(m, pieces, value, left, right) -> float | None:
+    """Newton's proposal from the current point: the stationary point of the active piece or
+    its crossing with the nearest piece rising the other way (the kink of the envelope)."""
+    if m.kind == "l2":
+        _, F1, F2 = pieces[0]
+        return -F1 / F2 if F2 > 0.0 and math.isfinite(F1) and math.isfinite(F2) else None
+    top = max(range(len(pieces)), key=lambda k: pieces[k][0])
+    g, g1, g2 = pieces[top]
+    if not math.isfinite(g1) or g1 == 0.0:
+        return None
+    options = []
+    if g2 > 0.0 and math.isfinite(g2):
+        options.append(-g1 / g2)
+    for k, (h, h1, _) in enumerate(pieces):
+        if k == top or not math.isfinite(h1) or h1 * g1 >= 0.0:
+            continue  # only a piece rising where the top one falls forms the kink
+        d = (h - g) / (g1 - h1)
+        if d * g1 <= 0.0:  # in the descent direction
+            options.append(d)
+    options = [d for d in options if d * g1 <= 0.0 and math.isfinite(d)]
+    if not options:
+        return None
+    return min(options, key=abs)
+
+
+# ---------------------------------------------------------------- reasons
+
+
+def _limit_reason(arm: Arm, T, branches: list[_Branch], margin: float) -> str:
+    by_config = sorted(branches, key=lambda b: b.config.index)
+    parts = []
+    for b in by_config:
+        reason = arm.joint_arcs(T, b.config, margin).reason or "no feasible α"
+        parts.append(f"config {b.config.index}: {reason}")
+    which = "no configuration" if len(branches) > 1 else f"config {branches[0].config.index}"
+    return (
+        f"T: {which} keeps every joint within its limits less the margin {margin:g} rad "
+        f"at any α: " + "; ".join(parts)
+    )
+
+
+def _obstacle_reason(arm: Arm, T, scene, branches: list[_Branch], clearance: float) -> str:
+    allowed = ArcSet.empty()
+    for b in branches:
+        if b.arcs is not None:
+            allowed = allowed | b.arcs
+    head = (
+        f"T: every α within the joint limits ({allowed}) comes closer than the obstacle margin "
+        f"{clearance:g} m to an obstacle"
+    )
+    details = getattr(scene, "obstacle_arcs", None)
+    if details is None:
+        return head
+    arcs = details(arm, T, clearance)
+    if arcs.fixed_collision:
+        return f"{head}: {arcs.fixed_collision}"
+    names = [n for n, forbidden in arcs.forbidden_by.items() if not (forbidden & allowed).is_empty]
+    return f"{head}: blocked by {', '.join(names) if names else 'the certified free arcs'}"

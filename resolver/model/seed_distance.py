@@ -1,0 +1,292 @@
+"""The joint distance from a seed as a function of the redundancy angle α, in closed form.
+
+For a fixed TCP pose and configuration every joint is a sinusoid-based function of α
+(:mod:`resolver.limits`): tangent joints q = atan2(N, D) with N, D = a sin α + b cos α + c,
+cosine joints q = σ acos(C), and q4 constant. This module evaluates q, dq/dα and d²q/dα² of
+those forms in plain floats (the single-pose path, where numpy's per-call cost dominates) and
+the per-joint distance to a seed joint vector:
+
+- a joint whose limits lie within [−π, π] moves without wrapping, so its distance is the plain
+  difference |q − s| (rad);
+- a joint whose limits exceed ±π may take any winding q + 2πk inside its limits (with the
+  margin), and its distance is that of the nearest such winding.
+
+The metric combines them: ``"linf"`` is the largest weighted single-joint move,
+max_j w_j d_j; ``"l2"`` is sqrt(Σ w_j² d_j²).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from resolver.errors import InvalidInput
+
+PI = math.pi
+TWO_PI = 2.0 * math.pi
+METRICS = ("linf", "l2")
+WINDINGS = (-2, -1, 0, 1, 2)
+"""Windings tried for a joint whose limits exceed ±π (enough for limits within ±5π)."""
+LIMIT_TOL = 1e-12
+"""Slack (rad) when testing whether a winding lies inside a joint's limits."""
+
+
+@dataclass(frozen=True)
+class Sinusoids:
+    """q(α) of one configuration at one pose as coefficient triples (sin α, cos α, 1).
+
+    Attributes:
+        tangent: four (N, D) pairs for joints 1, 3, 5, 7: q = atan2(N, D).
+        cosine: two (C, σ) pairs for joints 2 and 6: q = σ acos(C).
+        q4: the constant joint 4 value, rad.
+    """
+
+    tangent: tuple
+    cosine: tuple
+    q4: float
+
+    @functools.cached_property
+    def matrix(self) -> tuple[np.ndarray, np.ndarray]:
+        """Rows (10, 3) of N1, D1, ..., N7, D7, C2, C6 and the cosine joints' signs (2, 1)."""
+        rows = [row for pair in self.tangent for row in pair] + [c for c, _ in self.cosine]
+        return np.array(rows), np.array([[sigma] for _, sigma in self.cosine], dtype=float)
+
+
+@dataclass(frozen=True)
+class Metric:
+    """A validated seed metric: the seed, the per-joint weights, and the joint windows.
+
+    Attributes:
+        seed: seven seed joint values, rad.
+        weights: seven positive weights (dimensionless).
+        kind: ``"linf"`` or ``"l2"``.
+        wide: the joints (0-based) whose limits exceed ±π, measured by their nearest winding.
+        lo, hi: per joint, the limits less the joint margin, rad.
+    """
+
+    seed: tuple[float, ...]
+    weights: tuple[float, ...]
+    kind: str
+    wide: tuple[int, ...]
+    lo: tuple[float, ...]
+    hi: tuple[float, ...]
+
+
+def make_metric(arm, q_seed: object, metric: object, weights: object, margin: float) -> Metric:
+    """Validate the seed, the metric name and the weights; see :class:`Metric`.
+
+    Raises:
+        InvalidInput: naming ``q_seed``, ``metric`` or ``weights`` with the value received.
+    """
+    seed = _seven(q_seed, "q_seed", "7 finite joint values in rad")
+    if metric not in METRICS:
+        raise InvalidInput(f"metric: expected one of {list(METRICS)}, got {metric!r}")
+    if weights is None:
+        w = (1.0,) * 7
+    else:
+        w = _seven(weights, "weights", "7 finite positive per-joint weights")
+        if min(w) <= 0.0:
+            raise InvalidInput(f"weights: expected 7 finite positive per-joint weights, got {w}")
+    lower, upper = arm.lower.tolist(), arm.upper.tolist()
+    wide = tuple(j for j in range(7) if lower[j] < -PI or upper[j] > PI)
+    lo = tuple(v + margin for v in lower)
+    hi = tuple(v - margin for v in upper)
+    return Metric(seed, w, str(metric), wide, lo, hi)
+
+
+def _seven(value: object, field: str, what: str) -> tuple[float, ...]:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidInput(f"{field}: expected {what}, got {value!r}") from None
+    if arr.shape != (7,) or not np.isfinite(arr).all():
+        raise InvalidInput(f"{field}: expected {what}, got {value!r}")
+    return tuple(arr.tolist())
+
+
+def evaluate(fn: Sinusoids, alpha: float) -> tuple[list[float], list[float], list[float]]:
+    """q, dq/dα and d²q/dα² (7 floats each) at α (rad), in plain floats.
+
+    The derivatives are infinite where a cosine joint sits at 0 or ±π (acos has a vertical
+    tangent there) and undefined at a tangent joint's singular α (N = D = 0).
+    """
+    s, c = math.sin(alpha), math.cos(alpha)
+    q = [0.0] * 7
+    dq = [0.0] * 7
+    ddq = [0.0] * 7
+    for j, ((na, nb, nc), (da, db, dc)) in zip((0, 2, 4, 6), fn.tangent, strict=True):
+        n = na * s + nb * c + nc
+        d = da * s + db * c + dc
+        n1 = na * c - nb * s
+        d1 = da * c - db * s
+        r = n * n + d * d
+        value = math.atan2(n, d)
+        q[j] = value + TWO_PI if value <= -PI else value
+        if r > 1e-300:
+            num = n1 * d - n * d1
+            dq[j] = num / r
+            # n'' = c_n − n and d'' = c_d − d for a sinusoid plus constant.
+            ddq[j] = (((nc - n) * d - n * (dc - d)) * r - 2.0 * num * (n * n1 + d * d1)) / (r * r)
+        else:
+            dq[j] = ddq[j] = math.nan
+    for j, ((ca, cb, cc), sigma) in zip((1, 5), fn.cosine, strict=True):
+        arg = ca * s + cb * c + cc
+        arg = -1.0 if arg < -1.0 else (1.0 if arg > 1.0 else arg)
+        d1 = ca * c - cb * s
+        sine2 = 1.0 - arg * arg
+        q[j] = sigma * math.acos(arg)
+        if sine2 > 1e-300:
+            root = math.sqrt(sine2)
+            dq[j] = -sigma * d1 / root
+            ddq[j] = -sigma * ((cc - arg) * sine2 + arg * d1 * d1) / (sine2 * root)
+        else:
+            dq[j] = ddq[j] = math.inf
+    q[3] = fn.q4
+    return q, dq, ddq
+
+
+def joint_offsets(m: Metric, q: list[float]) -> list[float]:
+    """Per joint, the signed move from the seed to q (rad): q_j − s_j, or for a joint whose
+    limits exceed ±π, q_j + 2πk − s_j of the nearest winding inside the limits (NaN if none)."""
+    out = [q[j] - m.seed[j] for j in range(7)]
+    for j in m.wide:
+        best = math.nan
+        for k in WINDINGS:
+            v = q[j] + TWO_PI * k
+            if m.lo[j] - LIMIT_TOL <= v <= m.hi[j] + LIMIT_TOL:
+                delta = v - m.seed[j]
+                if not abs(delta) >= abs(best):  # also true while best is NaN
+                    best = delta
+        out[j] = best
+    return out
+
+
+def value_of(m: Metric, offsets: list[float]) -> float:
+    """The metric of per-joint moves (rad)."""
+    w = m.weights
+    if m.kind == "linf":
+        return max(w[j] * abs(offsets[j]) for j in range(7))
+    return math.sqrt(sum((w[j] * offsets[j]) ** 2 for j in range(7)))
+
+
+def components(
+    m: Metric, fn: Sinusoids, alpha: float
+) -> tuple[float, float, float, list[tuple[float, float, float]]]:
+    """The objective near α and its pieces, for the minimiser.
+
+    For ``"linf"`` the pieces are g_j = w_j |Δ_j| with their first and second α-derivatives,
+    for every joint that moves with α (joint 4 is constant and is added by the caller); for
+    ``"l2"`` the single piece is F = Σ w_j² Δ_j² over the same joints.
+
+    Returns:
+        ``(value, left slope, right slope, pieces)``: the upper envelope's value and its
+        one-sided derivatives (they differ only at a crossing of two pieces).
+    """
+    q, dq, ddq = evaluate(fn, alpha)
+    delta = joint_offsets(m, q)
+    w = m.weights
+    if m.kind == "l2":
+        F = F1 = F2 = 0.0
+        for j in (0, 1, 2, 4, 5, 6):
+            ww = w[j] * w[j]
+            F += ww * delta[j] * delta[j]
+            F1 += 2.0 * ww * delta[j] * dq[j]
+            F2 += 2.0 * ww * (dq[j] * dq[j] + delta[j] * ddq[j])
+        return F, F1, F1, [(F, F1, F2)]
+    pieces = []
+    for j in (0, 1, 2, 4, 5, 6):
+        sign = -1.0 if delta[j] < 0.0 else 1.0
+        pieces.append((w[j] * abs(delta[j]), sign * w[j] * dq[j], sign * w[j] * ddq[j]))
+    top = max(p[0] for p in pieces)
+    tie = 1e-13 * (1.0 + top)
+    slopes = [p[1] for p in pieces if p[0] >= top - tie]
+    return top, min(slopes), max(slopes), pieces
+
+
+def seed_metric_value(m: Metric, q: list[float]) -> float:
+    """The distance (rad, weighted) from the seed to joint values q (7 floats)."""
+    return value_of(m, joint_offsets(m, q))
+
+
+def sinusoids_of(tangent: dict, cosine: dict, q4: float) -> Sinusoids:
+    """Pack :func:`resolver.limits._sinusoids`' output as :class:`Sinusoids`."""
+    return Sinusoids(
+        tangent=tuple(tangent[j] for j in (0, 2, 4, 6)),
+        cosine=(cosine[1], cosine[5]),
+        q4=float(q4),
+    )
+
+
+def grid_values(m: Metric, fn: Sinusoids, alphas: np.ndarray) -> np.ndarray:
+    """The objective at M angles (M,) with numpy: the seed metric of q(α) over the joints that
+    move with α (``"l2"`` squared), as :func:`components` sees it, for bracketing minima."""
+    basis = np.empty((3, alphas.size))
+    np.sin(alphas, out=basis[0])
+    np.cos(alphas, out=basis[1])
+    basis[2] = 1.0
+    rows, signs = fn.matrix
+    values = rows @ basis  # N1, D1, N3, D3, N5, D5, N7, D7, C2, C6
+    Q = np.empty((7, alphas.size))
+    np.arctan2(values[0:8:2], values[1:8:2], out=Q[0::2])
+    np.clip(values[8:], -1.0, 1.0, out=values[8:])
+    np.arccos(values[8:], out=Q[1::4])
+    Q[1::4] *= signs
+    Q[3] = fn.q4
+    D = Q - np.array(m.seed)[:, None]
+    for j in m.wide:
+        D[j] = _wide_offsets(m, j, Q[j])
+    D *= np.array(m.weights)[:, None]
+    D[3] = 0.0  # constant in α: the caller adds it, as in components()
+    if m.kind == "linf":
+        return np.abs(D).max(axis=0)
+    return (D * D).sum(axis=0)
+
+
+def _wide_offsets(m: Metric, j: int, qj: np.ndarray) -> np.ndarray:
+    """Vectorised :func:`joint_offsets` for one joint whose limits exceed ±π."""
+    best = np.full(qj.shape, np.inf)
+    for k in WINDINGS:
+        v = qj + TWO_PI * k
+        ok = (v >= m.lo[j] - LIMIT_TOL) & (v <= m.hi[j] + LIMIT_TOL)
+        delta = np.where(ok, v - m.seed[j], np.inf)
+        best = np.where(np.abs(delta) < np.abs(best), delta, best)
+    return np.where(np.isfinite(best), best, np.nan)
+
+
+def winding_breaks(m: Metric, fn: Sinusoids) -> list[float]:
+    """The α (rad) where a joint whose limits exceed ±π reaches one of its limits modulo 2π:
+    there the set of windings inside the limits changes, so the distance may jump.
+
+    A tangent joint reaches the angle θ where N cos θ − D sin θ = 0 with N sin θ + D cos θ > 0;
+    a cosine joint where C = cos θ, if θ has the configuration's sign.
+    """
+    out: list[float] = []
+    for j in m.wide:
+        for limit in (m.lo[j], m.hi[j]):
+            theta = math.remainder(limit, TWO_PI)
+            ct, st = math.cos(theta), math.sin(theta)
+            if j in (1, 5):
+                (ca, cb, cc), sigma = fn.cosine[(1, 5).index(j)]
+                if sigma * theta < 0.0:
+                    continue
+                out.extend(_roots(ca, cb, cc - ct))
+                continue
+            (na, nb, nc), (da, db, dc) = fn.tangent[(0, 2, 4, 6).index(j)]
+            for alpha in _roots(na * ct - da * st, nb * ct - db * st, nc * ct - dc * st):
+                s, c = math.sin(alpha), math.cos(alpha)
+                if (na * s + nb * c + nc) * st + (da * s + db * c + dc) * ct > 0.0:
+                    out.append(alpha)
+    return out
+
+
+def _roots(a: float, b: float, c: float) -> list[float]:
+    """The α in (−π, π] with a sin α + b cos α + c = 0 (none for a constant sinusoid)."""
+    r = math.hypot(a, b)
+    if r <= 1e-15 or abs(c) > r:
+        return []
+    phi = math.atan2(a, b)  # a sin α + b cos α = r cos(α − φ)
+    half = math.acos(-c / r)
+    return [math.remainder(phi + half, TWO_PI), math.remainder(phi - half, TWO_PI)]
