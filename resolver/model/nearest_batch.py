@@ -1,0 +1,538 @@
+"""The nearest valid IK to a seed for many poses at once, vectorised over poses and configurations.
+
+The single-pose routine (:mod:`resolver.model.nearest`) walks interval lists in plain floats;
+for N poses the same exact answer is reached with array operations only:
+
+1. For every pose and configuration, the α where some joint reaches one of its limits are the
+   roots of a sinusoid ``a sin α + b cos α + c``: ``N cos θ − D sin θ`` for a tangent joint
+   (it also vanishes at the joint's singular α) and ``C − cos θ`` for a cosine joint. Between
+   two consecutive roots feasibility does not change, so a uniform grid merged with all roots
+   partitions the circle into cells whose feasibility one midpoint decides, and whose
+   feasible unions are exactly the joint-limit arcs (ends to machine precision).
+2. The seed metric is sampled on that merged grid; feasible local minima are bracketed by
+   their neighbours, and all brackets of all poses are refined together by the safeguarded
+   Newton iteration of the single-pose path (stationary point of the active joint or crossing
+   of the two that form the L∞ kink; bisection on the slope sign otherwise).
+3. With a scene, the certified free arcs of all poses come from the scene's
+   ``obstacle_arcs_along`` (shared refinement rounds) when it has one, else from
+   ``free_arcs`` pose by pose; their ends join the roots and the cell test.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from resolver import circle as _circle
+from resolver import kinematics as _kin
+from resolver import limits as _limits
+from resolver.config import Config, as_config
+from resolver.errors import Infeasible, InvalidInput, Unreachable
+from resolver.model import seed_distance as _sd
+from resolver.validate import finite_number
+
+if TYPE_CHECKING:
+    from resolver.arm import Arm
+
+PI = math.pi
+TWO_PI = 2.0 * math.pi
+GRID = 96
+"""Uniform samples of the circle, before the limit roots are merged in."""
+CHUNK = 96
+"""Poses per vectorised block (bounds the memory: about CHUNK·8·160·7 floats per array)."""
+ITERATIONS = 48
+ALPHA_TOL = 1e-10
+MOVING = np.array([0, 1, 2, 4, 5, 6])
+"""The joints that move with α; joint 4 is constant and enters the metric as a constant."""
+
+
+@dataclass(frozen=True)
+class NearestIKBatch:
+    """Nearest valid IK for N poses.
+
+    Attributes:
+        q: (N, 7) joint values, rad; NaN rows where ``ok`` is False.
+        alpha: (N,) redundancy angles, rad (NaN where not ok).
+        config: (N,) configuration indices 0..7 (−1 where not ok).
+        distance: (N,) seed metric from each seed to q, rad (inf where not ok).
+        ok: (N,) bool.
+        reason: per pose '' or why there is no valid solution (unreachable, joint limits,
+            obstacles), worded as the single-pose errors.
+        metric: ``"linf"`` or ``"l2"``.
+    """
+
+    q: np.ndarray
+    alpha: np.ndarray
+    config: np.ndarray
+    distance: np.ndarray
+    ok: np.ndarray
+    reason: tuple[str, ...]
+    metric: str
+
+
+def ik_nearest_batch(
+    arm: Arm,
+    Ts: np.ndarray,
+    q_seeds: np.ndarray,
+    *,
+    scene: object = None,
+    margin: float = 0.0,
+    obstacle_margin: float = 0.02,
+    config: Config | int | None = None,
+    metric: str = "linf",
+    weights: np.ndarray | None = None,
+) -> NearestIKBatch:
+    """:func:`resolver.model.nearest.ik_nearest` for N TCP poses (N, 4, 4) and seeds (N, 7)
+    (or one seed (7,) for all), vectorised. Poses without a valid solution get ``ok = False``
+    and a reason instead of an exception.
+
+    Raises:
+        InvalidInput: malformed poses, seeds, margins, configuration, metric or weights.
+    """
+    margin = _limits._margin(margin)
+    clearance = finite_number(obstacle_margin, "obstacle_margin", "a finite clearance in m")
+    reach = arm.ik_batch(Ts, 0.0, 0)  # validates the poses and tells which are in reach
+    poses = np.asarray(Ts, dtype=float).reshape(-1, 4, 4)
+    N = poses.shape[0]
+    seeds = _seeds(q_seeds, N)
+    m = _sd.make_metric(arm, seeds[0] if N else np.zeros(7), metric, weights, margin)
+    configs = Config.all() if config is None else (as_config(config, "config"),)
+    ok = reach.ok.copy()
+    reasons = [f"T[{i}]: {r}" if r else "" for i, r in enumerate(reach.reason)]
+    if not ok.all() and ok.any():  # stand-ins keep the arrays rectangular; results discarded
+        poses = poses.copy()
+        poses[~ok] = poses[int(np.flatnonzero(ok)[0])]
+    free = None
+    if scene is not None and ok.any():
+        free = _free_arcs(arm, scene, poses, clearance)
+    q = np.full((N, 7), np.nan)
+    alpha = np.full(N, np.nan)
+    index = np.full(N, -1)
+    distance = np.full(N, np.inf)
+    for start in range(0, N if ok.any() else 0, CHUNK):
+        sl = slice(start, min(N, start + CHUNK))
+        block = _Block(arm, m, poses[sl], seeds[sl], configs, margin)
+        block.solve(None if free is None else free[sl])
+        q[sl], alpha[sl], index[sl], distance[sl] = block.result()
+    found = np.isfinite(distance) & ok
+    for i in np.flatnonzero(ok & ~found).tolist():
+        reasons[i] = _reason(arm, poses[i], seeds[i], scene, margin, clearance, config, m)
+    q[~found], alpha[~found], index[~found], distance[~found] = np.nan, np.nan, -1, np.inf
+    for a in (q, alpha, index, distance, found):
+        a.setflags(write=False)
+    return NearestIKBatch(q, alpha, index, distance, found, tuple(reasons), m.kind)
+
+
+def _seeds(q_seeds: object, N: int) -> np.ndarray:
+    try:
+        S = np.asarray(q_seeds, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidInput(
+            f"q_seeds: expected (N, 7) joint values in rad, got {q_seeds!r}"
+        ) from None
+    if S.shape == (7,):
+        S = np.broadcast_to(S, (N, 7))
+    if S.shape != (N, 7):
+        raise InvalidInput(f"q_seeds: expected shape (7,) or ({N}, 7), got {S.shape}")
+    if not np.isfinite(S).all():
+        bad = int(np.flatnonzero(~np.isfinite(S).all(axis=1))[0])
+        raise InvalidInput(f"q_seeds[{bad}]: expected finite joint values in rad")
+    return S
+
+
+def _free_arcs(arm: Arm, scene, poses: np.ndarray, clearance: float) -> list:
+    along = getattr(scene, "obstacle_arcs_along", None)
+    if along is not None:
+        return [o.free for o in along(arm, poses, margin=clearance)]
+    return [scene.free_arcs(arm, T, None, margin=clearance) for T in poses]
+
+
+def _reason(arm, T, seed, scene, margin, clearance, config, m) -> str:
+    """The single-pose routine's words for a pose the batch found no solution for."""
+    from resolver.model.nearest import ik_nearest
+
+    try:
+        ik_nearest(arm, T, seed, scene=scene, margin=margin, obstacle_margin=clearance,
+                   config=config, metric=m.kind, weights=m.weights)  # fmt: skip
+    except (Infeasible, Unreachable) as exc:
+        return str(exc)
+    # The single-pose route may accept an α whose clearance is ≥ the margin outside the
+    # certified free arcs; the batch keeps to the certified arcs.
+    return "no α in the certified free arcs (the single-pose ik_nearest finds one)"
+
+
+# ---------------------------------------------------------------- one block of poses
+
+
+class _Block:
+    """A block of n poses: its (pose, configuration) pairs are searched as flat arrays, the
+    pair with the smallest lower bound of each pose first, then only the pairs whose bound is
+    below that pose's best distance so far."""
+
+    def __init__(self, arm: Arm, m: _sd.Metric, poses, seeds, configs, margin: float) -> None:
+        self.m = m
+        self.n = poses.shape[0]
+        self.configs = configs
+        self.rows, self.q4 = _path_rows(arm, poses, configs)  # (n, k, 10, 3), (n, k)
+        self.sigma = np.array([[c.shoulder, c.wrist] for c in configs], dtype=float)  # (k, 2)
+        self.seeds = seeds
+        self.lo = np.array(m.lo)
+        self.hi = np.array(m.hi)
+        self.w = np.array(m.weights)
+        self.wide = list(m.wide)
+        self.windows = _limits._windows(arm, margin)
+        self.bound = self._bounds()  # (n, k)
+        self.best_total = np.full(self.n, np.inf)
+        self.best_alpha = np.zeros(self.n)
+        self.best_cfg = np.zeros(self.n, dtype=int)
+
+    def _bounds(self) -> np.ndarray:
+        """Per pair, the lower bound of the single-pose path: joint 4 is constant, joints 2
+        and 6 lie within the range of their cosines, every joint within its limits."""
+        s = self.seeds[:, None, :]
+        low = np.maximum(np.maximum(self.lo - s, s - self.hi), 0.0)
+        low = np.broadcast_to(low, (*self.q4.shape, 7)).copy()
+        for jj, j in enumerate((1, 5)):
+            cos = self.rows[:, :, 8 + jj]
+            r = np.hypot(cos[..., 0], cos[..., 1])
+            near = np.arccos(np.clip(cos[..., 2] + r, -1.0, 1.0))
+            far = np.arccos(np.clip(cos[..., 2] - r, -1.0, 1.0))
+            sigma = self.sigma[:, jj]
+            lo = np.where(sigma > 0, near, -far)
+            hi = np.where(sigma > 0, far, -near)
+            low[..., j] = np.maximum(low[..., j], np.maximum(lo - s[..., j], s[..., j] - hi))
+        d4 = self.offsets(self.q4[..., None, None] * np.eye(7)[3][:, None], s)[..., 3, 0]
+        low[..., 3] = np.where(np.isnan(d4), np.inf, np.abs(d4))
+        for j in self.wide:
+            if j != 3:
+                low[..., j] = 0.0
+        W = low * self.w
+        # In the units of the totals: linf distance, l2 squared distance.
+        return W.max(axis=-1) if self.m.kind == "linf" else (W * W).sum(axis=-1)
+
+    # -------------------------------------------------------- evaluation
+
+    @staticmethod
+    def sinusoids(rows, alphas):
+        """The 10 sinusoids (K, 10, P) at angles alphas (K, P) for coefficient rows (K, 10, 3)."""
+        basis = np.stack([np.sin(alphas), np.cos(alphas), np.ones_like(alphas)], axis=1)
+        return rows @ basis
+
+    @staticmethod
+    def joints(v, q4, sigma):
+        """q (K, 7, P) from the sinusoids v (K, 10, P)."""
+        K, _, P = v.shape
+        Q = np.empty((K, 7, P))
+        Q[:, 0:7:2] = np.arctan2(v[:, 0:8:2], v[:, 1:8:2])
+        Q[:, 1:7:4] = sigma[..., None] * np.arccos(np.clip(v[:, 8:], -1.0, 1.0))
+        Q[:, 3] = q4[:, None]
+        return Q
+
+    def inside(self, v, q4, sigma):
+        """Whether the joints lie within their limits less the margin, from the sinusoids'
+        signs as resolver.limits decides them (no inverse trigonometry): (K, P)."""
+        win = self.windows
+        ok = np.ones((v.shape[0], v.shape[2]), dtype=bool)
+        for jj, j in enumerate((0, 2, 4, 6)):
+            if win.full[j]:
+                continue
+            if win.empty[j]:
+                return np.zeros_like(ok)
+            lo, hi = win.lo[j], win.lo[j] + win.width[j]
+            num, den = v[:, 2 * jj], v[:, 2 * jj + 1]
+            past_lo = num * math.cos(lo) - den * math.sin(lo) >= 0.0
+            short_hi = den * math.sin(hi) - num * math.cos(hi) >= 0.0
+            ok &= (past_lo & short_hi) if win.width[j] <= PI else (past_lo | short_hi)
+        for jj, j in enumerate((1, 5)):
+            if win.full[j]:
+                continue
+            C = v[:, 8 + jj]
+            by_sign = {}
+            for sign in (1, -1):
+                bands = tuple(win.bands[j][sign])
+                if bands not in by_sign:
+                    band_ok = np.zeros_like(ok)
+                    for a, b in bands:
+                        band_ok |= (math.cos(b) <= C) & (math.cos(a) >= C)
+                    by_sign[bands] = band_ok
+            plus, minus = by_sign[tuple(win.bands[j][1])], by_sign[tuple(win.bands[j][-1])]
+            ok &= plus if plus is minus else np.where(sigma[:, jj, None] > 0, plus, minus)
+        if not win.full[3]:
+            ok &= ((q4 - win.lo[3]) % TWO_PI <= win.width[3])[:, None]
+        return ok
+
+    def offsets(self, Q, seeds):
+        """Moves from the seeds (K, 7) to Q (K, 7, P), the nearest valid winding for wide
+        joints; NaN where a wide joint has no winding within its limits."""
+        D = Q - seeds[..., None]
+        for j in self.wide:
+            best = np.full(Q[..., j, :].shape, np.inf)
+            for k in _sd.WINDINGS:
+                v = Q[..., j, :] + TWO_PI * k
+                inside = (v >= self.lo[j] - _sd.LIMIT_TOL) & (v <= self.hi[j] + _sd.LIMIT_TOL)
+                d = np.where(inside, v - seeds[..., j, None], np.inf)
+                best = np.where(np.abs(d) < np.abs(best), d, best)
+            D[..., j, :] = np.where(np.isfinite(best), best, np.nan)
+        return D
+
+    def envelope(self, D):
+        """The metric over the moving joints: linf max, l2 sum of squares (K, P)."""
+        W = np.abs(D[:, MOVING]) * self.w[MOVING, None]
+        if self.m.kind == "linf":
+            return W.max(axis=1)
+        return (W * W).sum(axis=1)
+
+    def _const(self, d4):
+        w4 = self.w[3] * np.abs(d4)
+        w4 = np.where(np.isnan(w4), np.inf, w4)
+        return w4 if self.m.kind == "linf" else w4 * w4
+
+    def _total(self, v, const):
+        return np.maximum(v, const) if self.m.kind == "linf" else v + const
+
+    # -------------------------------------------------------- the search
+
+    def solve(self, free) -> None:
+        n = self.n
+        order = np.argsort(self.bound, axis=1)
+        first = order[:, 0]
+        self._search(np.arange(n), first, free)
+        rest_p, rest_r = np.nonzero(np.ones_like(order[:, 1:], dtype=bool))
+        rest_c = order[:, 1:][rest_p, rest_r]
+        keep = self.bound[rest_p, rest_c] < self.best_total[rest_p]
+        keep &= np.isfinite(self.bound[rest_p, rest_c])
+        if keep.any():
+            self._search(rest_p[keep], rest_c[keep], free)
+
+    def _search(self, p, c, free) -> None:
+        """Sample and refine the pairs (pose p, configuration c), updating each pose's best."""
+        K = p.size
+        rows, q4, sigma, seeds = self.rows[p, c], self.q4[p, c], self.sigma[c], self.seeds[p]
+        X = self._points(rows, p, free)  # (K, P)
+        mids = 0.5 * (X[:, 1:] + X[:, :-1])
+        cell = self.inside(self.sinusoids(rows, mids), q4, sigma)
+        cell &= X[:, 1:] - X[:, :-1] > 0.0
+        if self.wide:
+            Qm = self.joints(self.sinusoids(rows, mids), q4, sigma)
+            cell &= ~np.isnan(self.offsets(Qm, seeds)).any(axis=1)
+        if free is not None:
+            for kk in range(K):
+                cell[kk] &= free[p[kk]].contains(mids[kk])
+        point = np.zeros(X.shape, dtype=bool)
+        point[:, :-1] |= cell
+        point[:, 1:] |= cell
+        D = self.offsets(self.joints(self.sinusoids(rows, X), q4, sigma), seeds)
+        with np.errstate(invalid="ignore"):
+            v = np.where(point, self.envelope(D), np.inf)
+        v = np.where(np.isnan(v), np.inf, v)
+        const = self._const(D[:, 3, 0])  # (K,)
+        total = self._total(v, const[:, None])
+        arg = total.argmin(axis=1)
+        self._update(p, c, X[np.arange(K), arg], total[np.arange(K), arg])
+        # Feasible local minima, with neighbours across infeasible cells taken as +inf.
+        left = np.full(v.shape, np.inf)
+        right = np.full(v.shape, np.inf)
+        left[:, 1:] = np.where(cell, v[:, :-1], np.inf)
+        right[:, :-1] = np.where(cell, v[:, 1:], np.inf)
+        with np.errstate(invalid="ignore"):
+            rise = np.maximum(
+                np.where(np.isfinite(left), left - v, 0.0),
+                np.where(np.isfinite(right), right - v, 0.0),
+            )
+            hopeful = self._total(v - 3.0 * rise, const[:, None]) <= self.best_total[p][:, None]
+        cand = np.isfinite(v) & (v <= left) & (v <= right) & hopeful
+        kk, i = np.nonzero(cand)
+        if kk.size == 0:
+            return
+        top = X.shape[1] - 1
+        lo = np.where(np.isfinite(left[kk, i]), X[kk, np.maximum(i - 1, 0)], X[kk, i])
+        hi = np.where(np.isfinite(right[kk, i]), X[kk, np.minimum(i + 1, top)], X[kk, i])
+        x, value = self._refine(rows[kk], q4[kk], sigma[kk], seeds[kk], X[kk, i], lo, hi)
+        self._update(p[kk], c[kk], x, self._total(value, const[kk]))
+
+    def _update(self, p, c, alpha, total) -> None:
+        """Keep, per pose, the smallest total among the given (pose, config, α) candidates."""
+        order = np.lexsort((total, p))
+        p, c, alpha, total = p[order], c[order], alpha[order], total[order]
+        first = np.ones(p.size, dtype=bool)
+        first[1:] = p[1:] != p[:-1]
+        p, c, alpha, total = p[first], c[first], alpha[first], total[first]
+        better = total < self.best_total[p]
+        self.best_total[p[better]] = total[better]
+        self.best_alpha[p[better]] = alpha[better]
+        self.best_cfg[p[better]] = c[better]
+
+    def _points(self, rows, p, free) -> np.ndarray:
+        """Uniform grid merged with every limit root (and free-arc end), sorted: (K, P)."""
+        K = rows.shape[0]
+        parts = [np.broadcast_to(np.linspace(-PI, PI, GRID + 1), (K, GRID + 1))]
+        for jj, j in enumerate((0, 2, 4, 6)):
+            if self.windows.full[j] and j not in self.wide:
+                continue
+            num, den = rows[:, 2 * jj], rows[:, 2 * jj + 1]
+            for theta in (self.lo[j], self.hi[j]):
+                parts.append(_roots(num * math.cos(theta) - den * math.sin(theta)))
+        for jj, j in enumerate((1, 5)):
+            if self.windows.full[j] and j not in self.wide:
+                continue
+            arg = rows[:, 8 + jj]
+            for theta in (self.lo[j], self.hi[j]):
+                parts.append(_roots(arg - np.array([0.0, 0.0, math.cos(theta)])))
+        if free is not None:
+            ends = [sorted({e for iv in free[i].intervals for e in iv}) for i in p.tolist()]
+            width = max((len(e) for e in ends), default=0)
+            extra = np.full((K, width), -PI)
+            for kk, e in enumerate(ends):
+                extra[kk, : len(e)] = e
+            parts.append(extra)
+        X = np.concatenate(parts, axis=-1)
+        X = np.where(np.isnan(X), -PI, X)
+        return np.sort(X, axis=-1)
+
+    # -------------------------------------------------------- refinement
+
+    def _pieces(self, rows, q4, sigma, seeds, x):
+        """Pieces (K, J) with first and second α-derivatives at x (K,), as components()."""
+        s, c = np.sin(x)[:, None], np.cos(x)[:, None]
+        a, b, k0 = rows[..., 0], rows[..., 1], rows[..., 2]
+        v = a * s + b * c + k0
+        v1 = a * c - b * s
+        v2 = k0 - v
+        n_, d_ = v[:, 0:8:2], v[:, 1:8:2]
+        n1, d1, n2, d2 = v1[:, 0:8:2], v1[:, 1:8:2], v2[:, 0:8:2], v2[:, 1:8:2]
+        K = x.size
+        q = np.empty((K, 7))
+        dq = np.empty((K, 7))
+        ddq = np.empty((K, 7))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rr = n_ * n_ + d_ * d_
+            num = n1 * d_ - n_ * d1
+            q[:, 0::2] = np.arctan2(n_, d_)
+            dq[:, 0::2] = num / rr
+            ddq[:, 0::2] = ((n2 * d_ - n_ * d2) * rr - 2.0 * num * (n_ * n1 + d_ * d1)) / (rr * rr)
+            C = np.clip(v[:, 8:], -1.0, 1.0)
+            C1, C2 = v1[:, 8:], v2[:, 8:]
+            S2 = 1.0 - C * C
+            root = np.sqrt(S2)
+            q[:, 1::4] = sigma * np.arccos(C)
+            dq[:, 1::4] = -sigma * C1 / root
+            ddq[:, 1::4] = -sigma * (C2 * S2 + C * C1 * C1) / (S2 * root)
+        q[:, 3] = q4
+        D = self.offsets(q[..., None], seeds)[..., 0]
+        w = self.w[MOVING]
+        D, dq, ddq = D[:, MOVING], dq[:, MOVING], ddq[:, MOVING]
+        if self.m.kind == "l2":
+            ww = w * w
+            F = (ww * D * D).sum(axis=1)
+            F1 = (2.0 * ww * D * dq).sum(axis=1)
+            F2 = (2.0 * ww * (dq * dq + D * ddq)).sum(axis=1)
+            return F[:, None], F1[:, None], F2[:, None]
+        sign = np.where(D < 0.0, -1.0, 1.0)
+        return w * np.abs(D), sign * w * dq, sign * w * ddq
+
+    def _refine(self, rows, q4, sigma, seeds, x, lo, hi):
+        """Safeguarded Newton on the envelope's slope sign in [lo, hi], for K brackets."""
+        K = x.size
+        best_x, best_v = x.copy(), np.full(K, np.inf)
+        active = np.ones(K, dtype=bool)
+        step_prev = hi - lo
+        idx = np.arange(K)
+        for _ in range(ITERATIONS):
+            sub = np.flatnonzero(active)
+            g, g1, g2 = self._pieces(rows[sub], q4[sub], sigma[sub], seeds[sub], x[sub])
+            j = np.arange(sub.size)
+            top = g.argmax(axis=1)
+            value = g[j, top]
+            with np.errstate(invalid="ignore"):
+                tie = g >= (value - 1e-13 * (1.0 + value))[:, None]
+                slope_l = np.where(tie, g1, np.inf).min(axis=1)
+                slope_r = np.where(tie, g1, -np.inf).max(axis=1)
+            xs = x[sub]
+            improve = value < best_v[sub]
+            best_x[sub[improve]], best_v[sub[improve]] = xs[improve], value[improve]
+            done = ((slope_l <= 0.0) & (slope_r >= 0.0)) | np.isnan(value)
+            lo_s = np.where(~done & (slope_r < 0.0), xs, lo[sub])
+            hi_s = np.where(~done & (slope_l > 0.0), xs, hi[sub])
+            lo[sub], hi[sub] = lo_s, hi_s
+            done |= (hi_s - lo_s <= ALPHA_TOL) | (step_prev[sub] <= 0.1 * ALPHA_TOL)
+            t1, t2 = g1[j, top], g2[j, top]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                options = np.where((t2 > 0.0) & np.isfinite(t2), -t1 / t2, np.nan)[:, None]
+                if g.shape[1] > 1:
+                    cross = (g - value[:, None]) / (t1[:, None] - g1)
+                    rising = (g1 * t1[:, None] < 0.0) & (np.arange(g.shape[1]) != top[:, None])
+                    options = np.concatenate([options, np.where(rising, cross, np.nan)], axis=1)
+                descent = options * t1[:, None] <= 0.0
+                options = np.where(descent & np.isfinite(options), np.abs(options), np.inf)
+            size = options.min(axis=1)
+            target = xs - np.sign(t1) * size
+            bad = ~np.isfinite(target) | ~(target > lo_s) | ~(target < hi_s)
+            bad |= size > 0.5 * step_prev[sub]
+            target = np.where(bad, 0.5 * (lo_s + hi_s), target)
+            step_prev[sub] = np.abs(target - xs)
+            x[sub] = np.where(done, xs, target)
+            active[sub[done]] = False
+            if not active.any():
+                break
+        del idx
+        return best_x, best_v
+
+    def result(self):
+        """(q (n, 7), α (n,), config index (n,), distance (n,)); inf distance when none."""
+        n = self.n
+        found = np.isfinite(self.best_total)
+        alpha = np.where(found, self.best_alpha, 0.0)
+        cfg = self.best_cfg
+        rows = self.rows[np.arange(n), cfg]
+        q4 = self.q4[np.arange(n), cfg]
+        Q = self.joints(self.sinusoids(rows, alpha[:, None]), q4, self.sigma[cfg])[..., 0]
+        D = self.offsets(Q[..., None], self.seeds)[..., 0]
+        for j in self.wide:
+            Q[:, j] = self.seeds[:, j] + D[:, j]
+        Q = np.where(Q <= -PI, Q + TWO_PI, Q)
+        W = np.abs(D) * self.w
+        dist = W.max(axis=1) if self.m.kind == "linf" else np.sqrt((W * W).sum(axis=1))
+        index = np.array([c.index for c in self.configs])[cfg]
+        dist = np.where(found, dist, np.inf)
+        return Q, np.where(found, alpha, np.nan), np.where(found, index, -1), dist
+
+
+def _path_rows(arm: Arm, poses: np.ndarray, configs) -> tuple[np.ndarray, np.ndarray]:
+    """The sinusoid rows (n, k, 10, 3) and q4 (n, k) of k configurations along n reachable
+    poses, as resolver.limits.path_functions builds them, sharing the two elbow branches'
+    coefficients among the configurations."""
+    flange = _circle.flange_arrays(arm, poses)
+    geometry = _kin.circle_geometry(_kin.ARRAY_OPS, arm._lengths, flange)
+    e1, e2 = _kin.reference_basis(_kin.ARRAY_OPS, geometry[0], arm._reference, arm._fallback)
+    n = poses.shape[0]
+    coef = {}
+    rows = np.empty((n, len(configs), 10, 3))
+    q4 = np.empty((n, len(configs)))
+    for kk, cfg in enumerate(configs):
+        if cfg.elbow not in coef:
+            t4 = arm._signs[3] * cfg.elbow
+            coef[cfg.elbow] = _limits._coefficients(arm, flange, geometry, e1, e2, t4)
+        tangent, cosine, q4_k = _limits._sinusoids(arm, coef[cfg.elbow], cfg)
+        triples = [row for j in (0, 2, 4, 6) for row in tangent[j]] + [cosine[1][0], cosine[5][0]]
+        for r, triple in enumerate(triples):
+            for col in range(3):
+                rows[:, kk, r, col] = triple[col]
+        q4[:, kk] = q4_k
+    return rows, q4
+
+
+def _roots(abc: np.ndarray) -> np.ndarray:
+    """Both roots in [−π, π] of a sin α + b cos α + c (…, 3) → (…, 2); NaN where none."""
+    a, b, c = abc[..., 0], abc[..., 1], abc[..., 2]
+    r = np.hypot(a, b)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = -c / r
+    ok = (r > 1e-15) & (np.abs(ratio) <= 1.0)
+    phi = np.arctan2(a, b)
+    half = np.arccos(np.clip(ratio, -1.0, 1.0))
+    out = np.stack([phi + half, phi - half], axis=-1)
+    out = (out + PI) % TWO_PI - PI
+    return np.where(ok[..., None], out, np.nan)
