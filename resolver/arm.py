@@ -22,6 +22,9 @@ from .collision import CollisionModel, fixed_capsules
 from .config import Config
 from .errors import InvalidInput
 from .kinematics import ARRAY_OPS, FLOAT_OPS, chain
+from .model import nearest as _nearest
+from .model import nearest_batch as _nearest_batch
+from .model import sampling as _sampling
 from .pose import compose_rows, pose_rows
 
 if TYPE_CHECKING:
@@ -364,6 +367,29 @@ class Arm:
     def joint_arcs(self, T: np.ndarray, cfg: Config | int = 0, margin: float = 0.0) -> JointArcs:
         """The α each joint allows on its own, their intersection, and why it is empty if so."""
         return _limits.joint_arcs(self, T, cfg, margin)
+
+    def ik_nearest(self, T: np.ndarray, q_seed: np.ndarray, **options) -> _nearest.NearestIK:
+        """The valid IK solution nearest to ``q_seed``, exact over α and the configurations.
+
+        Options: ``scene``, ``margin`` (rad), ``obstacle_margin`` (m), ``config``, ``metric``
+        (``"linf"`` or ``"l2"``), ``weights``; see :func:`resolver.model.nearest.ik_nearest`.
+        """
+        return _nearest.ik_nearest(self, T, q_seed, **options)
+
+    def ik_sample(self, T: np.ndarray, n: int, **options) -> np.ndarray:
+        """n valid IK solutions (n, 7), uniform by α measure over all configurations.
+
+        Options: ``scene``, ``margin`` (rad), ``obstacle_margin`` (m), ``rng``; see
+        :func:`resolver.model.sampling.ik_sample`.
+        """
+        return _sampling.ik_sample(self, T, n, **options)
+
+    def ik_nearest_batch(
+        self, Ts: np.ndarray, q_seeds: np.ndarray, **options
+    ) -> _nearest_batch.NearestIKBatch:
+        """:meth:`ik_nearest` for N poses (N, 4, 4) and seeds (N, 7), vectorised; see
+        :func:`resolver.model.nearest_batch.ik_nearest_batch`."""
+        return _nearest_batch.ik_nearest_batch(self, Ts, q_seeds, **options)
 
     def __repr__(self) -> str:
         return (

@@ -1,0 +1,231 @@
+"""ik_nearest and ik_nearest_batch against independent routes: dense α sampling through
+arm.ik_batch, FK closure, the joint limits and the scene's closed-form clearance."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import resolver as rs
+
+DENSE = 8192
+TOL = 1e-9
+
+
+@pytest.fixture(scope="module")
+def arm() -> rs.Arm:
+    return rs.Arm.iiwa14()
+
+
+def _pairs(arm: rs.Arm, count: int, seed: int):
+    """(pose, seed) pairs: half with a seed near the pose's own solution, half random."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(count):
+        q = rng.uniform(arm.lower * 0.95, arm.upper * 0.95)
+        near = q + rng.normal(0.0, 0.3, 7)
+        far = rng.uniform(arm.lower, arm.upper)
+        out.append((arm.fk(q), near if k % 2 == 0 else far))
+    return out
+
+
+def _moves(arm: rs.Arm, Q: np.ndarray, seed: np.ndarray, margin: float) -> np.ndarray:
+    """Per-joint moves (M, 7) from the seed, written here from the issue's definition: plain
+    differences, and for a joint whose limits exceed ±π the nearest winding inside the limits."""
+    D = Q - seed
+    lo, hi = arm.lower + margin, arm.upper - margin
+    for j in range(7):
+        if arm.lower[j] >= -math.pi and arm.upper[j] <= math.pi:
+            continue
+        cands = Q[:, j, None] + 2.0 * math.pi * np.arange(-3, 4)[None, :]
+        inside = (cands >= lo[j] - 1e-12) & (cands <= hi[j] + 1e-12)
+        d = np.where(inside, cands - seed[j], np.inf)
+        D[:, j] = d[np.arange(len(d)), np.abs(d).argmin(axis=1)]
+    return D
+
+
+def _metric(D: np.ndarray, kind: str, weights=None) -> np.ndarray:
+    W = np.abs(D) * (1.0 if weights is None else np.asarray(weights))
+    return W.max(axis=1) if kind == "linf" else np.sqrt((W * W).sum(axis=1))
+
+
+def _dense_best(arm, T, seed, margin=0.0, kind="linf", weights=None, configs=range(8), free=None):
+    """The best valid sample among DENSE α per configuration, through arm.ik_batch."""
+    alphas = np.linspace(-math.pi, math.pi, DENSE, endpoint=False)
+    poses = np.broadcast_to(T, (DENSE, 4, 4))
+    best = math.inf
+    for c in configs:
+        Q = arm.ik_batch(poses, alphas, c).q
+        D = _moves(arm, Q, seed, margin)
+        lo, hi = arm.lower + margin, arm.upper - margin
+        fixed = [j for j in range(7) if arm.lower[j] >= -math.pi and arm.upper[j] <= math.pi]
+        ok = ((Q[:, fixed] >= lo[fixed]) & (Q[:, fixed] <= hi[fixed])).all(axis=1)
+        ok &= np.isfinite(D).all(axis=1)
+        if free is not None:
+            ok &= free.contains(alphas)
+        if ok.any():
+            best = min(best, float(_metric(D[ok], kind, weights).min()))
+    return best
+
+
+def _check_solution(arm, T, seed, r, margin=0.0, kind="linf", weights=None):
+    assert np.abs(arm.fk(r.q) - T).max() <= 1e-10
+    lo, hi = arm.lower + margin, arm.upper - margin
+    assert np.all(r.q >= lo - TOL) and np.all(r.q <= hi + TOL)
+    assert arm.config_of(r.q) == r.config
+    recomputed = float(_metric(_moves(arm, r.q[None], seed, margin), kind, weights)[0])
+    assert r.distance == pytest.approx(recomputed, abs=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["linf", "l2"])
+def test_dense_sampling_never_finds_a_nearer_valid_solution(arm, kind):
+    for T, seed in _pairs(arm, 10, seed=3):
+        r = arm.ik_nearest(T, seed, metric=kind)
+        _check_solution(arm, T, seed, r, kind=kind)
+        assert _dense_best(arm, T, seed, kind=kind) >= r.distance - TOL
+
+
+def test_margin_weights_and_one_configuration(arm):
+    weights = np.array([2.0, 1.0, 1.5, 1.0, 0.5, 1.0, 0.25])
+    for T, seed in _pairs(arm, 6, seed=4):
+        r = arm.ik_nearest(T, seed, margin=0.1, weights=weights)
+        _check_solution(arm, T, seed, r, margin=0.1, weights=weights)
+        assert _dense_best(arm, T, seed, margin=0.1, weights=weights) >= r.distance - TOL
+        cfg = rs.Config.from_index(5)
+        try:
+            one = arm.ik_nearest(T, seed, config=cfg, metric="l2")
+        except rs.Infeasible:
+            assert arm.feasible_arcs(T, cfg).is_empty
+            continue
+        assert one.config == cfg
+        _check_solution(arm, T, seed, one, kind="l2")
+        assert _dense_best(arm, T, seed, kind="l2", configs=[5]) >= one.distance - TOL
+        assert one.distance >= arm.ik_nearest(T, seed, metric="l2").distance - TOL
+
+
+def test_the_seed_itself_is_found(arm):
+    q = np.radians([10, 40, -20, -70, 30, 60, 0])
+    r = arm.ik_nearest(arm.fk(q), q)
+    assert r.distance < 1e-9
+    assert np.abs(r.q - q).max() < 1e-9
+    assert r.alpha == pytest.approx(arm.arm_angle(q), abs=1e-9)
+
+
+def test_obstacle_at_the_nearest_elbow_moves_the_answer(arm):
+    for T, seed in _pairs(arm, 8, seed=5)[:4]:
+        plain = arm.ik_nearest(T, seed)
+        _, elbow, _ = arm.joint_points(plain.q)
+        scene = rs.Scene([rs.Sphere(0.04, elbow, name="lamp")])
+        try:
+            r = arm.ik_nearest(T, seed, scene=scene, obstacle_margin=0.02)
+        except rs.Infeasible as err:
+            assert "lamp" in str(err)
+            continue
+        _check_solution(arm, T, seed, r)
+        assert float(scene.clearance(arm, T, r.alpha, r.config)) >= 0.02 - 1e-9
+        assert r.distance >= plain.distance - TOL
+        free = scene.free_arcs(arm, T, margin=0.02)
+        assert _dense_best(arm, T, seed, free=free) >= r.distance - TOL
+
+
+def test_a_clear_scene_keeps_the_answer(arm):
+    T, seed = _pairs(arm, 2, seed=6)[0]
+    far = rs.Scene([rs.Sphere(0.05, [3.0, 3.0, 3.0], name="far")])
+    assert arm.ik_nearest(T, seed, scene=far).distance == arm.ik_nearest(T, seed).distance
+
+
+def test_no_valid_solution_says_why(arm):
+    q = np.radians([10, 40, -20, -100, 30, 60, 0])
+    T = arm.fk(q)
+    with pytest.raises(rs.Infeasible, match="joint 4"):
+        arm.ik_nearest(T, q, margin=0.5)  # |q4| = 100° > 120° − 28.6°
+    _, _, wrist = arm.joint_points(q)
+    scene = rs.Scene([rs.Sphere(0.05, wrist, name="lamp")])
+    with pytest.raises(rs.Infeasible, match="lamp"):
+        arm.ik_nearest(T, q, scene=scene)
+    far = np.eye(4)
+    far[:3, 3] = [2.0, 0.0, 0.5]
+    with pytest.raises(rs.Unreachable):
+        arm.ik_nearest(far, q)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"metric": "l3"}, "metric"),
+        ({"weights": [1, 1, 1, -1, 1, 1, 1]}, "weights"),
+        ({"margin": -0.1}, "margin"),
+        ({"obstacle_margin": float("nan")}, "obstacle_margin"),
+        ({"config": 9}, "config"),
+    ],
+)
+def test_bad_input_names_the_field(arm, kwargs, field):
+    q = np.zeros(7)
+    q[3] = 0.5
+    with pytest.raises(rs.InvalidInput, match=field):
+        arm.ik_nearest(arm.fk(q), q, **kwargs)
+
+
+def test_bad_seed_names_the_field(arm):
+    with pytest.raises(rs.InvalidInput, match="q_seed"):
+        arm.ik_nearest(np.eye(4), [0.0] * 6)
+
+
+def test_a_joint_with_limits_beyond_pi_takes_the_nearest_winding():
+    wide = rs.Arm(
+        d_bs=0.36, d_se=0.42, d_ew=0.4, d_wf=0.126,
+        lower=np.radians([-170, -120, -170, -120, -170, -120, -350]),
+        upper=np.radians([170, 120, 170, 120, 170, 120, 300]),
+    )  # fmt: skip
+    rng = np.random.default_rng(7)
+    for _ in range(6):
+        q = rng.uniform(wide.lower * 0.9, wide.upper * 0.9)
+        q[6] = math.remainder(q[6], 2 * math.pi)
+        T = wide.fk(q)
+        seed = q + rng.normal(0, 0.3, 7)
+        seed[6] = rng.uniform(-6.0, 5.0)  # far outside (−π, π]: only a winding gets near
+        r = wide.ik_nearest(T, seed)
+        assert np.abs(wide.fk(r.q) - T).max() <= 1e-10
+        assert wide.lower[6] - TOL <= r.q[6] <= wide.upper[6] + TOL
+        _check_solution(wide, T, seed, r)
+        assert _dense_best(wide, T, seed) >= r.distance - TOL
+
+
+@pytest.mark.parametrize("kind", ["linf", "l2"])
+def test_batch_equals_the_single_pose_answer(arm, kind):
+    pairs = _pairs(arm, 40, seed=8)
+    Ts = np.array([T for T, _ in pairs])
+    seeds = np.array([s for _, s in pairs])
+    Ts[7, :3, 3] = [2.0, 0.0, 0.5]  # out of reach
+    b = arm.ik_nearest_batch(Ts, seeds, metric=kind)
+    assert not b.ok[7] and "too far" in b.reason[7] and np.isnan(b.q[7]).all()
+    for i in np.flatnonzero(b.ok):
+        single = arm.ik_nearest(Ts[i], seeds[i], metric=kind)
+        assert b.distance[i] == pytest.approx(single.distance, abs=TOL)
+        assert np.abs(arm.fk(b.q[i]) - Ts[i]).max() <= 1e-10
+        assert arm.within_limits(b.q[i], -TOL)
+        assert arm.config_of(b.q[i]).index == b.config[i]
+    assert b.ok.sum() == len(pairs) - 1
+
+
+def test_batch_with_a_scene_is_valid_and_never_beats_the_exact_answer(arm):
+    pairs = _pairs(arm, 10, seed=9)
+    Ts = np.array([T for T, _ in pairs])
+    seeds = np.array([s for _, s in pairs])
+    scene = rs.Scene([rs.Sphere(0.08, [0.4, 0.3, 0.7], name="lamp"),
+                      rs.Box([0.4, 1.2, 0.02], np.eye(4), name="shelf")])  # fmt: skip
+    b = arm.ik_nearest_batch(Ts, seeds, scene=scene, obstacle_margin=0.02)
+    for i in range(len(pairs)):
+        try:
+            single = arm.ik_nearest(Ts[i], seeds[i], scene=scene, obstacle_margin=0.02)
+        except rs.Infeasible:
+            assert not b.ok[i] and b.reason[i]
+            continue
+        if not b.ok[i]:  # allowed only where the exact answer lies outside the certified arcs
+            assert "certified" in b.reason[i]
+            continue
+        assert b.distance[i] >= single.distance - TOL
+        assert float(scene.clearance(arm, Ts[i], b.alpha[i])) >= 0.02 - 1e-9
+        assert np.abs(arm.fk(b.q[i]) - Ts[i]).max() <= 1e-10
