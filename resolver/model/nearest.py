@@ -18,12 +18,10 @@ Configurations are visited in order of a closed-form lower bound on their distan
 is constant in α, joints 2 and 6 range over an interval known from their cosines) and skipped
 once the bound reaches the best distance found.
 
-The scene is duck-typed (it needs ``clearance(arm, T, alpha, cfg)`` and ``free_arcs(arm, T,
-cfg, margin=...)``, and optionally ``obstacle_arcs`` to name obstacles): this layer imports
-nothing from the scene layer. The arm's collision capsules are the same in all 8
-configurations, so the free arcs are computed once per pose, and only when the nearest
-solution within the joint limits alone does not already clear the obstacles by the margin
-(then it is also the nearest valid one).
+The scene is duck-typed (``obstacle_arcs(arm, T, margin)`` when it has it, which also names
+the obstacles, else ``free_arcs(arm, T, cfg, margin=...)``): this layer imports nothing from
+the scene layer. The arm's collision capsules are the same in all 8 configurations, so the
+free arcs are computed once per pose and intersected with each configuration's limit arcs.
 """
 
 from __future__ import annotations
@@ -103,8 +101,8 @@ def ik_nearest(
         arm: the arm.
         T: (4, 4) TCP pose in the base frame (m).
         q_seed: (7,) seed joint values, rad (need not be within limits).
-        scene: optional obstacles (a :class:`resolver.Scene` or any object with its
-            ``clearance`` and ``free_arcs`` methods).
+        scene: optional obstacles (a :class:`resolver.Scene`, or any object with its
+            ``free_arcs`` or ``obstacle_arcs`` method).
         margin: joint margin, rad: every joint stays in [lower + margin, upper − margin].
         obstacle_margin: clearance the arm keeps from the scene's obstacles, m.
         config: restrict to one configuration (a :class:`Config`, index 0..7 or sign triple);
@@ -126,14 +124,13 @@ def ik_nearest(
     m = _sd.make_metric(arm, q_seed, metric, weights, margin)
     configs = Config.all() if config is None else (as_config(config, "config"),)
     pose = _Pose(arm, T, m, configs, margin)
-    best = pose.search(None)
-    clear = scene is None or best is None
-    if not clear and float(scene.clearance(arm, T, best[1], best[0].config)) < clearance:
-        free = scene.free_arcs(arm, T, None, margin=clearance)
-        best = pose.search(free)
-        if best is None:
-            raise Infeasible(_obstacle_reason(arm, T, scene, pose.branches, clearance))
+    free, details = None, None
+    if scene is not None:
+        free, details = _free(arm, T, scene, clearance)
+    best = pose.search(free)
     if best is None:
+        if free is not None and any(not b.arcs.is_empty for b in pose.branches):
+            raise Infeasible(obstacle_reason(arm, T, details, pose.branches, clearance))
         raise Infeasible(_limit_reason(arm, T, pose.branches, margin))
     branch, alpha, value = best
     q, _, _ = _sd.evaluate(branch.fn, alpha)
@@ -377,20 +374,32 @@ def _limit_reason(arm: Arm, T, branches: list[_Branch], margin: float) -> str:
     )
 
 
-def _obstacle_reason(arm: Arm, T, scene, branches: list[_Branch], clearance: float) -> str:
+def _free(arm: Arm, T, scene, clearance: float):
+    """The scene's certified free arcs at T, and its per-obstacle details when it gives them
+    (``obstacle_arcs`` costs the same as ``free_arcs`` and also names the obstacles)."""
+    details = getattr(scene, "obstacle_arcs", None)
+    if details is not None:
+        result = details(arm, T, clearance)
+        return result.free, result
+    return scene.free_arcs(arm, T, None, margin=clearance), None
+
+
+def obstacle_reason(arm: Arm, T, details, branches, clearance: float) -> str:
+    """Why no α within the joint limits is free: the obstacles forbidding those arcs."""
     allowed = ArcSet.empty()
     for b in branches:
-        if b.arcs is not None:
-            allowed = allowed | b.arcs
+        arcs = b if isinstance(b, ArcSet) else b.arcs
+        if arcs is not None:
+            allowed = allowed | arcs
     head = (
         f"T: every α within the joint limits ({allowed}) comes closer than the obstacle margin "
         f"{clearance:g} m to an obstacle"
     )
-    details = getattr(scene, "obstacle_arcs", None)
     if details is None:
         return head
-    arcs = details(arm, T, clearance)
-    if arcs.fixed_collision:
-        return f"{head}: {arcs.fixed_collision}"
-    names = [n for n, forbidden in arcs.forbidden_by.items() if not (forbidden & allowed).is_empty]
+    if details.fixed_collision:
+        return f"{head}: {details.fixed_collision}"
+    names = [
+        n for n, forbidden in details.forbidden_by.items() if not (forbidden & allowed).is_empty
+    ]
     return f"{head}: blocked by {', '.join(names) if names else 'the certified free arcs'}"

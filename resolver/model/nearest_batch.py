@@ -119,7 +119,8 @@ def ik_nearest_batch(
         q[sl], alpha[sl], index[sl], distance[sl] = block.result()
     found = np.isfinite(distance) & ok
     for i in np.flatnonzero(ok & ~found).tolist():
-        reasons[i] = _reason(arm, poses[i], seeds[i], scene, margin, clearance, config, m)
+        why = _reason(arm, poses[i], seeds[i], scene, margin, clearance, config, m)
+        reasons[i] = f"T[{i}]: {why[3:] if why.startswith('T: ') else why}"
     q[~found], alpha[~found], index[~found], distance[~found] = np.nan, np.nan, -1, np.inf
     for a in (q, alpha, index, distance, found):
         a.setflags(write=False)
@@ -159,9 +160,8 @@ def _reason(arm, T, seed, scene, margin, clearance, config, m) -> str:
                    config=config, metric=m.kind, weights=m.weights)  # fmt: skip
     except (Infeasible, Unreachable) as exc:
         return str(exc)
-    # The single-pose route may accept an α whose clearance is ≥ the margin outside the
-    # certified free arcs; the batch keeps to the certified arcs.
-    return "no α in the certified free arcs (the single-pose ik_nearest finds one)"
+    # The single-pose route searches the same sets; disagreeing would be a bug, so say so.
+    return "no valid α found by the batch, though the single-pose ik_nearest finds one"
 
 
 # ---------------------------------------------------------------- one block of poses

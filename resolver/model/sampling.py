@@ -20,6 +20,7 @@ import numpy as np
 from resolver.arcs import ArcSet
 from resolver.config import Config
 from resolver.errors import Infeasible, InvalidInput
+from resolver.model.nearest import obstacle_reason
 from resolver.validate import finite_number
 
 if TYPE_CHECKING:
@@ -142,20 +143,6 @@ def _empty_reason(arm: Arm, T, scene, limit_arcs, margin: float, obstacle_margin
             f"T: no configuration keeps every joint within its limits less the margin "
             f"{margin:g} rad at any α: " + "; ".join(parts)
         )
-    allowed = ArcSet.empty()
-    for a in limit_arcs:
-        allowed = allowed | a
-    head = (
-        f"T: every α within the joint limits ({allowed}) comes closer than the obstacle margin "
-        f"{obstacle_margin:g} m to an obstacle"
-    )
     details = getattr(scene, "obstacle_arcs", None)
-    if details is None:
-        return head
-    result = details(arm, T, obstacle_margin)
-    if result.fixed_collision:
-        return f"{head}: {result.fixed_collision}"
-    names = [
-        k for k, forbidden in result.forbidden_by.items() if not (forbidden & allowed).is_empty
-    ]
-    return f"{head}: blocked by {', '.join(names) if names else 'the certified free arcs'}"
+    result = None if details is None else details(arm, T, obstacle_margin)
+    return obstacle_reason(arm, T, result, limit_arcs, obstacle_margin)

@@ -210,22 +210,24 @@ def test_batch_equals_the_single_pose_answer(arm, kind):
     assert b.ok.sum() == len(pairs) - 1
 
 
-def test_batch_with_a_scene_is_valid_and_never_beats_the_exact_answer(arm):
+def test_batch_with_a_scene_equals_the_single_pose_answer(arm):
     pairs = _pairs(arm, 10, seed=9)
     Ts = np.array([T for T, _ in pairs])
     seeds = np.array([s for _, s in pairs])
-    scene = rs.Scene([rs.Sphere(0.08, [0.4, 0.3, 0.7], name="lamp"),
-                      rs.Box([0.4, 1.2, 0.02], np.eye(4), name="shelf")])  # fmt: skip
+    # Spheres at the elbows of three of the answers without obstacles, so that they bite.
+    elbows = [arm.joint_points(arm.ik_nearest(Ts[i], seeds[i]).q)[1] for i in (0, 2, 4)]
+    scene = rs.Scene([rs.Sphere(0.04, e, name=f"lamp{k}") for k, e in enumerate(elbows)])
     b = arm.ik_nearest_batch(Ts, seeds, scene=scene, obstacle_margin=0.02)
+    moved = 0
     for i in range(len(pairs)):
         try:
             single = arm.ik_nearest(Ts[i], seeds[i], scene=scene, obstacle_margin=0.02)
-        except rs.Infeasible:
-            assert not b.ok[i] and b.reason[i]
+        except rs.Infeasible as err:
+            assert not b.ok[i] and b.reason[i] == f"T[{i}]: {str(err)[3:]}"
             continue
-        if not b.ok[i]:  # allowed only where the exact answer lies outside the certified arcs
-            assert "certified" in b.reason[i]
-            continue
-        assert b.distance[i] >= single.distance - TOL
+        assert b.ok[i]
+        assert b.distance[i] == pytest.approx(single.distance, abs=TOL)
+        moved += single.distance > arm.ik_nearest(Ts[i], seeds[i]).distance + 1e-6
         assert float(scene.clearance(arm, Ts[i], b.alpha[i])) >= 0.02 - 1e-9
         assert np.abs(arm.fk(b.q[i]) - Ts[i]).max() <= 1e-10
+    assert moved >= 1  # the scene changes some answers, so the obstacles are exercised
