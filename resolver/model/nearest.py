@@ -158,11 +158,31 @@ class _Pose:
         s4, c4 = plus[10]
         sg4 = arm._signs[3]
         q4 = {1: sg4 * math.atan2(s4, c4), -1: sg4 * math.atan2(-s4, c4)}
-        ranges = {j: _acos_range(c) for j, c in ((1, plus[2]), (5, plus[7]))}
-        self.branches = sorted(
-            (_Branch(cfg, *_bounds(m, cfg, q4[cfg.elbow], ranges)) for cfg in configs),
-            key=lambda b: b.bound,
-        )
+        lows = _joint_lows(m, q4, {1: plus[2], 5: plus[7]})
+        # The tangent joints' ranges over the whole circle, from configuration 0: the others
+        # are the same functions of α turned by π (Rz(a) Ry(b) Rz(c) = Rz(a+π) Ry(−b) Rz(c+π)).
+        tangent, _, _ = _limits._sinusoids(arm, plus, _PLUS)
+        spans = {j: _angle_span(*tangent[j]) for j in (0, 2, 4, 6) if j not in m.wide}
+        spans = {j: span for j, span in spans.items() if span is not None}
+        w = m.weights
+        branches = []
+        for cfg in configs:
+            per = list(lows["base"])
+            per[1] = lows[1][cfg.shoulder]
+            per[5] = lows[5][cfg.wrist]
+            per[3] = lows[3][cfg.elbow]
+            sh, el, wr = cfg.shoulder < 0, cfg.elbow < 0, cfg.wrist < 0
+            for j, turned in ((0, sh), (2, sh != el), (4, el != wr), (6, wr)):
+                if j in spans:
+                    per[j] = max(per[j], _span_distance(spans[j], turned, m.seed[j]))
+            if m.kind == "linf":
+                bound, const = max(w[j] * per[j] for j in range(7)), w[3] * per[3]
+            else:
+                bound = math.sqrt(sum((w[j] * per[j]) ** 2 for j in range(7)))
+                const = (w[3] * per[3]) ** 2
+            branches.append(_Branch(cfg, bound, const))
+        branches.sort(key=lambda b: b.bound)
+        self.branches = branches
 
     def _coefficients(self, elbow: int) -> tuple:
         t4 = self.arm._signs[3] * elbow
@@ -197,36 +217,77 @@ class _Pose:
         return best
 
 
-def _acos_range(c: tuple) -> tuple[float, float]:
-    """The range of acos(a sin α + b cos α + c) over every α, rad."""
-    r = math.hypot(c[0], c[1])
-    return math.acos(min(1.0, c[2] + r)), math.acos(max(-1.0, c[2] - r))
+_PLUS = Config(1, 1, 1)
 
 
-def _bounds(m: _sd.Metric, cfg: Config, q4: float, ranges: dict) -> tuple[float, float]:
-    """A lower bound on the metric over every α, and joint 4's share of it.
+def _angle_span(num: tuple, den: tuple) -> tuple[float, float] | None:
+    """The values of atan2(N(α), D(α)) over every α as an arc (start, width) of width < π, or
+    None when they cover the whole turn (the ellipse (D, N)(α) encloses the origin).
 
-    Per joint: joint 4 is constant; joints 2 and 6 are σ acos(C) within the range of the
-    cosine; every joint lies within its limits (less the margin).
+    (D, N)(α) = C + U cos α + V sin α; its polar angle is stationary where
+    (C + U cos α + V sin α) × (V cos α − U sin α) = 0, i.e.
+    −(C×U) sin α + (C×V) cos α + U×V = 0: a sinusoid with closed-form roots.
     """
-    w, s = m.weights, m.seed
-    lows = [0.0] * 7
-    for j in range(7):
-        if j not in m.wide:
-            lows[j] = max(m.lo[j] - s[j], s[j] - m.hi[j], 0.0)
-    for j, sigma in ((1, cfg.shoulder), (5, cfg.wrist)):
-        if j in m.wide:
-            continue
-        near, far = ranges[j]
-        lo, hi = (near, far) if sigma > 0 else (-far, -near)
-        lows[j] = max(lows[j], lo - s[j], s[j] - hi)
-    q4 = q4 + _sd.TWO_PI if q4 <= -PI else q4
-    d4 = _sd.joint_offsets(m, [0.0, 0.0, 0.0, q4, 0.0, 0.0, 0.0])[3]
-    d4 = math.inf if math.isnan(d4) else abs(d4)
-    lows[3] = d4
-    if m.kind == "linf":
-        return max(w[j] * lows[j] for j in range(7)), w[3] * d4
-    return math.sqrt(sum((w[j] * lows[j]) ** 2 for j in range(7))), (w[3] * d4) ** 2
+    (na, nb, nc), (da, db, dc) = num, den
+    cu = dc * nb - nc * db
+    cv = dc * na - nc * da
+    uv = db * na - nb * da
+    r = math.hypot(cu, cv)
+    if r <= 1e-12 * (1.0 + abs(uv)) or abs(uv) >= r * (1.0 - 1e-12):
+        return None  # no two distinct stationary angles: the origin is inside (or on) it
+    phi = math.atan2(-cu, cv)
+    half = math.acos(-uv / r)
+    ends = []
+    for alpha in (phi + half, phi - half):
+        s, c = math.sin(alpha), math.cos(alpha)
+        ends.append(math.atan2(na * s + nb * c + nc, da * s + db * c + dc))
+    s, c = math.sin(phi), math.cos(phi)  # between the roots: a point inside the span
+    inner = math.atan2(na * s + nb * c + nc, da * s + db * c + dc)
+    start, end = ends
+    width = (end - start) % _sd.TWO_PI
+    if (inner - start) % _sd.TWO_PI > width:
+        start, width = end, _sd.TWO_PI - width
+    if width >= PI - 1e-9:
+        return None  # not a proper outside view: be safe
+    return start - 1e-12, width + 2e-12
+
+
+def _span_distance(span, turned: bool, seed: float) -> float:
+    """Plain distance from the seed value to the joint values of an arc of angles (start,
+    width), turned by π if ``turned``; the values are the arc's points in (−π, π]."""
+    start, width = span
+    if turned:
+        start += PI
+    start = math.remainder(start, _sd.TWO_PI)
+    end = start + width
+    pieces = [(start, end)] if end <= PI else [(start, PI), (-PI, end - _sd.TWO_PI)]
+    return min(max(lo - seed, seed - hi, 0.0) for lo, hi in pieces)
+
+
+def _joint_lows(m: _sd.Metric, q4: dict, cosines: dict) -> dict:
+    """Per-joint lower bounds on the moves (rad) over every α, by configuration sign.
+
+    Every joint lies within its limits less the margin; joint 4 is constant (its value per
+    elbow sign); joints 2 and 6 are σ acos(C) with C within c ± hypot(a, b), and C does not
+    depend on the elbow sign. Joints whose limits exceed ±π get 0 (any winding may be near).
+    """
+    s = m.seed
+    base = [0.0 if j in m.wide else max(m.lo[j] - s[j], s[j] - m.hi[j], 0.0) for j in range(7)]
+    out: dict = {"base": base}
+    for j in (1, 5):
+        a, b, c = cosines[j]
+        r = math.hypot(a, b)
+        near, far = math.acos(min(1.0, c + r)), math.acos(max(-1.0, c - r))
+        out[j] = {}
+        for sigma in (1, -1):
+            lo, hi = (near, far) if sigma > 0 else (-far, -near)
+            out[j][sigma] = base[j] if j in m.wide else max(base[j], lo - s[j], s[j] - hi)
+    out[3] = {}
+    for elbow, value in q4.items():
+        value = value + _sd.TWO_PI if value <= -PI else value
+        d4 = _sd.joint_offsets(m, [0.0, 0.0, 0.0, value, 0.0, 0.0, 0.0])[3]
+        out[3][elbow] = math.inf if math.isnan(d4) else abs(d4)
+    return out
 
 
 def _minimise_on(m: _sd.Metric, branch: _Branch, intervals) -> tuple[float, float] | None:

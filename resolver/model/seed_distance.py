@@ -185,6 +185,8 @@ def components(
         ``(value, left slope, right slope, pieces)``: the upper envelope's value and its
         one-sided derivatives (they differ only at a crossing of two pieces).
     """
+    if not m.wide:
+        return _plain_components(m, fn, alpha)
     q, dq, ddq = evaluate(fn, alpha)
     delta = joint_offsets(m, q)
     w = m.weights
@@ -203,6 +205,72 @@ def components(
     top = max(p[0] for p in pieces)
     tie = 1e-13 * (1.0 + top)
     slopes = [p[1] for p in pieces if p[0] >= top - tie]
+    return top, min(slopes), max(slopes), pieces
+
+
+def _plain_components(m: Metric, fn: Sinusoids, alpha: float):
+    """:func:`components` fused with :func:`evaluate` for arms whose limits all lie within ±π
+    (plain differences): the single-pose hot path, in one pass of plain float arithmetic."""
+    sn, cs = math.sin(alpha), math.cos(alpha)
+    seed, w = m.seed, m.weights
+    linf = m.kind == "linf"
+    pieces = []
+    F = F1 = F2 = 0.0
+    for j, ((na, nb, nc), (da, db, dc)) in zip((0, 2, 4, 6), fn.tangent, strict=True):
+        n = na * sn + nb * cs + nc
+        d = da * sn + db * cs + dc
+        n1 = na * cs - nb * sn
+        d1 = da * cs - db * sn
+        r = n * n + d * d
+        value = math.atan2(n, d)
+        delta = (value + TWO_PI if value <= -PI else value) - seed[j]
+        if r > 1e-300:
+            num = n1 * d - n * d1
+            g1 = num / r
+            g2 = (((nc - n) * d - n * (dc - d)) * r - 2.0 * num * (n * n1 + d * d1)) / (r * r)
+        else:
+            g1 = g2 = math.nan
+        wj = w[j]
+        if linf:
+            if delta < 0.0:
+                pieces.append((-wj * delta, -wj * g1, -wj * g2))
+            else:
+                pieces.append((wj * delta, wj * g1, wj * g2))
+        else:
+            ww = wj * wj
+            F += ww * delta * delta
+            F1 += 2.0 * ww * delta * g1
+            F2 += 2.0 * ww * (g1 * g1 + delta * g2)
+    for j, ((ca, cb, cc), sigma) in zip((1, 5), fn.cosine, strict=True):
+        arg = ca * sn + cb * cs + cc
+        arg = -1.0 if arg < -1.0 else (1.0 if arg > 1.0 else arg)
+        c1 = ca * cs - cb * sn
+        sine2 = 1.0 - arg * arg
+        delta = sigma * math.acos(arg) - seed[j]
+        if sine2 > 1e-300:
+            root = math.sqrt(sine2)
+            g1 = -sigma * c1 / root
+            g2 = -sigma * ((cc - arg) * sine2 + arg * c1 * c1) / (sine2 * root)
+        else:
+            g1 = g2 = math.inf
+        wj = w[j]
+        if linf:
+            if delta < 0.0:
+                pieces.append((-wj * delta, -wj * g1, -wj * g2))
+            else:
+                pieces.append((wj * delta, wj * g1, wj * g2))
+        else:
+            ww = wj * wj
+            F += ww * delta * delta
+            F1 += 2.0 * ww * delta * g1
+            F2 += 2.0 * ww * (g1 * g1 + delta * g2)
+    if not linf:
+        return F, F1, F1, [(F, F1, F2)]
+    top = max(pieces)[0]
+    tie = top - 1e-13 * (1.0 + top)
+    slopes = [p[1] for p in pieces if p[0] >= tie]
+    if len(slopes) == 1:
+        return top, slopes[0], slopes[0], pieces
     return top, min(slopes), max(slopes), pieces
 
 

@@ -231,3 +231,16 @@ def test_batch_with_a_scene_equals_the_single_pose_answer(arm):
         assert float(scene.clearance(arm, Ts[i], b.alpha[i])) >= 0.02 - 1e-9
         assert np.abs(arm.fk(b.q[i]) - Ts[i]).max() <= 1e-10
     assert moved >= 1  # the scene changes some answers, so the obstacles are exercised
+
+
+def test_configuration_lower_bounds_hold_against_dense_sampling(arm):
+    """White-box: the pruning bounds never exceed a configuration's dense-sampled minimum
+    (over the whole circle, limits ignored except where the bound uses them)."""
+    from resolver.model import nearest, seed_distance
+
+    for T, seed in _pairs(arm, 12, seed=10):
+        m = seed_distance.make_metric(arm, seed, "linf", None, 0.0)
+        pose = nearest._Pose(arm, T, m, rs.Config.all(), 0.0)
+        for branch in pose.branches:
+            best = _dense_best(arm, T, seed, configs=[branch.config.index])
+            assert branch.bound <= best + TOL
