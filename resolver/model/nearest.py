@@ -44,7 +44,7 @@ if TYPE_CHECKING:
     from resolver.arm import Arm
 
 PI = math.pi
-GRID_STEP = 2.0 * math.pi / 128
+GRID_STEP = 2.0 * math.pi / 64
 """Largest sampling step (rad) used to bracket minima on an arc."""
 ALPHA_TOL = 1e-10
 """Bracket width or Newton step (rad) at which a minimum is taken as located."""
@@ -163,18 +163,23 @@ class _Pose:
         # are the same functions of α turned by π (Rz(a) Ry(b) Rz(c) = Rz(a+π) Ry(−b) Rz(c+π)).
         tangent, _, _ = _limits._sinusoids(arm, plus, _PLUS)
         spans = {j: _angle_span(*tangent[j]) for j in (0, 2, 4, 6) if j not in m.wide}
-        spans = {j: span for j, span in spans.items() if span is not None}
+        base = lows["base"]
+        turns = {
+            j: (max(base[j], _span_distance(span, False, m.seed[j])),
+                max(base[j], _span_distance(span, True, m.seed[j])))
+            for j, span in spans.items() if span is not None
+        }  # fmt: skip
         w = m.weights
         branches = []
         for cfg in configs:
-            per = list(lows["base"])
+            per = list(base)
             per[1] = lows[1][cfg.shoulder]
             per[5] = lows[5][cfg.wrist]
             per[3] = lows[3][cfg.elbow]
             sh, el, wr = cfg.shoulder < 0, cfg.elbow < 0, cfg.wrist < 0
             for j, turned in ((0, sh), (2, sh != el), (4, el != wr), (6, wr)):
-                if j in spans:
-                    per[j] = max(per[j], _span_distance(spans[j], turned, m.seed[j]))
+                if j in turns:
+                    per[j] = turns[j][turned]
             if m.kind == "linf":
                 bound, const = max(w[j] * per[j] for j in range(7)), w[3] * per[3]
             else:
@@ -304,31 +309,30 @@ def _minimise_on(m: _sd.Metric, branch: _Branch, intervals) -> tuple[float, floa
         count = max(2, math.ceil((hi - lo) / GRID_STEP)) + 1
         grids.append(lo + ((hi - lo) / (count - 1)) * np.arange(count))
     xs = np.concatenate(grids) if len(grids) > 1 else grids[0]
-    v = _sd.grid_values(m, fn, xs)
-    # Each sample's neighbours within its piece (+inf past a piece's ends).
-    left = np.empty_like(v)
-    right = np.empty_like(v)
-    left[1:], right[:-1] = v[:-1], v[1:]
-    ends = np.cumsum([g.size for g in grids])
-    left[0] = right[-1] = math.inf
-    left[ends[:-1]] = math.inf
-    right[ends[:-1] - 1] = math.inf
-    minima = np.flatnonzero((v <= left) & (v <= right))
-    minima = minima[np.argsort(v[minima])]
-    first = int(np.argmin(v)) if v.size else 0
-    best_alpha, best_value = float(xs[first]), float(v[first])
+    values = _sd.grid_values(m, fn, xs).tolist()
+    best_value = min(values)
     if not math.isfinite(best_value):
         return None
-    starts = np.concatenate([[0], ends[:-1]])
-    for i in minima.tolist():
-        vi = float(v[i])
-        sides = [x - vi for x in (float(left[i]), float(right[i])) if x != math.inf]
-        rise = max(sides, default=0.0)
+    best_alpha = float(xs[values.index(best_value)])
+    # Local minima of the samples within each piece, with their rise to the neighbours.
+    minima = []
+    start = 0
+    inf = math.inf
+    for g in grids:
+        last = start + g.size - 1
+        for i in range(start, last + 1):
+            vi = values[i]
+            left = values[i - 1] if i > start else inf
+            right = values[i + 1] if i < last else inf
+            if vi <= left and vi <= right:
+                rise = max(x - vi if x != inf else 0.0 for x in (left, right))
+                minima.append((vi, rise, i, start, last))
+        start = last + 1
+    minima.sort()
+    for vi, rise, i, first, last in minima:
         if vi - best_value > 3.0 * rise:
             break  # sorted: no later minimum is closer either
-        piece = int(np.searchsorted(ends, i, side="right"))
-        lo_i, hi_i = int(starts[piece]), int(ends[piece]) - 1
-        alpha, value = _refine(m, fn, xs, i, lo_i, hi_i)
+        alpha, value = _refine(m, fn, xs, i, first, last)
         if value < best_value:
             best_alpha, best_value = alpha, value
     if m.kind == "linf":

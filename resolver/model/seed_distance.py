@@ -74,6 +74,12 @@ class Metric:
     lo: tuple[float, ...]
     hi: tuple[float, ...]
 
+    @functools.cached_property
+    def columns(self) -> tuple[np.ndarray, np.ndarray | None]:
+        """The seed (7, 1) and the weights (7, 1), or None when all weights are 1."""
+        w = None if all(x == 1.0 for x in self.weights) else np.array(self.weights)[:, None]
+        return np.array(self.seed)[:, None], w
+
 
 def make_metric(arm, q_seed: object, metric: object, weights: object, margin: float) -> Metric:
     """Validate the seed, the metric name and the weights; see :class:`Metric`.
@@ -302,15 +308,16 @@ def grid_values(m: Metric, fn: Sinusoids, alphas: np.ndarray) -> np.ndarray:
     np.clip(values[8:], -1.0, 1.0, out=values[8:])
     np.arccos(values[8:], out=Q[1::4])
     Q[1::4] *= signs
-    Q[3] = fn.q4
-    D = Q - np.array(m.seed)[:, None]
+    Q[3] = m.seed[3]  # joint 4 is constant in α: the caller adds it, as in components()
+    D = np.subtract(Q, m.columns[0], out=Q)
     for j in m.wide:
-        D[j] = _wide_offsets(m, j, Q[j])
-    D *= np.array(m.weights)[:, None]
-    D[3] = 0.0  # constant in α: the caller adds it, as in components()
+        D[j] = _wide_offsets(m, j, Q[j] + m.seed[j])
+    if m.columns[1] is not None:
+        D *= m.columns[1]
     if m.kind == "linf":
-        return np.abs(D).max(axis=0)
-    return (D * D).sum(axis=0)
+        return np.abs(D, out=D).max(axis=0)
+    D *= D
+    return D.sum(axis=0)
 
 
 def _wide_offsets(m: Metric, j: int, qj: np.ndarray) -> np.ndarray:
