@@ -39,7 +39,7 @@ if TYPE_CHECKING:
 
 PI = math.pi
 TWO_PI = 2.0 * math.pi
-GRID = 96
+GRID = 48
 """Uniform samples of the circle, before the limit roots are merged in."""
 CHUNK = 96
 """Poses per vectorised block (bounds the memory: about CHUNK·8·160·7 floats per array)."""
