@@ -380,7 +380,7 @@ def _bracketed(m, fn, lo, hi, x, value, left, right, pieces) -> tuple[float, flo
     for _ in range(MAX_ITERATIONS):
         delta = _newton_step(m, pieces, value, left, right)
         target = x + delta if delta is not None else math.nan
-        if not (lo < target < hi) or abs(delta) > 0.5 * step_prev:
+        if not (lo < target < hi) or abs(delta) > step_prev:
             target = 0.5 * (lo + hi)
         step_prev = abs(target - x)
         x = target

@@ -41,8 +41,8 @@ PI = math.pi
 TWO_PI = 2.0 * math.pi
 GRID = 48
 """Uniform samples of the circle, before the limit roots are merged in."""
-CHUNK = 96
-"""Poses per vectorised block (bounds the memory: about CHUNK·8·160·7 floats per array)."""
+CHUNK = 1024
+"""Poses per vectorised block (bounds the memory: at most CHUNK·8·80·7 floats per array)."""
 ITERATIONS = 48
 ALPHA_TOL = 1e-10
 MOVING = np.array([0, 1, 2, 4, 5, 6])
@@ -206,12 +206,53 @@ class _Block:
             low[..., j] = np.maximum(low[..., j], np.maximum(lo - s[..., j], s[..., j] - hi))
         d4 = self.offsets(self.q4[..., None, None] * np.eye(7)[3][:, None], s)[..., 3, 0]
         low[..., 3] = np.where(np.isnan(d4), np.inf, np.abs(d4))
+        if Config(1, 1, 1) in self.configs:
+            self._span_bounds(low, self.configs.index(Config(1, 1, 1)))
         for j in self.wide:
             if j != 3:
                 low[..., j] = 0.0
         W = low * self.w
         # In the units of the totals: linf distance, l2 squared distance.
         return W.max(axis=-1) if self.m.kind == "linf" else (W * W).sum(axis=-1)
+
+    def _span_bounds(self, low: np.ndarray, k0: int) -> None:
+        """Raise the tangent joints' lower bounds (n, k, 7) in place by the angle spans of
+        configuration 0's atan2(N, D) over every α, turned by π for the other configurations
+        as in resolver.model.nearest (the closed-form tangents from the origin to the ellipse
+        (D, N)(α))."""
+        rows = self.rows[:, k0]
+        turned = np.array(
+            [[c.shoulder < 0, (c.shoulder < 0) != (c.elbow < 0), (c.elbow < 0) != (c.wrist < 0),
+              c.wrist < 0] for c in self.configs], dtype=float
+        )  # fmt: skip
+        for jj, j in enumerate((0, 2, 4, 6)):
+            na, nb, nc = rows[:, 2 * jj].T
+            da, db, dc = rows[:, 2 * jj + 1].T
+            cu, cv, uv = dc * nb - nc * db, dc * na - nc * da, db * na - nb * da
+            r = np.hypot(cu, cv)
+            ok = (r > 1e-12 * (1.0 + np.abs(uv))) & (np.abs(uv) < r * (1.0 - 1e-12))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                half = np.arccos(np.clip(-uv / r, -1.0, 1.0))
+            phi = np.arctan2(-cu, cv)
+
+            def angle(alpha, na=na, nb=nb, nc=nc, da=da, db=db, dc=dc):
+                sn, cs = np.sin(alpha), np.cos(alpha)
+                return np.arctan2(na * sn + nb * cs + nc, da * sn + db * cs + dc)
+
+            start, end, inner = angle(phi + half), angle(phi - half), angle(phi)
+            width = (end - start) % TWO_PI
+            flip = (inner - start) % TWO_PI > width
+            start = np.where(flip, end, start) - 1e-12
+            width = np.where(flip, TWO_PI - width, width) + 2e-12
+            ok &= width < PI - 1e-9
+            first = start[:, None] + PI * turned[None, :, jj]  # (n, k)
+            first = (first + PI) % TWO_PI - PI
+            last = first + width[:, None]
+            seed = self.seeds[:, None, j]
+            near = np.maximum(np.maximum(first - seed, seed - np.minimum(last, PI)), 0.0)
+            wrap = np.maximum(np.maximum(-PI - seed, seed - (last - TWO_PI)), 0.0)
+            dist = np.where(last > PI, np.minimum(near, wrap), near)
+            low[..., j] = np.maximum(low[..., j], np.where(ok[:, None], dist, 0.0))
 
     # -------------------------------------------------------- evaluation
 
@@ -433,30 +474,49 @@ class _Block:
         sign = np.where(D < 0.0, -1.0, 1.0)
         return w * np.abs(D), sign * w * dq, sign * w * ddq
 
+    def _slopes(self, rows, q4, sigma, seeds, x):
+        """The envelope's value and one-sided slopes at x (K,)."""
+        g, g1, g2 = self._pieces(rows, q4, sigma, seeds, x)
+        top = g.argmax(axis=1)
+        value = g[np.arange(x.size), top]
+        with np.errstate(invalid="ignore"):
+            tie = g >= (value - 1e-13 * (1.0 + value))[:, None]
+            slope_l = np.where(tie, g1, np.inf).min(axis=1)
+            slope_r = np.where(tie, g1, -np.inf).max(axis=1)
+        return g, g1, g2, top, value, slope_l, slope_r
+
     def _refine(self, rows, q4, sigma, seeds, x, lo, hi):
-        """Safeguarded Newton on the envelope's slope sign in [lo, hi], for K brackets."""
+        """Safeguarded Newton on the envelope's slope sign in [lo, hi], for K brackets.
+
+        The slopes at both bracket ends are taken first: an end where the envelope rises
+        into the bracket holds the minimum itself (it is a sample already counted), and
+        otherwise the fallback step is regula falsi on the slope, alternating with bisection.
+        """
         K = x.size
         best_x, best_v = x.copy(), np.full(K, np.inf)
+        _, _, _, _, _, _, sl_lo = self._slopes(rows, q4, sigma, seeds, lo)
+        _, _, _, _, _, sl_hi, _ = self._slopes(rows, q4, sigma, seeds, hi)
         active = np.ones(K, dtype=bool)
         step_prev = hi - lo
-        idx = np.arange(K)
-        for _ in range(ITERATIONS):
+        for it in range(ITERATIONS):
             sub = np.flatnonzero(active)
-            g, g1, g2 = self._pieces(rows[sub], q4[sub], sigma[sub], seeds[sub], x[sub])
+            g, g1, g2, top, value, slope_l, slope_r = self._slopes(
+                rows[sub], q4[sub], sigma[sub], seeds[sub], x[sub]
+            )
             j = np.arange(sub.size)
-            top = g.argmax(axis=1)
-            value = g[j, top]
-            with np.errstate(invalid="ignore"):
-                tie = g >= (value - 1e-13 * (1.0 + value))[:, None]
-                slope_l = np.where(tie, g1, np.inf).min(axis=1)
-                slope_r = np.where(tie, g1, -np.inf).max(axis=1)
             xs = x[sub]
             improve = value < best_v[sub]
             best_x[sub[improve]], best_v[sub[improve]] = xs[improve], value[improve]
             done = ((slope_l <= 0.0) & (slope_r >= 0.0)) | np.isnan(value)
-            lo_s = np.where(~done & (slope_r < 0.0), xs, lo[sub])
-            hi_s = np.where(~done & (slope_l > 0.0), xs, hi[sub])
-            lo[sub], hi[sub] = lo_s, hi_s
+            right = ~done & (slope_r < 0.0)
+            left = ~done & (slope_l > 0.0)
+            lo_s = np.where(right, xs, lo[sub])
+            hi_s = np.where(left, xs, hi[sub])
+            a_s = np.where(right, slope_r, sl_lo[sub])
+            b_s = np.where(left, slope_l, sl_hi[sub])
+            lo[sub], hi[sub], sl_lo[sub], sl_hi[sub] = lo_s, hi_s, a_s, b_s
+            # An end that rises into the bracket is its minimum: a sample, already counted.
+            done |= (a_s >= 0.0) | (b_s <= 0.0)
             done |= (hi_s - lo_s <= ALPHA_TOL) | (step_prev[sub] <= 0.1 * ALPHA_TOL)
             t1, t2 = g1[j, top], g2[j, top]
             with np.errstate(divide="ignore", invalid="ignore"):
@@ -467,17 +527,21 @@ class _Block:
                     options = np.concatenate([options, np.where(rising, cross, np.nan)], axis=1)
                 descent = options * t1[:, None] <= 0.0
                 options = np.where(descent & np.isfinite(options), np.abs(options), np.inf)
+                falsi = lo_s - a_s * (hi_s - lo_s) / (b_s - a_s)
             size = options.min(axis=1)
             target = xs - np.sign(t1) * size
             bad = ~np.isfinite(target) | ~(target > lo_s) | ~(target < hi_s)
-            bad |= size > 0.5 * step_prev[sub]
-            target = np.where(bad, 0.5 * (lo_s + hi_s), target)
+            bad |= size > step_prev[sub]
+            fallback = 0.5 * (lo_s + hi_s)
+            if it % 2 == 0:
+                ok = np.isfinite(falsi) & (falsi > lo_s) & (falsi < hi_s)
+                fallback = np.where(ok, falsi, fallback)
+            target = np.where(bad, fallback, target)
             step_prev[sub] = np.abs(target - xs)
             x[sub] = np.where(done, xs, target)
             active[sub[done]] = False
             if not active.any():
                 break
-        del idx
         return best_x, best_v
 
     def result(self):
