@@ -43,7 +43,7 @@ GRID = 48
 """Uniform samples of the circle, before the limit roots are merged in."""
 CHUNK = 1024
 """Poses per vectorised block (bounds the memory: at most CHUNK·8·80·7 floats per array)."""
-ITERATIONS = 48
+ITERATIONS = 10
 ALPHA_TOL = 1e-10
 MOVING = np.array([0, 1, 2, 4, 5, 6])
 """The joints that move with α; joint 4 is constant and enters the metric as a constant."""
@@ -542,7 +542,31 @@ class _Block:
             active[sub[done]] = False
             if not active.any():
                 break
+        # The few brackets still open (bisecting towards a kink or a jump) finish in plain
+        # floats, where one evaluation costs less than one vectorised iteration's overhead.
+        for k in np.flatnonzero(active).tolist():
+            x_k, v_k = self._finish(rows[k], q4[k], sigma[k], seeds[k], x[k], lo[k], hi[k])
+            if v_k < best_v[k]:
+                best_x[k], best_v[k] = x_k, v_k
         return best_x, best_v
+
+    def _finish(self, rows, q4, sigma, seed, x, lo, hi) -> tuple[float, float]:
+        """Refine one bracket with the single-pose routine (resolver.model.nearest)."""
+        from resolver.model import nearest as _nearest
+
+        r = rows.tolist()
+        fn = _sd.Sinusoids(
+            tangent=tuple((tuple(r[2 * i]), tuple(r[2 * i + 1])) for i in range(4)),
+            cosine=((tuple(r[8]), float(sigma[0])), (tuple(r[9]), float(sigma[1]))),
+            q4=float(q4),
+        )
+        m = _sd.Metric(tuple(seed.tolist()), self.m.weights, self.m.kind, self.m.wide,
+                       self.m.lo, self.m.hi)  # fmt: skip
+        x = float(x)
+        value, left, right, pieces = _sd.components(m, fn, x)
+        if left <= 0.0 <= right:
+            return x, value
+        return _nearest._bracketed(m, fn, float(lo), float(hi), x, value, left, right, pieces)
 
     def result(self):
         """(q (n, 7), α (n,), config index (n,), distance (n,)); inf distance when none."""

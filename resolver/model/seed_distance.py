@@ -96,14 +96,28 @@ def make_metric(arm, q_seed: object, metric: object, weights: object, margin: fl
         w = _seven(weights, "weights", "7 finite positive per-joint weights")
         if min(w) <= 0.0:
             raise InvalidInput(f"weights: expected 7 finite positive per-joint weights, got {w}")
-    lower, upper = arm.lower.tolist(), arm.upper.tolist()
-    wide = tuple(j for j in range(7) if lower[j] < -PI or upper[j] > PI)
-    lo = tuple(v + margin for v in lower)
-    hi = tuple(v - margin for v in upper)
-    return Metric(seed, w, str(metric), wide, lo, hi)
+    key = (id(arm), margin)
+    windows = _WINDOWS.get(key)
+    if windows is None or windows[0] is not arm:
+        lower, upper = arm.lower.tolist(), arm.upper.tolist()
+        wide = tuple(j for j in range(7) if lower[j] < -PI or upper[j] > PI)
+        lo = tuple(v + margin for v in lower)
+        hi = tuple(v - margin for v in upper)
+        if len(_WINDOWS) > 64:
+            _WINDOWS.clear()
+        windows = _WINDOWS[key] = (arm, wide, lo, hi)
+    return Metric(seed, w, str(metric), *windows[1:])
+
+
+_WINDOWS: dict = {}
+"""Per (arm, margin): the joints wider than ±π and the limit windows (arms are immutable)."""
 
 
 def _seven(value: object, field: str, what: str) -> tuple[float, ...]:
+    if type(value) is np.ndarray and value.shape == (7,) and value.dtype == np.float64:
+        values = tuple(value.tolist())  # the common case, without a copy through asarray
+        if all(math.isfinite(v) for v in values):
+            return values
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):

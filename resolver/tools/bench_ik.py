@@ -93,12 +93,13 @@ def suite(count: int = 200, seed: int = 0) -> list[Row]:
     ]
     ours, theirs, cluttered = [], [], []
     gaps, ssik_empty, ours_only, both_none = [], 0, 0, 0
-    ssik_invalid = 0
+    ssik_invalid = scene_none = 0
     for i in range(count):
         T, s = Ts[i], seeds[i]
         t_ours, r = _best_of(lambda T=T, s=s: arm.ik_nearest(T, s))
         t_ssik, sols = _best_of(lambda T=T, s=s: ssik_iiwa14.solve(T, max_solutions=1, q_seed=s))
-        t_scene, _ = _best_of(lambda T=T, s=s, i=i: arm.ik_nearest(T, s, scene=scenes[i]))
+        t_scene, rs_scene = _best_of(lambda T=T, s=s, i=i: arm.ik_nearest(T, s, scene=scenes[i]))
+        scene_none += isinstance(rs_scene, Exception)
         ours.append(t_ours)
         theirs.append(t_ssik)
         cluttered.append(t_scene)
@@ -117,36 +118,58 @@ def suite(count: int = 200, seed: int = 0) -> list[Row]:
         gaps.append(r.distance - _linf(q_ssik, s))
     gaps_arr = np.array(gaps) if gaps else np.zeros(1)
     worse = int((gaps_arr > 1e-12).sum())
-    t_batch = _batch_time(arm, Ts, seeds)
+    # Both may return the same solution; a gap within 1e-12 rad is round-off, shown as 0.
+    beyond = np.where(np.abs(gaps_arr) <= 1e-12, 0.0, gaps_arr)
+    ratio = np.array(ours) / np.array(theirs)
+    scene_ratio = np.array(cluttered) / np.array(ours)
+    t_batch, batch_ratio = _batch_ratio(arm, Ts, seeds, ssik_iiwa14.solve)
     ours_m, ssik_m, scene_m = (float(np.median(x)) for x in (ours, theirs, cluttered))
     near = slice(0, count, 2)
     far = slice(1, count, 2)
     return [
-        Row("nearest − ssik distance, max", float(gaps_arr.max()), "rad (L∞)", 0.0,
-            note=f"{worse} of {len(gaps)} pairs worse than ssik by > 1e-12; median "
+        Row("nearest − ssik distance, max", float(beyond.max()), "rad (L∞)", 0.0,
+            note=f"raw max {float(gaps_arr.max()):.2g}; {worse} of {len(gaps)} pairs worse "
+            f"than ssik by > 1e-12; median "
             f"{float(np.median(gaps_arr)):.3g}; ssik empty on {ssik_empty} (we found "
             f"{ours_only}); ssik outside limits/FK on {ssik_invalid}"),
         Row("ik_nearest / ssik seeded solve", ours_m / ssik_m, "×", 1.0,
-            note=f"{ours_m * 1e6:.0f} µs vs {ssik_m * 1e6:.0f} µs; tracking seeds "
+            note=f"{ours_m * 1e6:.0f} µs vs {ssik_m * 1e6:.0f} µs (ratio of medians; median "
+            f"of per-pair ratios {float(np.median(ratio)):.2f}); tracking seeds "
             f"{np.median(ours[near]) * 1e6:.0f} vs {np.median(theirs[near]) * 1e6:.0f} µs, "
             f"random seeds {np.median(ours[far]) * 1e6:.0f} vs "
             f"{np.median(theirs[far]) * 1e6:.0f} µs"),
         Row(f"ik_nearest, {SCENE_OBSTACLES} obstacles / none", scene_m / ours_m, "×", 10.0,
-            note=f"{scene_m * 1e6:.0f} µs with the scene (resolver.bench.cluttered_cell)"),
-        Row("ik_nearest_batch per pose / ssik", t_batch / ssik_m, "×", 0.25,
-            note=f"{t_batch * 1e6:.0f} µs per pose over {count} poses"),
+            note=f"{scene_m * 1e6:.0f} µs with the scene (resolver.bench.cluttered_cell; "
+            f"median of per-pair ratios {float(np.median(scene_ratio)):.1f}; no valid "
+            f"solution with the scene on {scene_none} of {count} pairs)"),
+        Row("ik_nearest_batch per pose / ssik", batch_ratio, "×", 0.25,
+            note=f"{t_batch * 1e6:.0f} µs per pose over {count} poses, ssik timed just "
+            "before and after each batch call"),
     ]  # fmt: skip
 
 
-def _batch_time(arm: rs.Arm, Ts: np.ndarray, seeds: np.ndarray, repeats: int = 3) -> float:
-    """Median time per pose (s) of one ik_nearest_batch call over all pairs."""
+def _batch_ratio(arm: rs.Arm, Ts: np.ndarray, seeds: np.ndarray, ssik_solve, repeats: int = 3):
+    """(median time per pose of one ik_nearest_batch call over all pairs, s; median ratio to
+    ssik's per-call time measured just before and after each batch call, so both see the
+    same machine load)."""
     arm.ik_nearest_batch(Ts[:4], seeds[:4])  # warm-up
-    times = []
+    per_pose, ratios = [], []
+
+    def ssik_loop() -> float:
+        t0 = time.perf_counter()
+        for T, s in zip(Ts, seeds, strict=True):
+            ssik_solve(T, max_solutions=1, q_seed=s)
+        return (time.perf_counter() - t0) / len(Ts)
+
     for _ in range(repeats):
+        before = ssik_loop()
         t0 = time.perf_counter()
         arm.ik_nearest_batch(Ts, seeds)
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times)) / len(Ts)
+        batch = (time.perf_counter() - t0) / len(Ts)
+        after = ssik_loop()
+        per_pose.append(batch)
+        ratios.append(batch / (0.5 * (before + after)))
+    return float(np.median(per_pose)), float(np.median(ratios))
 
 
 def main(argv: list[str] | None = None) -> int:
