@@ -165,8 +165,8 @@ class _Pose:
         spans = {j: _angle_span(*tangent[j]) for j in (0, 2, 4, 6) if j not in m.wide}
         base = lows["base"]
         turns = {
-            j: (max(base[j], _span_distance(span, False, m.seed[j])),
-                max(base[j], _span_distance(span, True, m.seed[j])))
+            j: (_span_distance(span, False, m.seed[j], m.lo[j], m.hi[j]),
+                _span_distance(span, True, m.seed[j], m.lo[j], m.hi[j]))
             for j, span in spans.items() if span is not None
         }  # fmt: skip
         w = m.weights
@@ -257,16 +257,22 @@ def _angle_span(num: tuple, den: tuple) -> tuple[float, float] | None:
     return start - 1e-12, width + 2e-12
 
 
-def _span_distance(span, turned: bool, seed: float) -> float:
-    """Plain distance from the seed value to the joint values of an arc of angles (start,
-    width), turned by π if ``turned``; the values are the arc's points in (−π, π]."""
+def _span_distance(span, turned: bool, seed: float, lo: float, hi: float) -> float:
+    """Plain distance from the seed value to the joint values that an arc of angles (start,
+    width), turned by π if ``turned``, leaves within the limits [lo, hi]: the arc's points in
+    (−π, π] cut to the limits (inf when none is within them)."""
     start, width = span
     if turned:
         start += PI
     start = math.remainder(start, _sd.TWO_PI)
     end = start + width
     pieces = [(start, end)] if end <= PI else [(start, PI), (-PI, end - _sd.TWO_PI)]
-    return min(max(lo - seed, seed - hi, 0.0) for lo, hi in pieces)
+    best = math.inf
+    for a, b in pieces:
+        a, b = max(a, lo), min(b, hi)
+        if a <= b:
+            best = min(best, max(a - seed, seed - b, 0.0))
+    return best
 
 
 def _joint_lows(m: _sd.Metric, q4: dict, cosines: dict) -> dict:

@@ -249,9 +249,14 @@ class _Block:
             first = (first + PI) % TWO_PI - PI
             last = first + width[:, None]
             seed = self.seeds[:, None, j]
-            near = np.maximum(np.maximum(first - seed, seed - np.minimum(last, PI)), 0.0)
-            wrap = np.maximum(np.maximum(-PI - seed, seed - (last - TWO_PI)), 0.0)
-            dist = np.where(last > PI, np.minimum(near, wrap), near)
+            lo, hi = self.lo[j], self.hi[j]
+            # The span's values in (−π, π], cut to the limits: one piece, or two through π.
+            a1, b1 = np.maximum(first, lo), np.minimum(np.minimum(last, PI), hi)
+            a2, b2 = max(-PI, lo), np.minimum(last - TWO_PI, hi)
+            d1 = np.where(a1 <= b1, np.maximum(np.maximum(a1 - seed, seed - b1), 0.0), np.inf)
+            d2 = np.where((last > PI) & (a2 <= b2),
+                          np.maximum(np.maximum(a2 - seed, seed - b2), 0.0), np.inf)  # fmt: skip
+            dist = np.minimum(d1, d2)
             low[..., j] = np.maximum(low[..., j], np.where(ok[:, None], dist, 0.0))
 
     # -------------------------------------------------------- evaluation
@@ -337,16 +342,19 @@ class _Block:
     # -------------------------------------------------------- the search
 
     def solve(self, free) -> None:
+        """Search each pose's configurations in order of their bounds: the first, then the
+        second where its bound is below the best so far, then all the others that still can
+        be (each pass updates the bests the next one prunes with)."""
         n = self.n
         order = np.argsort(self.bound, axis=1)
-        first = order[:, 0]
-        self._search(np.arange(n), first, free)
-        rest_p, rest_r = np.nonzero(np.ones_like(order[:, 1:], dtype=bool))
-        rest_c = order[:, 1:][rest_p, rest_r]
-        keep = self.bound[rest_p, rest_c] < self.best_total[rest_p]
-        keep &= np.isfinite(self.bound[rest_p, rest_c])
-        if keep.any():
-            self._search(rest_p[keep], rest_c[keep], free)
+        self._search(np.arange(n), order[:, 0], free)
+        for ranks in (slice(1, 2), slice(2, None)):
+            rest_p, rest_r = np.nonzero(np.ones_like(order[:, ranks], dtype=bool))
+            rest_c = order[:, ranks][rest_p, rest_r]
+            keep = self.bound[rest_p, rest_c] < self.best_total[rest_p]
+            keep &= np.isfinite(self.bound[rest_p, rest_c])
+            if keep.any():
+                self._search(rest_p[keep], rest_c[keep], free)
 
     def _search(self, p, c, free) -> None:
         """Sample and refine the pairs (pose p, configuration c), updating each pose's best."""
