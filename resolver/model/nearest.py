@@ -310,10 +310,15 @@ def _minimise_on(m: _sd.Metric, branch: _Branch, intervals) -> tuple[float, floa
     """
     fn = branch.fn
     pieces = _split(intervals, _sd.winding_breaks(m, fn) if m.wide else ())
+    # Extra samples around the shoulder's and the wrist's singular α, where joints turn fast.
+    extra = np.concatenate([math.atan2(c[0], c[1]) + _sd.CLUSTER for c, _ in fn.cosine])
+    extra = (extra + PI) % _sd.TWO_PI - PI
     grids = []
     for lo, hi in pieces:
         count = max(2, math.ceil((hi - lo) / GRID_STEP)) + 1
-        grids.append(lo + ((hi - lo) / (count - 1)) * np.arange(count))
+        grid = lo + ((hi - lo) / (count - 1)) * np.arange(count)
+        inside = extra[(extra > lo) & (extra < hi)]
+        grids.append(np.sort(np.concatenate([grid, inside])) if inside.size else grid)
     xs = np.concatenate(grids) if len(grids) > 1 else grids[0]
     values = _sd.grid_values(m, fn, xs).tolist()
     best_value = min(values)
@@ -362,17 +367,17 @@ def _refine(m, fn, xs: np.ndarray, i: int, first: int, last: int) -> tuple[float
     """Locate the local minimum around sample i (samples first..last are one piece): (α, value)."""
     x = float(xs[i])
     value, left, right, pieces = _sd.components(m, fn, x)
-    if left <= 0.0 <= right:
-        return x, value
-    if right < 0.0:
-        if i == last:
-            return x, value  # decreasing out of the arc: the end binds
-        lo, hi = x, float(xs[i + 1])
-    else:
-        if i == first:
-            return x, value
-        lo, hi = float(xs[i - 1]), x
-    return _bracketed(m, fn, lo, hi, x, value, left, right, pieces)
+    best = (x, value)
+    # Falling to the right, rising to the left, or both (the sample sits on a local maximum
+    # between two close minima, as happens at kinks): each side is its own bracket. At the
+    # piece's last (first) sample, falling out of the arc means the end itself binds.
+    if right < 0.0 and i < last:
+        found = _bracketed(m, fn, x, float(xs[i + 1]), x, value, left, right, pieces)
+        best = min(best, found, key=lambda r: r[1])
+    if left > 0.0 and i > first:
+        found = _bracketed(m, fn, float(xs[i - 1]), x, x, value, left, right, pieces)
+        best = min(best, found, key=lambda r: r[1])
+    return best
 
 
 def _bracketed(m, fn, lo, hi, x, value, left, right, pieces) -> tuple[float, float]:

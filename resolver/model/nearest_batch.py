@@ -39,7 +39,7 @@ if TYPE_CHECKING:
 
 PI = math.pi
 TWO_PI = 2.0 * math.pi
-GRID = 48
+GRID = 32
 """Uniform samples of the circle, before the limit roots are merged in."""
 CHUNK = 1024
 """Poses per vectorised block (bounds the memory: at most CHUNK·8·80·7 floats per array)."""
@@ -399,8 +399,15 @@ class _Block:
         top = X.shape[1] - 1
         lo = np.where(np.isfinite(left[kk, i]), X[kk, np.maximum(i - 1, 0)], X[kk, i])
         hi = np.where(np.isfinite(right[kk, i]), X[kk, np.minimum(i + 1, top)], X[kk, i])
-        x, value = self._refine(rows[kk], q4[kk], sigma[kk], seeds[kk], X[kk, i], lo, hi)
-        self._update(p[kk], c[kk], x, self._total(value, const[kk]))
+        # Each side of a sample minimum is its own bracket: where the sample sits on a local
+        # maximum between two close minima (it happens at kinks), both are found; the side
+        # the envelope rises into closes at the first step.
+        mid = X[kk, i]
+        both = np.concatenate([kk, kk])
+        x, value = self._refine(rows[both], q4[both], sigma[both], seeds[both],
+                                np.concatenate([mid, mid]), np.concatenate([lo, mid]),
+                                np.concatenate([mid, hi]))  # fmt: skip
+        self._update(p[both], c[both], x, self._total(value, const[both]))
 
     def _update(self, p, c, alpha, total) -> None:
         """Keep, per pose, the smallest total among the given (pose, config, α) candidates."""
@@ -418,6 +425,9 @@ class _Block:
         """Uniform grid merged with every limit root (and free-arc end), sorted: (K, P)."""
         K = rows.shape[0]
         parts = [np.broadcast_to(np.linspace(-PI, PI, GRID + 1), (K, GRID + 1))]
+        for jj in (0, 1):  # samples packed around the shoulder's and the wrist's singular α
+            a, b = rows[:, 8 + jj, 0], rows[:, 8 + jj, 1]
+            parts.append((np.arctan2(a, b)[:, None] + _sd.CLUSTER[None, :] + PI) % TWO_PI - PI)
         for jj, j in enumerate((0, 2, 4, 6)):
             if self.windows.full[j] and j not in self.wide:
                 continue
@@ -496,9 +506,8 @@ class _Block:
     def _refine(self, rows, q4, sigma, seeds, x, lo, hi):
         """Safeguarded Newton on the envelope's slope sign in [lo, hi], for K brackets.
 
-        The slopes at both bracket ends are taken first: an end where the envelope rises
-        into the bracket holds the minimum itself (it is a sample already counted), and
-        otherwise the fallback step is regula falsi on the slope, alternating with bisection.
+        The slopes at both bracket ends are taken first, for the fallback step: regula falsi
+        on the slope, alternating with bisection.
         """
         K = x.size
         best_x, best_v = x.copy(), np.full(K, np.inf)
@@ -523,8 +532,6 @@ class _Block:
             a_s = np.where(right, slope_r, sl_lo[sub])
             b_s = np.where(left, slope_l, sl_hi[sub])
             lo[sub], hi[sub], sl_lo[sub], sl_hi[sub] = lo_s, hi_s, a_s, b_s
-            # An end that rises into the bracket is its minimum: a sample, already counted.
-            done |= (a_s >= 0.0) | (b_s <= 0.0)
             done |= (hi_s - lo_s <= ALPHA_TOL) | (step_prev[sub] <= 0.1 * ALPHA_TOL)
             t1, t2 = g1[j, top], g2[j, top]
             with np.errstate(divide="ignore", invalid="ignore"):

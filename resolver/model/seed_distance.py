@@ -30,6 +30,10 @@ TWO_PI = 2.0 * math.pi
 METRICS = ("linf", "l2")
 WINDINGS = (-2, -1, 0, 1, 2)
 """Windings tried for a joint whose limits exceed ±π (enough for limits within ±5π)."""
+CLUSTER = np.array([0.0, *(x * k for x in (5e-4, 2e-3, 6e-3, 0.015, 0.03, 0.05) for k in (-1, 1))])
+"""Offsets (rad) of the extra samples around the α where a cosine joint's C peaks (q2 or q6
+nearest 0, the shoulder or wrist singularity): there the tangent joints next to it turn fast,
+and their narrow dips fall between uniform samples."""
 LIMIT_TOL = 1e-12
 """Slack (rad) when testing whether a winding lies inside a joint's limits."""
 
