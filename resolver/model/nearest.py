@@ -302,21 +302,74 @@ def _joint_lows(m: _sd.Metric, q4: dict, cosines: dict) -> dict:
 
 
 def _minimise_on(m: _sd.Metric, branch: _Branch, intervals) -> tuple[float, float] | None:
-    """(α, distance) minimising the seed metric over intervals of α for one configuration.
+    """(α, distance) minimising the seed metric over intervals of α for one configuration."""
+    if m.kind == "linf":
+        found = _minimise_linf(m, branch.fn, intervals)
+        return None if found is None else (found[0], max(found[1], branch.const))
+    found = _minimise_sampled(m, branch.fn, intervals)
+    return None if found is None else (found[0], math.sqrt(found[1] + branch.const))
 
-    The local minima of the samples are refined in order of their sampled values, and a
-    minimum whose samples stand above the best refined value by more than three times their
-    rise to the neighbours is not refined: between samples the envelope cannot dip that far.
+
+def _grids(pieces) -> list[np.ndarray]:
+    out = []
+    for lo, hi in pieces:
+        count = max(2, math.ceil((hi - lo) / GRID_STEP)) + 1
+        out.append(lo + ((hi - lo) / (count - 1)) * np.arange(count))
+    return out
+
+
+def _minimise_linf(m: _sd.Metric, fn: _sd.Sinusoids, intervals) -> tuple[float, float] | None:
+    """The L∞ minimum over the intervals, certified cell by cell.
+
+    The intervals are cut at every α where a joint is stationary (and where a wide joint's
+    nearest winding changes), so on each cell between two samples every joint is monotone
+    and the envelope is quasiconvex: its minimum there is found by the slope-sign bracket, and
+    the joints' ranges at the cell's ends bound it from below. Cells are refined in order of
+    their bounds until the bound reaches the best value found.
     """
-    fn = branch.fn
+    breaks = _sd.stationary_alphas(m, fn)
+    if m.wide:
+        breaks += _sd.winding_breaks(m, fn)
+    grids = _grids(_split(intervals, breaks))
+    xs = np.concatenate(grids) if len(grids) > 1 else grids[0]
+    v, Q = _sd.grid_values(m, fn, xs, joints=True)
+    bounds = _sd.cell_bounds(m, Q)
+    ends = np.cumsum([g.size for g in grids])[:-1]
+    bounds[ends - 1] = math.inf  # no cell across two pieces
+    values = v.tolist()
+    best_value = min(values)
+    if not math.isfinite(best_value):
+        return None
+    best_alpha = float(xs[values.index(best_value)])
+    order = np.argsort(bounds)
+    for k in order.tolist():
+        if bounds[k] >= best_value:
+            break
+        alpha, value = _cell(m, fn, float(xs[k]), float(xs[k + 1]), values[k], values[k + 1])
+        if value < best_value:
+            best_alpha, best_value = alpha, value
+    return best_alpha, best_value
+
+
+def _cell(m, fn, a: float, b: float, va: float, vb: float) -> tuple[float, float]:
+    """The minimum of a quasiconvex envelope on [a, b], from its lower end."""
+    x = a if va <= vb else b
+    value, left, right, pieces = _sd.components(m, fn, x)
+    if (x == a and right > 0.0) or (x == b and left < 0.0):
+        return x, value  # rising away from the lower end: it is the cell's minimum
+    # A zero slope at the end is the top joint's own stationary point (a cut), not a verdict.
+    return _bracketed(m, fn, a, b, x, value, left, right, pieces)
+
+
+def _minimise_sampled(m: _sd.Metric, fn: _sd.Sinusoids, intervals):
+    """The L2 minimum over the intervals: sampled brackets refined by Newton (a sum of
+    squares has no per-cell quasiconvexity to certify it; see the notes)."""
     pieces = _split(intervals, _sd.winding_breaks(m, fn) if m.wide else ())
     # Extra samples around the shoulder's and the wrist's singular α, where joints turn fast.
     extra = np.concatenate([math.atan2(c[0], c[1]) + _sd.CLUSTER for c, _ in fn.cosine])
     extra = (extra + PI) % _sd.TWO_PI - PI
     grids = []
-    for lo, hi in pieces:
-        count = max(2, math.ceil((hi - lo) / GRID_STEP)) + 1
-        grid = lo + ((hi - lo) / (count - 1)) * np.arange(count)
+    for (lo, hi), grid in zip(pieces, _grids(pieces), strict=True):
         inside = extra[(extra > lo) & (extra < hi)]
         grids.append(np.sort(np.concatenate([grid, inside])) if inside.size else grid)
     xs = np.concatenate(grids) if len(grids) > 1 else grids[0]
@@ -346,9 +399,7 @@ def _minimise_on(m: _sd.Metric, branch: _Branch, intervals) -> tuple[float, floa
         alpha, value = _refine(m, fn, xs, i, first, last)
         if value < best_value:
             best_alpha, best_value = alpha, value
-    if m.kind == "linf":
-        return best_alpha, max(best_value, branch.const)
-    return best_alpha, math.sqrt(best_value + branch.const)
+    return best_alpha, best_value
 
 
 def _split(intervals, breaks) -> list[tuple[float, float]]:

@@ -34,6 +34,8 @@ CLUSTER = np.array([0.0, *(x * k for x in (5e-4, 2e-3, 6e-3, 0.015, 0.03, 0.05) 
 """Offsets (rad) of the extra samples around the α where a cosine joint's C peaks (q2 or q6
 nearest 0, the shoulder or wrist singularity): there the tangent joints next to it turn fast,
 and their narrow dips fall between uniform samples."""
+SINGULAR_STEP = 1e-9
+"""Offset (rad) of the cuts either side of a tangent joint's singular α, where it jumps."""
 LIMIT_TOL = 1e-12
 """Slack (rad) when testing whether a winding lies inside a joint's limits."""
 
@@ -312,7 +314,7 @@ def sinusoids_of(tangent: dict, cosine: dict, q4: float) -> Sinusoids:
     )
 
 
-def grid_values(m: Metric, fn: Sinusoids, alphas: np.ndarray) -> np.ndarray:
+def grid_values(m: Metric, fn: Sinusoids, alphas: np.ndarray, joints: bool = False):
     """The objective at M angles (M,) with numpy: the seed metric of q(α) over the joints that
     move with α (``"l2"`` squared), as :func:`components` sees it, for bracketing minima."""
     basis = np.empty((3, alphas.size))
@@ -327,15 +329,18 @@ def grid_values(m: Metric, fn: Sinusoids, alphas: np.ndarray) -> np.ndarray:
     np.arccos(values[8:], out=Q[1::4])
     Q[1::4] *= signs
     Q[3] = m.seed[3]  # joint 4 is constant in α: the caller adds it, as in components()
+    kept = Q.copy() if joints else None
     D = np.subtract(Q, m.columns[0], out=Q)
     for j in m.wide:
         D[j] = _wide_offsets(m, j, Q[j] + m.seed[j])
     if m.columns[1] is not None:
         D *= m.columns[1]
     if m.kind == "linf":
-        return np.abs(D, out=D).max(axis=0)
-    D *= D
-    return D.sum(axis=0)
+        values = np.abs(D, out=D).max(axis=0)
+    else:
+        D *= D
+        values = D.sum(axis=0)
+    return (values, kept) if joints else values
 
 
 def _wide_offsets(m: Metric, j: int, qj: np.ndarray) -> np.ndarray:
@@ -383,3 +388,59 @@ def _roots(a: float, b: float, c: float) -> list[float]:
     phi = math.atan2(a, b)  # a sin α + b cos α = r cos(α − φ)
     half = math.acos(-c / r)
     return [math.remainder(phi + half, TWO_PI), math.remainder(phi - half, TWO_PI)]
+
+
+def stationary_alphas(m: Metric, fn: Sinusoids) -> list[float]:
+    """The α (rad) where some joint's value is stationary, plus, for a joint whose limits
+    exceed ±π, where its nearest winding to the seed changes (q ≡ s + π).
+
+    Between two consecutive such α every joint is monotone in α, so each w_j |Δ_j| is
+    quasiconvex there and so is their maximum, the L∞ envelope: one local minimum per cell.
+    A tangent joint atan2(N, D) is stationary where (D, N) × (D, N)' = 0, i.e.
+    −(C×U) sin α + (C×V) cos α + U×V = 0 for (D, N) = C + U cos α + V sin α; a cosine joint
+    where its C is extreme, at atan2(a, b) and that + π.
+    """
+    out: list[float] = []
+    for (na, nb, nc), (da, db, dc) in fn.tangent:
+        cu = dc * nb - nc * db
+        cv = dc * na - nc * da
+        uv = db * na - nb * da
+        scale = na * na + nb * nb + nc * nc + da * da + db * db + dc * dc
+        for alpha in _roots(-cu, cv, uv):
+            s, c = math.sin(alpha), math.cos(alpha)
+            n, d = na * s + nb * c + nc, da * s + db * c + dc
+            if n * n + d * d > 1e-16 * scale:
+                out.append(alpha)
+            else:  # a singular α (N = D = 0): the joint jumps by π; cut just either side
+                out.extend((alpha - SINGULAR_STEP, alpha + SINGULAR_STEP))
+    for (ca, cb, _), _sigma in fn.cosine:
+        if math.hypot(ca, cb) > 1e-15:
+            peak = math.atan2(ca, cb)
+            out.extend((peak, math.remainder(peak + PI, TWO_PI)))
+    for j in m.wide:
+        theta = math.remainder(m.seed[j] + PI, TWO_PI)
+        ct, st = math.cos(theta), math.sin(theta)
+        if j in (1, 5):
+            (ca, cb, cc), _ = fn.cosine[(1, 5).index(j)]
+            out.extend(_roots(ca, cb, cc - ct))
+        else:
+            (na, nb, nc), (da, db, dc) = fn.tangent[(0, 2, 4, 6).index(j)]
+            out.extend(_roots(na * ct - da * st, nb * ct - db * st, nc * ct - dc * st))
+    return out
+
+
+def cell_bounds(m: Metric, Q: np.ndarray) -> np.ndarray:
+    """Lower bounds (M − 1,) of the L∞ envelope on each cell between consecutive samples, from
+    the joint values Q (7, M) at the samples, for cells where every joint is monotone: each
+    joint's move is then smallest at an end or zero where the seed lies between the ends.
+    Joint 4 (constant) and joints whose limits exceed ±π count 0 (a valid bound)."""
+    a, b = Q[:, :-1], Q[:, 1:]
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    seed = m.columns[0]
+    gap = np.maximum(np.maximum(lo - seed, seed - hi), 0.0)
+    if m.columns[1] is not None:
+        gap *= m.columns[1]
+    gap[3] = 0.0
+    for j in m.wide:
+        gap[j] = 0.0
+    return gap.max(axis=0)
