@@ -49,6 +49,8 @@ GRID_STEP = 2.0 * math.pi / 64
 ALPHA_TOL = 1e-10
 """Bracket width or Newton step (rad) at which a minimum is taken as located."""
 MAX_ITERATIONS = 80
+SLOPE_TOL = 1e-9
+"""Slope (rad/rad) below which a cell end's slope decides nothing (it is a stationary cut)."""
 
 
 @dataclass(frozen=True)
@@ -355,9 +357,9 @@ def _cell(m, fn, a: float, b: float, va: float, vb: float) -> tuple[float, float
     """The minimum of a quasiconvex envelope on [a, b], from its lower end."""
     x = a if va <= vb else b
     value, left, right, pieces = _sd.components(m, fn, x)
-    if (x == a and right > 0.0) or (x == b and left < 0.0):
+    # The ends are cuts at stationary α, so a slope of about 0 there is no verdict.
+    if (x == a and right > SLOPE_TOL) or (x == b and left < -SLOPE_TOL):
         return x, value  # rising away from the lower end: it is the cell's minimum
-    # A zero slope at the end is the top joint's own stationary point (a cut), not a verdict.
     return _bracketed(m, fn, a, b, x, value, left, right, pieces)
 
 

@@ -373,7 +373,8 @@ class _Block:
         point = np.zeros(X.shape, dtype=bool)
         point[:, :-1] |= cell
         point[:, 1:] |= cell
-        D = self.offsets(self.joints(self.sinusoids(rows, X), q4, sigma), seeds)
+        Q = self.joints(self.sinusoids(rows, X), q4, sigma)
+        D = self.offsets(Q, seeds)
         with np.errstate(invalid="ignore"):
             v = np.where(point, self.envelope(D), np.inf)
         v = np.where(np.isnan(v), np.inf, v)
@@ -381,6 +382,9 @@ class _Block:
         total = self._total(v, const[:, None])
         arg = total.argmin(axis=1)
         self._update(p, c, X[np.arange(K), arg], total[np.arange(K), arg])
+        if self.m.kind == "linf":
+            self._cells(p, c, X, Q, cell, const, rows, q4, sigma, seeds)
+            return
         # Feasible local minima, with neighbours across infeasible cells taken as +inf.
         left = np.full(v.shape, np.inf)
         right = np.full(v.shape, np.inf)
@@ -409,6 +413,26 @@ class _Block:
                                 np.concatenate([mid, hi]))  # fmt: skip
         self._update(p[both], c[both], x, self._total(value, const[both]))
 
+    def _cells(self, p, c, X, Q, cell, const, rows, q4, sigma, seeds) -> None:
+        """L∞: refine every feasible cell whose lower bound is below its pose's best. The
+        points include every joint's stationary α, so each cell's envelope is quasiconvex
+        and bounded below by the joints' ranges at its ends (seed_distance.cell_bounds)."""
+        a, b = Q[..., :-1], Q[..., 1:]
+        s = seeds[..., None]
+        gap = np.maximum(np.maximum(np.minimum(a, b) - s, s - np.maximum(a, b)), 0.0)
+        gap *= self.w[:, None]
+        gap[:, 3] = 0.0
+        for j in self.wide:
+            gap[:, j] = 0.0
+        bound = np.where(cell, gap.max(axis=1), np.inf)
+        bound = self._total(bound, const[:, None])
+        kk, i = np.nonzero(bound < self.best_total[p][:, None])
+        if kk.size == 0:
+            return
+        lo, hi = X[kk, i], X[kk, i + 1]
+        x, value = self._refine(rows[kk], q4[kk], sigma[kk], seeds[kk], 0.5 * (lo + hi), lo, hi)
+        self._update(p[kk], c[kk], x, self._total(value, const[kk]))
+
     def _update(self, p, c, alpha, total) -> None:
         """Keep, per pose, the smallest total among the given (pose, config, α) candidates."""
         order = np.lexsort((total, p))
@@ -427,7 +451,23 @@ class _Block:
         parts = [np.broadcast_to(np.linspace(-PI, PI, GRID + 1), (K, GRID + 1))]
         for jj in (0, 1):  # samples packed around the shoulder's and the wrist's singular α
             a, b = rows[:, 8 + jj, 0], rows[:, 8 + jj, 1]
-            parts.append((np.arctan2(a, b)[:, None] + _sd.CLUSTER[None, :] + PI) % TWO_PI - PI)
+            peak = np.arctan2(a, b)
+            parts.append((peak[:, None] + _sd.CLUSTER[None, :] + PI) % TWO_PI - PI)
+            parts.append(((peak + TWO_PI) % TWO_PI - PI)[:, None])  # C's minimum
+        for jj in range(4):  # every tangent joint's stationary α (see seed_distance)
+            na, nb, nc = rows[:, 2 * jj].T
+            da, db, dc = rows[:, 2 * jj + 1].T
+            cu, cv, uv = dc * nb - nc * db, dc * na - nc * da, db * na - nb * da
+            parts.append(_roots(np.stack([-cu, cv, uv], axis=-1)))
+        for j in self.wide:  # where a wide joint's nearest winding to the seed changes
+            theta = (self.seeds[p, j] + TWO_PI) % TWO_PI - PI  # s + π, wrapped
+            ct, st = np.cos(theta)[:, None], np.sin(theta)[:, None]
+            if j in (1, 5):
+                arg = rows[:, 8 + (1, 5).index(j)]
+                parts.append(_roots(arg - np.stack([0 * ct[:, 0], 0 * ct[:, 0], ct[:, 0]], -1)))
+            else:
+                jj = (0, 2, 4, 6).index(j)
+                parts.append(_roots(rows[:, 2 * jj] * ct - rows[:, 2 * jj + 1] * st))
         for jj, j in enumerate((0, 2, 4, 6)):
             if self.windows.full[j] and j not in self.wide:
                 continue
