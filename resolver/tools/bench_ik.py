@@ -27,6 +27,8 @@ import resolver as rs
 from resolver.bench import Row, cluttered_cell, format_rows
 
 SCENE_OBSTACLES = 10
+ROUND_OFF = 1e-10
+"""rad: distance gaps this small are the same solution computed by two routes."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -117,9 +119,11 @@ def suite(count: int = 200, seed: int = 0) -> list[Row]:
             continue
         gaps.append(r.distance - _linf(q_ssik, s))
     gaps_arr = np.array(gaps) if gaps else np.zeros(1)
-    worse = int((gaps_arr > 1e-12).sum())
-    # Both may return the same solution; a gap within 1e-12 rad is round-off, shown as 0.
-    beyond = np.where(np.abs(gaps_arr) <= 1e-12, 0.0, gaps_arr)
+    worse = int((gaps_arr > ROUND_OFF).sum())
+    # Where joint 4 (constant in α) sets the distance, both answers hold the same joint-4
+    # value computed by two routes (ssik's FK residual reaches 1e-11 m): within ROUND_OFF
+    # the gap is shown as 0, and the raw maximum is in the note.
+    beyond = np.where(np.abs(gaps_arr) <= ROUND_OFF, 0.0, gaps_arr)
     ratio = np.array(ours) / np.array(theirs)
     scene_ratio = np.array(cluttered) / np.array(ours)
     t_batch, batch_ratio = _batch_ratio(arm, Ts, seeds, ssik_iiwa14.solve)
@@ -129,7 +133,7 @@ def suite(count: int = 200, seed: int = 0) -> list[Row]:
     return [
         Row("nearest − ssik distance, max", float(beyond.max()), "rad (L∞)", 0.0,
             note=f"raw max {float(gaps_arr.max()):.2g}; {worse} of {len(gaps)} pairs worse "
-            f"than ssik by > 1e-12; median "
+            f"than ssik by > {ROUND_OFF:g}; median "
             f"{float(np.median(gaps_arr)):.3g}; ssik empty on {ssik_empty} (we found "
             f"{ours_only}); ssik outside limits/FK on {ssik_invalid}"),
         Row("ik_nearest / ssik seeded solve", ours_m / ssik_m, "×", 1.0,
