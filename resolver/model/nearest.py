@@ -51,6 +51,7 @@ ALPHA_TOL = 1e-10
 MAX_ITERATIONS = 80
 SLOPE_TOL = 1e-9
 """Slope (rad/rad) below which a cell end's slope decides nothing (it is a stationary cut)."""
+_UNIFORM = np.linspace(-math.pi, math.pi, round(2.0 * math.pi / GRID_STEP) + 1)
 
 
 @dataclass(frozen=True)
@@ -332,12 +333,23 @@ def _minimise_linf(m: _sd.Metric, fn: _sd.Sinusoids, intervals) -> tuple[float, 
     breaks = _sd.stationary_alphas(m, fn)
     if m.wide:
         breaks += _sd.winding_breaks(m, fn)
-    grids = _grids(_split(intervals, breaks))
-    xs = np.concatenate(grids) if len(grids) > 1 else grids[0]
+    # Samples: a uniform grid, the intervals' ends and the cuts, kept inside the intervals.
+    ends = [e for iv in intervals for e in iv]
+    pts = np.concatenate([_UNIFORM, ends, breaks])
+    pts.sort()
+    inside = np.zeros(pts.size, dtype=bool)
+    for lo, hi in intervals:
+        inside |= (pts >= lo) & (pts <= hi)
+    xs = pts[inside]
     v, Q = _sd.grid_values(m, fn, xs, joints=True)
     bounds = _sd.cell_bounds(m, Q)
-    ends = np.cumsum([g.size for g in grids])[:-1]
-    bounds[ends - 1] = math.inf  # no cell across two pieces
+    # A cell is one only when it lies in an interval (not across a gap) and is not empty.
+    mids = 0.5 * (xs[1:] + xs[:-1])
+    real = np.zeros(mids.size, dtype=bool)
+    for lo, hi in intervals:
+        real |= (mids > lo) & (mids < hi)
+    real &= xs[1:] > xs[:-1]
+    bounds[~real] = math.inf
     values = v.tolist()
     best_value = min(values)
     if not math.isfinite(best_value):
