@@ -26,11 +26,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from resolver import circle as _circle
-from resolver import kinematics as _kin
 from resolver import limits as _limits
 from resolver.config import Config, as_config
 from resolver.errors import Infeasible, InvalidInput, Unreachable
+from resolver.model import batch_forms as _bf
 from resolver.model import seed_distance as _sd
 from resolver.validate import finite_number
 
@@ -176,7 +175,7 @@ class _Block:
         self.m = m
         self.n = poses.shape[0]
         self.configs = configs
-        self.rows, self.q4 = _path_rows(arm, poses, configs)  # (n, k, 10, 3), (n, k)
+        self.rows, self.q4 = _bf.path_rows(arm, poses, configs)  # (n, k, 10, 3), (n, k)
         self.sigma = np.array([[c.shoulder, c.wrist] for c in configs], dtype=float)  # (k, 2)
         self.seeds = seeds
         self.lo = np.array(m.lo)
@@ -207,7 +206,8 @@ class _Block:
         d4 = self.offsets(self.q4[..., None, None] * np.eye(7)[3][:, None], s)[..., 3, 0]
         low[..., 3] = np.where(np.isnan(d4), np.inf, np.abs(d4))
         if Config(1, 1, 1) in self.configs:
-            self._span_bounds(low, self.configs.index(Config(1, 1, 1)))
+            k0 = self.configs.index(Config(1, 1, 1))
+            _bf.span_bounds(self.rows[:, k0], self.configs, self.seeds, self.lo, self.hi, low)
         for j in self.wide:
             if j != 3:
                 low[..., j] = 0.0
@@ -215,100 +215,7 @@ class _Block:
         # In the units of the totals: linf distance, l2 squared distance.
         return W.max(axis=-1) if self.m.kind == "linf" else (W * W).sum(axis=-1)
 
-    def _span_bounds(self, low: np.ndarray, k0: int) -> None:
-        """Raise the tangent joints' lower bounds (n, k, 7) in place by the angle spans of
-        configuration 0's atan2(N, D) over every α, turned by π for the other configurations
-        as in resolver.model.nearest (the closed-form tangents from the origin to the ellipse
-        (D, N)(α))."""
-        rows = self.rows[:, k0]
-        turned = np.array(
-            [[c.shoulder < 0, (c.shoulder < 0) != (c.elbow < 0), (c.elbow < 0) != (c.wrist < 0),
-              c.wrist < 0] for c in self.configs], dtype=float
-        )  # fmt: skip
-        for jj, j in enumerate((0, 2, 4, 6)):
-            na, nb, nc = rows[:, 2 * jj].T
-            da, db, dc = rows[:, 2 * jj + 1].T
-            cu, cv, uv = dc * nb - nc * db, dc * na - nc * da, db * na - nb * da
-            r = np.hypot(cu, cv)
-            ok = (r > 1e-12 * (1.0 + np.abs(uv))) & (np.abs(uv) < r * (1.0 - 1e-12))
-            with np.errstate(divide="ignore", invalid="ignore"):
-                half = np.arccos(np.clip(-uv / r, -1.0, 1.0))
-            phi = np.arctan2(-cu, cv)
-
-            def angle(alpha, na=na, nb=nb, nc=nc, da=da, db=db, dc=dc):
-                sn, cs = np.sin(alpha), np.cos(alpha)
-                return np.arctan2(na * sn + nb * cs + nc, da * sn + db * cs + dc)
-
-            start, end, inner = angle(phi + half), angle(phi - half), angle(phi)
-            width = (end - start) % TWO_PI
-            flip = (inner - start) % TWO_PI > width
-            start = np.where(flip, end, start) - 1e-12
-            width = np.where(flip, TWO_PI - width, width) + 2e-12
-            ok &= width < PI - 1e-9
-            first = start[:, None] + PI * turned[None, :, jj]  # (n, k)
-            first = (first + PI) % TWO_PI - PI
-            last = first + width[:, None]
-            seed = self.seeds[:, None, j]
-            lo, hi = self.lo[j], self.hi[j]
-            # The span's values in (−π, π], cut to the limits: one piece, or two through π.
-            a1, b1 = np.maximum(first, lo), np.minimum(np.minimum(last, PI), hi)
-            a2, b2 = max(-PI, lo), np.minimum(last - TWO_PI, hi)
-            d1 = np.where(a1 <= b1, np.maximum(np.maximum(a1 - seed, seed - b1), 0.0), np.inf)
-            d2 = np.where((last > PI) & (a2 <= b2),
-                          np.maximum(np.maximum(a2 - seed, seed - b2), 0.0), np.inf)  # fmt: skip
-            dist = np.minimum(d1, d2)
-            low[..., j] = np.maximum(low[..., j], np.where(ok[:, None], dist, 0.0))
-
     # -------------------------------------------------------- evaluation
-
-    @staticmethod
-    def sinusoids(rows, alphas):
-        """The 10 sinusoids (K, 10, P) at angles alphas (K, P) for coefficient rows (K, 10, 3)."""
-        basis = np.stack([np.sin(alphas), np.cos(alphas), np.ones_like(alphas)], axis=1)
-        return rows @ basis
-
-    @staticmethod
-    def joints(v, q4, sigma):
-        """q (K, 7, P) from the sinusoids v (K, 10, P)."""
-        K, _, P = v.shape
-        Q = np.empty((K, 7, P))
-        Q[:, 0:7:2] = np.arctan2(v[:, 0:8:2], v[:, 1:8:2])
-        Q[:, 1:7:4] = sigma[..., None] * np.arccos(np.clip(v[:, 8:], -1.0, 1.0))
-        Q[:, 3] = q4[:, None]
-        return Q
-
-    def inside(self, v, q4, sigma):
-        """Whether the joints lie within their limits less the margin, from the sinusoids'
-        signs as resolver.limits decides them (no inverse trigonometry): (K, P)."""
-        win = self.windows
-        ok = np.ones((v.shape[0], v.shape[2]), dtype=bool)
-        for jj, j in enumerate((0, 2, 4, 6)):
-            if win.full[j]:
-                continue
-            if win.empty[j]:
-                return np.zeros_like(ok)
-            lo, hi = win.lo[j], win.lo[j] + win.width[j]
-            num, den = v[:, 2 * jj], v[:, 2 * jj + 1]
-            past_lo = num * math.cos(lo) - den * math.sin(lo) >= 0.0
-            short_hi = den * math.sin(hi) - num * math.cos(hi) >= 0.0
-            ok &= (past_lo & short_hi) if win.width[j] <= PI else (past_lo | short_hi)
-        for jj, j in enumerate((1, 5)):
-            if win.full[j]:
-                continue
-            C = v[:, 8 + jj]
-            by_sign = {}
-            for sign in (1, -1):
-                bands = tuple(win.bands[j][sign])
-                if bands not in by_sign:
-                    band_ok = np.zeros_like(ok)
-                    for a, b in bands:
-                        band_ok |= (math.cos(b) <= C) & (math.cos(a) >= C)
-                    by_sign[bands] = band_ok
-            plus, minus = by_sign[tuple(win.bands[j][1])], by_sign[tuple(win.bands[j][-1])]
-            ok &= plus if plus is minus else np.where(sigma[:, jj, None] > 0, plus, minus)
-        if not win.full[3]:
-            ok &= ((q4 - win.lo[3]) % TWO_PI <= win.width[3])[:, None]
-        return ok
 
     def offsets(self, Q, seeds):
         """Moves from the seeds (K, 7) to Q (K, 7, P), the nearest valid winding for wide
@@ -362,10 +269,10 @@ class _Block:
         rows, q4, sigma, seeds = self.rows[p, c], self.q4[p, c], self.sigma[c], self.seeds[p]
         X = self._points(rows, p, free)  # (K, P)
         mids = 0.5 * (X[:, 1:] + X[:, :-1])
-        cell = self.inside(self.sinusoids(rows, mids), q4, sigma)
+        cell = _bf.inside(self.windows, _bf.sinusoids(rows, mids), q4, sigma)
         cell &= X[:, 1:] - X[:, :-1] > 0.0
         if self.wide:
-            Qm = self.joints(self.sinusoids(rows, mids), q4, sigma)
+            Qm = _bf.joints(_bf.sinusoids(rows, mids), q4, sigma)
             cell &= ~np.isnan(self.offsets(Qm, seeds)).any(axis=1)
         if free is not None:
             for kk in range(K):
@@ -373,7 +280,7 @@ class _Block:
         point = np.zeros(X.shape, dtype=bool)
         point[:, :-1] |= cell
         point[:, 1:] |= cell
-        Q = self.joints(self.sinusoids(rows, X), q4, sigma)
+        Q = _bf.joints(_bf.sinusoids(rows, X), q4, sigma)
         D = self.offsets(Q, seeds)
         with np.errstate(invalid="ignore"):
             v = np.where(point, self.envelope(D), np.inf)
@@ -458,28 +365,28 @@ class _Block:
             na, nb, nc = rows[:, 2 * jj].T
             da, db, dc = rows[:, 2 * jj + 1].T
             cu, cv, uv = dc * nb - nc * db, dc * na - nc * da, db * na - nb * da
-            parts.append(_roots(np.stack([-cu, cv, uv], axis=-1)))
+            parts.append(_bf.roots(np.stack([-cu, cv, uv], axis=-1)))
         for j in self.wide:  # where a wide joint's nearest winding to the seed changes
             theta = (self.seeds[p, j] + TWO_PI) % TWO_PI - PI  # s + π, wrapped
             ct, st = np.cos(theta)[:, None], np.sin(theta)[:, None]
             if j in (1, 5):
                 arg = rows[:, 8 + (1, 5).index(j)]
-                parts.append(_roots(arg - np.stack([0 * ct[:, 0], 0 * ct[:, 0], ct[:, 0]], -1)))
+                parts.append(_bf.roots(arg - np.stack([0 * ct[:, 0], 0 * ct[:, 0], ct[:, 0]], -1)))
             else:
                 jj = (0, 2, 4, 6).index(j)
-                parts.append(_roots(rows[:, 2 * jj] * ct - rows[:, 2 * jj + 1] * st))
+                parts.append(_bf.roots(rows[:, 2 * jj] * ct - rows[:, 2 * jj + 1] * st))
         for jj, j in enumerate((0, 2, 4, 6)):
             if self.windows.full[j] and j not in self.wide:
                 continue
             num, den = rows[:, 2 * jj], rows[:, 2 * jj + 1]
             for theta in (self.lo[j], self.hi[j]):
-                parts.append(_roots(num * math.cos(theta) - den * math.sin(theta)))
+                parts.append(_bf.roots(num * math.cos(theta) - den * math.sin(theta)))
         for jj, j in enumerate((1, 5)):
             if self.windows.full[j] and j not in self.wide:
                 continue
             arg = rows[:, 8 + jj]
             for theta in (self.lo[j], self.hi[j]):
-                parts.append(_roots(arg - np.array([0.0, 0.0, math.cos(theta)])))
+                parts.append(_bf.roots(arg - np.array([0.0, 0.0, math.cos(theta)])))
         if free is not None:
             ends = [sorted({e for iv in free[i].intervals for e in iv}) for i in p.tolist()]
             width = max((len(e) for e in ends), default=0)
@@ -631,7 +538,7 @@ class _Block:
         cfg = self.best_cfg
         rows = self.rows[np.arange(n), cfg]
         q4 = self.q4[np.arange(n), cfg]
-        Q = self.joints(self.sinusoids(rows, alpha[:, None]), q4, self.sigma[cfg])[..., 0]
+        Q = _bf.joints(_bf.sinusoids(rows, alpha[:, None]), q4, self.sigma[cfg])[..., 0]
         D = self.offsets(Q[..., None], self.seeds)[..., 0]
         for j in self.wide:
             Q[:, j] = self.seeds[:, j] + D[:, j]
@@ -641,41 +548,3 @@ class _Block:
         index = np.array([c.index for c in self.configs])[cfg]
         dist = np.where(found, dist, np.inf)
         return Q, np.where(found, alpha, np.nan), np.where(found, index, -1), dist
-
-
-def _path_rows(arm: Arm, poses: np.ndarray, configs) -> tuple[np.ndarray, np.ndarray]:
-    """The sinusoid rows (n, k, 10, 3) and q4 (n, k) of k configurations along n reachable
-    poses, as resolver.limits.path_functions builds them, sharing the two elbow branches'
-    coefficients among the configurations."""
-    flange = _circle.flange_arrays(arm, poses)
-    geometry = _kin.circle_geometry(_kin.ARRAY_OPS, arm._lengths, flange)
-    e1, e2 = _kin.reference_basis(_kin.ARRAY_OPS, geometry[0], arm._reference, arm._fallback)
-    n = poses.shape[0]
-    coef = {}
-    rows = np.empty((n, len(configs), 10, 3))
-    q4 = np.empty((n, len(configs)))
-    for kk, cfg in enumerate(configs):
-        if cfg.elbow not in coef:
-            t4 = arm._signs[3] * cfg.elbow
-            coef[cfg.elbow] = _limits._coefficients(arm, flange, geometry, e1, e2, t4)
-        tangent, cosine, q4_k = _limits._sinusoids(arm, coef[cfg.elbow], cfg)
-        triples = [row for j in (0, 2, 4, 6) for row in tangent[j]] + [cosine[1][0], cosine[5][0]]
-        for r, triple in enumerate(triples):
-            for col in range(3):
-                rows[:, kk, r, col] = triple[col]
-        q4[:, kk] = q4_k
-    return rows, q4
-
-
-def _roots(abc: np.ndarray) -> np.ndarray:
-    """Both roots in [−π, π] of a sin α + b cos α + c (…, 3) → (…, 2); NaN where none."""
-    a, b, c = abc[..., 0], abc[..., 1], abc[..., 2]
-    r = np.hypot(a, b)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = -c / r
-    ok = (r > 1e-15) & (np.abs(ratio) <= 1.0)
-    phi = np.arctan2(a, b)
-    half = np.arccos(np.clip(ratio, -1.0, 1.0))
-    out = np.stack([phi + half, phi - half], axis=-1)
-    out = (out + PI) % TWO_PI - PI
-    return np.where(ok[..., None], out, np.nan)
