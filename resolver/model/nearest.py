@@ -4,19 +4,23 @@ A planner's question "which joint state reaching T is nearest to q_seed?" has an
 here: for each configuration the valid set is a union of arcs of α (joint limits with a margin,
 :func:`resolver.limits.feasible_arcs`, intersected with a scene's certified free arcs), and on
 each arc every joint, hence the distance to the seed, is a closed-form function of α
-(:mod:`resolver.model.seed_distance`). The minimum is found per arc by
+(:mod:`resolver.model.seed_distance`).
 
-1. a modest sampling of the arc (spacing ≤ 2π/128 rad) that brackets each local minimum;
-2. a safeguarded Newton iteration on the bracket: on the L∞ upper envelope, Newton on the
-   active joint's stationary point or on the crossing of the two joints that form the kink,
-   falling back to bisection on the envelope's slope sign; stopped when the step or the bracket
-   is below 1e-10 rad;
-3. arc ends taken as candidates where the distance decreases out of the arc (a joint limit or
-   an obstacle binds).
+For the L∞ metric the minimum is certified. The arcs are cut at every α where a joint is
+stationary, and sampled at least every 2π/64 rad. On each cell between two samples every joint
+is then monotone, so each weighted move w_j |Δ_j| is quasiconvex and so is their maximum. Its
+minimum on the cell is found by a safeguarded Newton iteration: Newton on the active joint's
+stationary point, or on the crossing of the two joints that form the kink, else bisection on
+the envelope's slope sign, to 1e-10 rad. The joints' values at the cell's ends bound it from
+below. Cells are refined in order of their bounds until the bound reaches the best value.
 
-Configurations are visited in order of a closed-form lower bound on their distance (joint 4
-is constant in α, joints 2 and 6 range over an interval known from their cosines) and skipped
-once the bound reaches the best distance found.
+For the L2 metric (a sum of squares is not quasiconvex per cell) the sampled local minima,
+with extra samples around the shoulder and wrist singular α, are refined the same way.
+
+Configurations are visited in order of closed-form lower bounds: joint 4 is constant in α;
+joints 2 and 6 range over their cosines; the tangent joints range over the angle span of an
+ellipse, shared by the 8 configurations through the π-turn identity. A configuration is
+skipped once its bound reaches the best distance found.
 
 The scene is duck-typed (``obstacle_arcs(arm, T, margin)`` when it has it, which also names
 the obstacles, else ``free_arcs(arm, T, cfg, margin=...)``): this layer imports nothing from
