@@ -295,7 +295,8 @@ def _joint_lows(m: _sd.Metric, q4: dict, cosines: dict) -> dict:
     for j in (1, 5):
         a, b, c = cosines[j]
         r = math.hypot(a, b)
-        near, far = math.acos(min(1.0, c + r)), math.acos(max(-1.0, c - r))
+        near = math.acos(max(-1.0, min(1.0, c + r)))
+        far = math.acos(max(-1.0, min(1.0, c - r)))  # |C| may pass 1 by round-off
         out[j] = {}
         for sigma in (1, -1):
             lo, hi = (near, far) if sigma > 0 else (-far, -near)

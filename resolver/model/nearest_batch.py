@@ -118,8 +118,19 @@ def ik_nearest_batch(
         q[sl], alpha[sl], index[sl], distance[sl] = block.result()
     found = np.isfinite(distance) & ok
     for i in np.flatnonzero(ok & ~found).tolist():
-        why = _reason(arm, poses[i], seeds[i], scene, margin, clearance, config, m)
-        reasons[i] = f"T[{i}]: {why[3:] if why.startswith('T: ') else why}"
+        # Rare: no valid α, or a degenerate pose the arrays do not resolve (the stretched
+        # arm, R = 0): the single-pose routine answers, or words the reason.
+        single = _single(arm, poses[i], seeds[i], scene, margin, clearance, config, m)
+        if isinstance(single, str):
+            reasons[i] = f"T[{i}]: {single[3:] if single.startswith('T: ') else single}"
+            continue
+        q[i], alpha[i], index[i], distance[i] = (
+            single.q,
+            single.alpha,
+            single.config.index,
+            single.distance,
+        )
+        found[i] = True
     q[~found], alpha[~found], index[~found], distance[~found] = np.nan, np.nan, -1, np.inf
     for a in (q, alpha, index, distance, found):
         a.setflags(write=False)
@@ -150,17 +161,15 @@ def _free_arcs(arm: Arm, scene, poses: np.ndarray, clearance: float) -> list:
     return [scene.free_arcs(arm, T, None, margin=clearance) for T in poses]
 
 
-def _reason(arm, T, seed, scene, margin, clearance, config, m) -> str:
-    """The single-pose routine's words for a pose the batch found no solution for."""
+def _single(arm, T, seed, scene, margin, clearance, config, m):
+    """The single-pose answer for one pose, or the words of its Infeasible/Unreachable."""
     from resolver.model.nearest import ik_nearest
 
     try:
-        ik_nearest(arm, T, seed, scene=scene, margin=margin, obstacle_margin=clearance,
-                   config=config, metric=m.kind, weights=m.weights)  # fmt: skip
+        return ik_nearest(arm, T, seed, scene=scene, margin=margin, obstacle_margin=clearance,
+                          config=config, metric=m.kind, weights=m.weights)  # fmt: skip
     except (Infeasible, Unreachable) as exc:
         return str(exc)
-    # The single-pose route searches the same sets; disagreeing would be a bug, so say so.
-    return "no valid α found by the batch, though the single-pose ik_nearest finds one"
 
 
 # ---------------------------------------------------------------- one block of poses

@@ -244,3 +244,13 @@ def test_configuration_lower_bounds_hold_against_dense_sampling(arm):
         for branch in pose.branches:
             best = _dense_best(arm, T, seed, configs=[branch.config.index])
             assert branch.bound <= best + TOL
+
+
+def test_batch_bad_input_names_the_field(arm):
+    Ts = arm.fk(np.zeros((3, 7)))
+    with pytest.raises(rs.InvalidInput, match="q_seeds"):
+        arm.ik_nearest_batch(Ts, np.zeros((2, 7)))
+    with pytest.raises(rs.InvalidInput, match="metric"):
+        arm.ik_nearest_batch(Ts, np.zeros(7), metric="max")
+    one = arm.ik_nearest_batch(Ts, np.zeros(7))  # one seed for all poses
+    assert one.ok.all() and one.q.shape == (3, 7)
