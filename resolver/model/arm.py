@@ -18,6 +18,9 @@ import numpy as np
 from ..errors import InvalidInput
 from . import ik as _ik
 from . import joint_arcs as _joint_arcs
+from . import nearest as _nearest
+from . import nearest_batch as _nearest_batch
+from . import sampling as _sampling
 from .arcs import ArcSet
 from .circle import Circle, redundancy_circle
 from .collision import CollisionModel, fixed_capsules
@@ -475,6 +478,29 @@ class Arm:
         if windows is None:
             windows = self._window_cache[margin] = LimitWindows(self, margin)
         return windows
+
+    def ik_nearest(self, T: np.ndarray, q_seed: np.ndarray, **options) -> _nearest.NearestIK:
+        """The valid IK solution nearest to ``q_seed``, exact over α and the configurations.
+
+        Options: ``scene``, ``margin`` (rad), ``obstacle_margin`` (m), ``config``, ``metric``
+        (``"linf"`` or ``"l2"``), ``weights``; see :func:`resolver.model.nearest.ik_nearest`.
+        """
+        return _nearest.ik_nearest(self, T, q_seed, **options)
+
+    def ik_sample(self, T: np.ndarray, n: int, **options) -> np.ndarray:
+        """n valid IK solutions (n, 7), uniform by α measure over all configurations.
+
+        Options: ``scene``, ``margin`` (rad), ``obstacle_margin`` (m), ``rng``; see
+        :func:`resolver.model.sampling.ik_sample`.
+        """
+        return _sampling.ik_sample(self, T, n, **options)
+
+    def ik_nearest_batch(
+        self, Ts: np.ndarray, q_seeds: np.ndarray, **options
+    ) -> _nearest_batch.NearestIKBatch:
+        """:meth:`ik_nearest` for N poses (N, 4, 4) and seeds (N, 7), vectorised; see
+        :func:`resolver.model.nearest_batch.ik_nearest_batch`."""
+        return _nearest_batch.ik_nearest_batch(self, Ts, q_seeds, **options)
 
     def __repr__(self) -> str:
         return (

@@ -113,6 +113,10 @@ def _build_parser() -> argparse.ArgumentParser:
         help="with the trajectory suite: compare resolve with the baselines (grid DP, "
         "pseudo-inverse, fixed and greedy α) on four problems, instead of timing it alone",
     )
+    bench.add_argument(
+        "--pairs", type=int, default=200, help="ik suite: (pose, seed) pairs against ssik"
+    )
+    bench.add_argument("--seed", type=int, default=0, help="ik suite: random seed")
     return parser
 
 
@@ -302,7 +306,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                 return run_compare(quick=args.quick)
             from .bench import run
 
-            return run(args.suites, quick=args.quick)
+            status = run(args.suites, quick=args.quick)
+            if not args.suites or "ik" in args.suites:
+                from .bench_ik import run as run_planner_queries
+
+                print()
+                status = max(status, run_planner_queries(args))
+            return status
     except (Unreachable, Infeasible) as exc:
         print(f"resolver: {exc}", file=sys.stderr)
         return EXIT_INFEASIBLE

@@ -1,0 +1,554 @@
+"""The valid IK solution nearest to a seed joint vector, exact over α and all configurations.
+
+A planner's question "which joint state reaching T is nearest to q_seed?" has an exact answer
+here: for each configuration the valid set is a union of arcs of α (joint limits with a margin,
+:func:`resolver.limits.feasible_arcs`, intersected with a scene's certified free arcs), and on
+each arc every joint, hence the distance to the seed, is a closed-form function of α
+(:mod:`resolver.model.seed_distance`).
+
+For the L∞ metric the minimum is certified. The arcs are cut at every α where a joint is
+stationary, and sampled at least every 2π/64 rad. On each cell between two samples every joint
+is then monotone, so each weighted move w_j |Δ_j| is quasiconvex and so is their maximum. Its
+minimum on the cell is found by a safeguarded Newton iteration: Newton on the active joint's
+stationary point, or on the crossing of the two joints that form the kink, else bisection on
+the envelope's slope sign, to 1e-10 rad. The joints' values at the cell's ends bound it from
+below. Cells are refined in order of their bounds until the bound reaches the best value.
+
+For the L2 metric (a sum of squares is not quasiconvex per cell) the sampled local minima,
+with extra samples around the shoulder and wrist singular α, are refined the same way.
+
+Configurations are visited in order of closed-form lower bounds: joint 4 is constant in α;
+joints 2 and 6 range over their cosines; the tangent joints range over the angle span of an
+ellipse, shared by the 8 configurations through the π-turn identity. A configuration is
+skipped once its bound reaches the best distance found.
+
+The scene is duck-typed (``obstacle_arcs(arm, T, margin)`` when it has it, which also names
+the obstacles, else ``free_arcs(arm, T, cfg, margin=...)``): this layer imports nothing from
+the scene layer. The arm's collision capsules are the same in all 8 configurations, so the
+free arcs are computed once per pose and intersected with each configuration's limit arcs.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..errors import Infeasible
+from ..validate import finite_number
+from . import seed_distance as _sd
+from .arcs import ArcSet
+from .config import Config, as_config
+from .joint_arcs import check_margin, intersect_intervals, joint_sets
+from .joint_functions import branch_coefficients, pose_frame, sinusoids
+
+if TYPE_CHECKING:
+    from resolver.arm import Arm
+
+PI = math.pi
+GRID_STEP = 2.0 * math.pi / 64
+"""Largest sampling step (rad) used to bracket minima on an arc."""
+ALPHA_TOL = 1e-10
+"""Bracket width or Newton step (rad) at which a minimum is taken as located."""
+MAX_ITERATIONS = 80
+SLOPE_TOL = 1e-9
+"""Slope (rad/rad) below which a cell end's slope decides nothing (it is a stationary cut)."""
+_UNIFORM = np.linspace(-math.pi, math.pi, round(2.0 * math.pi / GRID_STEP) + 1)
+
+
+@dataclass(frozen=True)
+class NearestIK:
+    """The nearest valid IK solution to a seed.
+
+    Attributes:
+        q: (7,) joint values, rad (read-only). Joints whose limits lie within ±π are in
+            (−π, π]; a joint whose limits exceed ±π takes the winding nearest the seed.
+        alpha: redundancy angle α of q, rad, in [−π, π].
+        config: the configuration of q.
+        distance: the seed metric from q_seed to q (rad; weighted if weights were given).
+        metric: ``"linf"`` or ``"l2"``.
+    """
+
+    q: np.ndarray
+    alpha: float
+    config: Config
+    distance: float
+    metric: str
+
+
+@dataclass
+class _Branch:
+    """One configuration at one pose: its lower bound, then (lazily) sinusoids and limit arcs."""
+
+    config: Config
+    bound: float
+    const: float  # the metric's share of joint 4 (linf: w|Δq4|; l2: (wΔq4)²)
+    fn: _sd.Sinusoids | None = None
+    coef: tuple | None = (
+        None  # the elbow branch's coefficients (resolver.model.joint_functions.branch_coefficients)
+    )
+    arcs: ArcSet | None = None
+
+
+def ik_nearest(
+    arm: Arm,
+    T: np.ndarray,
+    q_seed: np.ndarray,
+    *,
+    scene: object = None,
+    margin: float = 0.0,
+    obstacle_margin: float = 0.02,
+    config: Config | int | None = None,
+    metric: str = "linf",
+    weights: np.ndarray | None = None,
+) -> NearestIK:
+    """The valid joint state reaching TCP pose T nearest to ``q_seed``.
+
+    Args:
+        arm: the arm.
+        T: (4, 4) TCP pose in the base frame (m).
+        q_seed: (7,) seed joint values, rad (need not be within limits).
+        scene: optional obstacles (a :class:`resolver.Scene`, or any object with its
+            ``free_arcs`` or ``obstacle_arcs`` method).
+        margin: joint margin, rad: every joint stays in [lower + margin, upper − margin].
+        obstacle_margin: clearance the arm keeps from the scene's obstacles, m.
+        config: restrict to one configuration (a :class:`Config`, index 0..7 or sign triple);
+            None searches all 8.
+        metric: ``"linf"`` (largest single-joint move) or ``"l2"`` (Euclidean), rad.
+        weights: optional (7,) positive per-joint weights of the moves.
+
+    Returns:
+        :class:`NearestIK`.
+
+    Raises:
+        Unreachable: the pose is out of reach.
+        Infeasible: reachable, but no α of the configuration(s) keeps the joints within their
+            limits (naming the joints) or clears the obstacles (naming them).
+        InvalidInput: a malformed pose, seed, margin, configuration, metric or weights.
+    """
+    margin = check_margin(margin)
+    clearance = finite_number(obstacle_margin, "obstacle_margin", "a finite clearance in m")
+    m = _sd.make_metric(arm, q_seed, metric, weights, margin)
+    configs = Config.all() if config is None else (as_config(config, "config"),)
+    pose = _Pose(arm, T, m, configs, margin)
+    free, details = None, None
+    if scene is not None:
+        free, details = _free(arm, T, scene, clearance)
+    best = pose.search(free)
+    if best is None:
+        if free is not None and any(not b.arcs.is_empty for b in pose.branches):
+            raise Infeasible(obstacle_reason(arm, T, details, pose.branches, clearance))
+        raise Infeasible(_limit_reason(arm, T, pose.branches, margin))
+    branch, alpha, value = best
+    q, _, _ = _sd.evaluate(branch.fn, alpha)
+    offsets = _sd.joint_offsets(m, q)
+    for j in m.wide:  # report the winding the distance was measured to
+        q[j] = m.seed[j] + offsets[j]
+    out = np.array(q)
+    out.setflags(write=False)
+    return NearestIK(q=out, alpha=alpha, config=branch.config, distance=value, metric=m.kind)
+
+
+# ---------------------------------------------------------------- per configuration
+
+
+class _Pose:
+    """One pose's configurations, ordered by their lower bounds, searched lazily."""
+
+    def __init__(self, arm: Arm, T, m: _sd.Metric, configs, margin: float) -> None:
+        self.arm, self.m, self.margin = arm, m, margin
+        self.rows, self.geometry, self.e1, self.e2 = pose_frame(arm, T)  # Unreachable
+        self.coef: dict[int, tuple] = {1: self._coefficients(1)}
+        plus = self.coef[1]
+        # Joints 2 and 6 (z3·z and z4·z_flange) do not depend on the elbow sign, and joint 4
+        # flips sign with it: the bounds of all 8 configurations come from one branch.
+        s4, c4 = plus[10]
+        sg4 = arm.geometry.signs[3]
+        q4 = {1: sg4 * math.atan2(s4, c4), -1: sg4 * math.atan2(-s4, c4)}
+        lows = _joint_lows(m, q4, {1: plus[2], 5: plus[7]})
+        # The tangent joints' ranges over the whole circle, from configuration 0: the others
+        # are the same functions of α turned by π (Rz(a) Ry(b) Rz(c) = Rz(a+π) Ry(−b) Rz(c+π)).
+        tangent, _, _ = sinusoids(arm, plus, _PLUS)
+        spans = {j: _angle_span(*tangent[j]) for j in (0, 2, 4, 6) if j not in m.wide}
+        base = lows["base"]
+        turns = {
+            j: (_span_distance(span, False, m.seed[j], m.lo[j], m.hi[j]),
+                _span_distance(span, True, m.seed[j], m.lo[j], m.hi[j]))
+            for j, span in spans.items() if span is not None
+        }  # fmt: skip
+        w = m.weights
+        branches = []
+        for cfg in configs:
+            per = list(base)
+            per[1] = lows[1][cfg.shoulder]
+            per[5] = lows[5][cfg.wrist]
+            per[3] = lows[3][cfg.elbow]
+            sh, el, wr = cfg.shoulder < 0, cfg.elbow < 0, cfg.wrist < 0
+            for j, turned in ((0, sh), (2, sh != el), (4, el != wr), (6, wr)):
+                if j in turns:
+                    per[j] = turns[j][turned]
+            if m.kind == "linf":
+                bound, const = max(w[j] * per[j] for j in range(7)), w[3] * per[3]
+            else:
+                bound = math.sqrt(sum((w[j] * per[j]) ** 2 for j in range(7)))
+                const = (w[3] * per[3]) ** 2
+            branches.append(_Branch(cfg, bound, const))
+        branches.sort(key=lambda b: b.bound)
+        self.branches = branches
+
+    def _coefficients(self, elbow: int) -> tuple:
+        t4 = self.arm.geometry.signs[3] * elbow
+        return branch_coefficients(self.arm, self.rows, self.geometry, self.e1, self.e2, t4)
+
+    def _prepare(self, branch: _Branch) -> None:
+        """Sinusoids and exact limit arcs, as resolver.limits.feasible_arcs builds them."""
+        elbow = branch.config.elbow
+        if elbow not in self.coef:
+            self.coef[elbow] = self._coefficients(elbow)
+        coef = self.coef[elbow]
+        tangent, cosine, q4 = sinusoids(self.arm, coef, branch.config)
+        branch.fn = _sd.sinusoids_of(tangent, cosine, q4)
+        windows = self.arm.limit_windows(self.margin)
+        sets = joint_sets(self.arm, coef, branch.config, windows)
+        branch.arcs = ArcSet.from_normalized(intersect_intervals(sets))
+
+    def search(self, free: ArcSet | None):
+        """The best (branch, α, distance) over the arcs (∩ free), or None if all are empty."""
+        best = None
+        for branch in self.branches:
+            if best is not None and branch.bound >= best[2]:
+                break  # sorted by bound: no later configuration can do better
+            if branch.arcs is None:
+                self._prepare(branch)
+            arcs = branch.arcs if free is None else branch.arcs & free
+            if arcs.is_empty:
+                continue
+            found = _minimise_on(self.m, branch, arcs.intervals)
+            if found is not None and (best is None or found[1] < best[2]):
+                best = (branch, found[0], found[1])
+        return best
+
+
+_PLUS = Config(1, 1, 1)
+
+
+def _angle_span(num: tuple, den: tuple) -> tuple[float, float] | None:
+    """The values of atan2(N(α), D(α)) over every α as an arc (start, width) of width < π, or
+    None when they cover the whole turn (the ellipse (D, N)(α) encloses the origin).
+
+    (D, N)(α) = C + U cos α + V sin α; its polar angle is stationary where
+    (C + U cos α + V sin α) × (V cos α − U sin α) = 0, i.e.
+    −(C×U) sin α + (C×V) cos α + U×V = 0: a sinusoid with closed-form roots.
+    """
+    (na, nb, nc), (da, db, dc) = num, den
+    cu = dc * nb - nc * db
+    cv = dc * na - nc * da
+    uv = db * na - nb * da
+    r = math.hypot(cu, cv)
+    if r <= 1e-12 * (1.0 + abs(uv)) or abs(uv) >= r * (1.0 - 1e-12):
+        return None  # no two distinct stationary angles: the origin is inside (or on) it
+    phi = math.atan2(-cu, cv)
+    half = math.acos(-uv / r)
+    ends = []
+    for alpha in (phi + half, phi - half):
+        s, c = math.sin(alpha), math.cos(alpha)
+        ends.append(math.atan2(na * s + nb * c + nc, da * s + db * c + dc))
+    s, c = math.sin(phi), math.cos(phi)  # between the roots: a point inside the span
+    inner = math.atan2(na * s + nb * c + nc, da * s + db * c + dc)
+    start, end = ends
+    width = (end - start) % _sd.TWO_PI
+    if (inner - start) % _sd.TWO_PI > width:
+        start, width = end, _sd.TWO_PI - width
+    if width >= PI - 1e-9:
+        return None  # not a proper outside view: be safe
+    return start - 1e-12, width + 2e-12
+
+
+def _span_distance(span, turned: bool, seed: float, lo: float, hi: float) -> float:
+    """Plain distance from the seed value to the joint values that an arc of angles (start,
+    width), turned by π if ``turned``, leaves within the limits [lo, hi]: the arc's points in
+    (−π, π] cut to the limits (inf when none is within them)."""
+    start, width = span
+    if turned:
+        start += PI
+    start = math.remainder(start, _sd.TWO_PI)
+    end = start + width
+    pieces = [(start, end)] if end <= PI else [(start, PI), (-PI, end - _sd.TWO_PI)]
+    best = math.inf
+    for a, b in pieces:
+        a, b = max(a, lo), min(b, hi)
+        if a <= b:
+            best = min(best, max(a - seed, seed - b, 0.0))
+    return best
+
+
+def _joint_lows(m: _sd.Metric, q4: dict, cosines: dict) -> dict:
+    """Per-joint lower bounds on the moves (rad) over every α, by configuration sign.
+
+    Every joint lies within its limits less the margin; joint 4 is constant (its value per
+    elbow sign); joints 2 and 6 are σ acos(C) with C within c ± hypot(a, b), and C does not
+    depend on the elbow sign. Joints whose limits exceed ±π get 0 (any winding may be near).
+    """
+    s = m.seed
+    base = [0.0 if j in m.wide else max(m.lo[j] - s[j], s[j] - m.hi[j], 0.0) for j in range(7)]
+    out: dict = {"base": base}
+    for j in (1, 5):
+        a, b, c = cosines[j]
+        r = math.hypot(a, b)
+        near = math.acos(max(-1.0, min(1.0, c + r)))
+        far = math.acos(max(-1.0, min(1.0, c - r)))  # |C| may pass 1 by round-off
+        out[j] = {}
+        for sigma in (1, -1):
+            lo, hi = (near, far) if sigma > 0 else (-far, -near)
+            out[j][sigma] = base[j] if j in m.wide else max(base[j], lo - s[j], s[j] - hi)
+    out[3] = {}
+    for elbow, value in q4.items():
+        value = value + _sd.TWO_PI if value <= -PI else value
+        d4 = _sd.joint_offsets(m, [0.0, 0.0, 0.0, value, 0.0, 0.0, 0.0])[3]
+        out[3][elbow] = math.inf if math.isnan(d4) else abs(d4)
+    return out
+
+
+def _minimise_on(m: _sd.Metric, branch: _Branch, intervals) -> tuple[float, float] | None:
+    """(α, distance) minimising the seed metric over intervals of α for one configuration."""
+    if m.kind == "linf":
+        found = _minimise_linf(m, branch.fn, intervals)
+        return None if found is None else (found[0], max(found[1], branch.const))
+    found = _minimise_sampled(m, branch.fn, intervals)
+    return None if found is None else (found[0], math.sqrt(found[1] + branch.const))
+
+
+def _grids(pieces) -> list[np.ndarray]:
+    out = []
+    for lo, hi in pieces:
+        count = max(2, math.ceil((hi - lo) / GRID_STEP)) + 1
+        out.append(lo + ((hi - lo) / (count - 1)) * np.arange(count))
+    return out
+
+
+def _minimise_linf(m: _sd.Metric, fn: _sd.Sinusoids, intervals) -> tuple[float, float] | None:
+    """The L∞ minimum over the intervals, certified cell by cell.
+
+    The intervals are cut at every α where a joint is stationary (and where a wide joint's
+    nearest winding changes), so on each cell between two samples every joint is monotone
+    and the envelope is quasiconvex: its minimum there is found by the slope-sign bracket, and
+    the joints' ranges at the cell's ends bound it from below. Cells are refined in order of
+    their bounds until the bound reaches the best value found.
+    """
+    breaks = _sd.stationary_alphas(m, fn)
+    if m.wide:
+        breaks += _sd.winding_breaks(m, fn)
+    # Samples: a uniform grid, the intervals' ends and the cuts, kept inside the intervals.
+    ends = [e for iv in intervals for e in iv]
+    pts = np.concatenate([_UNIFORM, ends, breaks])
+    pts.sort()
+    inside = np.zeros(pts.size, dtype=bool)
+    for lo, hi in intervals:
+        inside |= (pts >= lo) & (pts <= hi)
+    xs = pts[inside]
+    v, Q = _sd.grid_values(m, fn, xs, joints=True)
+    bounds = _sd.cell_bounds(m, Q)
+    # A cell is one only when it lies in an interval (not across a gap) and is not empty.
+    mids = 0.5 * (xs[1:] + xs[:-1])
+    real = np.zeros(mids.size, dtype=bool)
+    for lo, hi in intervals:
+        real |= (mids > lo) & (mids < hi)
+    real &= xs[1:] > xs[:-1]
+    bounds[~real] = math.inf
+    values = v.tolist()
+    best_value = min(values)
+    if not math.isfinite(best_value):
+        return None
+    best_alpha = float(xs[values.index(best_value)])
+    order = np.argsort(bounds)
+    for k in order.tolist():
+        if bounds[k] >= best_value:
+            break
+        alpha, value = _cell(m, fn, float(xs[k]), float(xs[k + 1]), values[k], values[k + 1])
+        if value < best_value:
+            best_alpha, best_value = alpha, value
+    return best_alpha, best_value
+
+
+def _cell(m, fn, a: float, b: float, va: float, vb: float) -> tuple[float, float]:
+    """The minimum of a quasiconvex envelope on [a, b], from its lower end."""
+    x = a if va <= vb else b
+    value, left, right, pieces = _sd.components(m, fn, x)
+    # The ends are cuts at stationary α, so a slope of about 0 there is no verdict.
+    if (x == a and right > SLOPE_TOL) or (x == b and left < -SLOPE_TOL):
+        return x, value  # rising away from the lower end: it is the cell's minimum
+    return bracketed(m, fn, a, b, x, value, left, right, pieces)
+
+
+def _minimise_sampled(m: _sd.Metric, fn: _sd.Sinusoids, intervals):
+    """The L2 minimum over the intervals: sampled brackets refined by Newton (a sum of
+    squares has no per-cell quasiconvexity to certify it; see the notes)."""
+    pieces = _split(intervals, _sd.winding_breaks(m, fn) if m.wide else ())
+    # Extra samples around the shoulder's and the wrist's singular α, where joints turn fast.
+    extra = np.concatenate([math.atan2(c[0], c[1]) + _sd.CLUSTER for c, _ in fn.cosine])
+    extra = (extra + PI) % _sd.TWO_PI - PI
+    grids = []
+    for (lo, hi), grid in zip(pieces, _grids(pieces), strict=True):
+        inside = extra[(extra > lo) & (extra < hi)]
+        grids.append(np.sort(np.concatenate([grid, inside])) if inside.size else grid)
+    xs = np.concatenate(grids) if len(grids) > 1 else grids[0]
+    values = _sd.grid_values(m, fn, xs).tolist()
+    best_value = min(values)
+    if not math.isfinite(best_value):
+        return None
+    best_alpha = float(xs[values.index(best_value)])
+    # Local minima of the samples within each piece, with their rise to the neighbours.
+    minima = []
+    start = 0
+    inf = math.inf
+    for g in grids:
+        last = start + g.size - 1
+        for i in range(start, last + 1):
+            vi = values[i]
+            left = values[i - 1] if i > start else inf
+            right = values[i + 1] if i < last else inf
+            if vi <= left and vi <= right:
+                rise = max(x - vi if x != inf else 0.0 for x in (left, right))
+                minima.append((vi, rise, i, start, last))
+        start = last + 1
+    minima.sort()
+    for vi, rise, i, first, last in minima:
+        if vi - best_value > 3.0 * rise:
+            break  # sorted: no later minimum is closer either
+        alpha, value = _refine(m, fn, xs, i, first, last)
+        if value < best_value:
+            best_alpha, best_value = alpha, value
+    return best_alpha, best_value
+
+
+def _split(intervals, breaks) -> list[tuple[float, float]]:
+    """Intervals cut at the given α (the winding breaks of wide joints)."""
+    if not breaks:
+        return list(intervals)
+    out = []
+    for lo, hi in intervals:
+        cuts = sorted(b for b in breaks if lo < b < hi)
+        edges = [lo, *cuts, hi]
+        out.extend((a, b) for a, b in itertools.pairwise(edges) if b - a > 1e-12)
+    return out
+
+
+def _refine(m, fn, xs: np.ndarray, i: int, first: int, last: int) -> tuple[float, float]:
+    """Locate the local minimum around sample i (samples first..last are one piece): (α, value)."""
+    x = float(xs[i])
+    value, left, right, pieces = _sd.components(m, fn, x)
+    best = (x, value)
+    # Falling to the right, rising to the left, or both (the sample sits on a local maximum
+    # between two close minima, as happens at kinks): each side is its own bracket. At the
+    # piece's last (first) sample, falling out of the arc means the end itself binds.
+    if right < 0.0 and i < last:
+        found = bracketed(m, fn, x, float(xs[i + 1]), x, value, left, right, pieces)
+        best = min(best, found, key=lambda r: r[1])
+    if left > 0.0 and i > first:
+        found = bracketed(m, fn, float(xs[i - 1]), x, x, value, left, right, pieces)
+        best = min(best, found, key=lambda r: r[1])
+    return best
+
+
+def bracketed(m, fn, lo, hi, x, value, left, right, pieces) -> tuple[float, float]:
+    """Safeguarded Newton on the envelope's slope in [lo, hi]; x is the last point evaluated.
+
+    The slope is negative at lo and positive at hi (or that end is the arc's own end); each
+    step either shrinks the bracket by Newton's proposal or bisects it.
+    """
+    best_x, best_v = x, value
+    step_prev = hi - lo
+    for _ in range(MAX_ITERATIONS):
+        delta = _newton_step(m, pieces, value, left, right)
+        target = x + delta if delta is not None else math.nan
+        if not (lo < target < hi) or abs(delta) > step_prev:
+            target = 0.5 * (lo + hi)
+        step_prev = abs(target - x)
+        x = target
+        value, left, right, pieces = _sd.components(m, fn, x)
+        if value < best_v:
+            best_x, best_v = x, value
+        if left <= 0.0 <= right:
+            break
+        if right < 0.0:
+            lo = x
+        else:
+            hi = x
+        if hi - lo <= ALPHA_TOL or step_prev <= 0.1 * ALPHA_TOL:
+            break
+    return best_x, best_v
+
+
+def _newton_step(m, pieces, value, left, right) -> float | None:
+    """Newton's proposal from the current point: the stationary point of the active piece or
+    its crossing with the nearest piece rising the other way (the kink of the envelope)."""
+    if m.kind == "l2":
+        _, F1, F2 = pieces[0]
+        return -F1 / F2 if F2 > 0.0 and math.isfinite(F1) and math.isfinite(F2) else None
+    top = max(range(len(pieces)), key=lambda k: pieces[k][0])
+    g, g1, g2 = pieces[top]
+    if not math.isfinite(g1) or g1 == 0.0:
+        return None
+    options = []
+    if g2 > 0.0 and math.isfinite(g2):
+        options.append(-g1 / g2)
+    for k, (h, h1, _) in enumerate(pieces):
+        if k == top or not math.isfinite(h1) or h1 * g1 >= 0.0:
+            continue  # only a piece rising where the top one falls forms the kink
+        d = (h - g) / (g1 - h1)
+        if d * g1 <= 0.0:  # in the descent direction
+            options.append(d)
+    options = [d for d in options if d * g1 <= 0.0 and math.isfinite(d)]
+    if not options:
+        return None
+    return min(options, key=abs)
+
+
+# ---------------------------------------------------------------- reasons
+
+
+def _limit_reason(arm: Arm, T, branches: list[_Branch], margin: float) -> str:
+    by_config = sorted(branches, key=lambda b: b.config.index)
+    parts = []
+    for b in by_config:
+        reason = arm.joint_arcs(T, b.config, margin).reason or "no feasible α"
+        parts.append(f"config {b.config.index}: {reason}")
+    which = "no configuration" if len(branches) > 1 else f"config {branches[0].config.index}"
+    return (
+        f"T: {which} keeps every joint within its limits less the margin {margin:g} rad "
+        f"at any α: " + "; ".join(parts)
+    )
+
+
+def _free(arm: Arm, T, scene, clearance: float):
+    """The scene's certified free arcs at T, and its per-obstacle details when it gives them
+    (``obstacle_arcs`` costs the same as ``free_arcs`` and also names the obstacles)."""
+    details = getattr(scene, "obstacle_arcs", None)
+    if details is not None:
+        result = details(arm, T, clearance)
+        return result.free, result
+    return scene.free_arcs(arm, T, None, margin=clearance), None
+
+
+def obstacle_reason(arm: Arm, T, details, branches, clearance: float) -> str:
+    """Why no α within the joint limits is free: the obstacles forbidding those arcs."""
+    allowed = ArcSet.empty()
+    for b in branches:
+        arcs = b if isinstance(b, ArcSet) else b.arcs
+        if arcs is not None:
+            allowed = allowed | arcs
+    head = (
+        f"T: every α within the joint limits ({allowed}) comes closer than the obstacle margin "
+        f"{clearance:g} m to an obstacle"
+    )
+    if details is None:
+        return head
+    if details.fixed_collision:
+        return f"{head}: {details.fixed_collision}"
+    names = [
+        n for n, forbidden in details.forbidden_by.items() if not (forbidden & allowed).is_empty
+    ]
+    return f"{head}: blocked by {', '.join(names) if names else 'the certified free arcs'}"
