@@ -39,6 +39,7 @@ start.
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -123,9 +124,16 @@ class NLPResult:
 class _Compiled:
     solver: object
     objective: object
+    lock: threading.Lock
+    """Held for a call of ``solver`` and the read of its ``stats()``: a CasADi Function keeps
+    its work arrays and IPOPT's statistics in the object, so two threads in one solver
+    corrupt each other's memory (a segfault)."""
 
 
 _CACHE: OrderedDict[tuple, _Compiled] = OrderedDict()
+_CACHE_LOCK = threading.Lock()
+"""Guards ``_CACHE`` and ``_BUILD_COUNT``; builds happen under it too, so a structure is
+built once however many threads ask for it at the same time."""
 _BUILD_COUNT = 0
 
 
@@ -136,7 +144,8 @@ def cache_info() -> tuple[int, int]:
 
 def clear_cache() -> None:
     """Forget the cached solvers."""
-    _CACHE.clear()
+    with _CACHE_LOCK:
+        _CACHE.clear()
 
 
 # ---------------------------------------------------------------- obstacle slots
@@ -243,23 +252,24 @@ def _build(
     problem = {"x": x, "p": p, "f": fscale * J, "g": ca.vertcat(*g)}
     solver = ca.nlpsol("resolver_alpha", "ipopt", problem, settings)
     objective = ca.Function("resolver_objective", [x, p], [J])
-    return _Compiled(solver, objective)
+    return _Compiled(solver, objective, threading.Lock())
 
 
 def _solver_for(key: tuple) -> tuple[_Compiled, float]:
     """The cached solver of a structure, built on a miss: (solver, build time in s)."""
     global _BUILD_COUNT
-    compiled = _CACHE.get(key)
-    if compiled is not None:
-        _CACHE.move_to_end(key)
-        return compiled, 0.0
-    started = time.perf_counter()
-    compiled = _build(*key)
-    _BUILD_COUNT += 1
-    _CACHE[key] = compiled
-    while len(_CACHE) > CACHE_SIZE:
-        _CACHE.popitem(last=False)
-    return compiled, time.perf_counter() - started
+    with _CACHE_LOCK:
+        compiled = _CACHE.get(key)
+        if compiled is not None:
+            _CACHE.move_to_end(key)
+            return compiled, 0.0
+        started = time.perf_counter()
+        compiled = _build(*key)
+        _BUILD_COUNT += 1
+        _CACHE[key] = compiled
+        while len(_CACHE) > CACHE_SIZE:
+            _CACHE.popitem(last=False)
+        return compiled, time.perf_counter() - started
 
 
 # ---------------------------------------------------------------- problem data
@@ -343,7 +353,8 @@ def objective(
     alpha = np.asarray(alpha, dtype=float)
     compiled, _ = _solver_for((alpha.size, False, 0, 0, 0, NLPOptions()))
     p = parameters(functions, cost, alpha, joint_lower, joint_upper)
-    return float(compiled.objective(alpha, p))
+    with compiled.lock:
+        return float(compiled.objective(alpha, p))
 
 
 def _bounds(N, velocity, acceleration, lower, upper, clearance, rows):
@@ -490,10 +501,11 @@ def refine(
                 rows,
             )
             lbg, ubg = _bounds(N, velocity, acceleration, lower, upper, clearance, rows)
-            started = time.perf_counter()
-            out = compiled.solver(x0=alpha, p=p, lbx=lo, ubx=hi, lbg=lbg, ubg=ubg)
-            solve_time += time.perf_counter() - started
-            stats = compiled.solver.stats()
+            with compiled.lock:  # one call at a time per solver; stats() belong to it
+                started = time.perf_counter()
+                out = compiled.solver(x0=alpha, p=p, lbx=lo, ubx=hi, lbg=lbg, ubg=ubg)
+                solve_time += time.perf_counter() - started
+                stats = compiled.solver.stats()
         except RuntimeError as exc:  # CasADi reports its own and IPOPT's errors this way
             return fallback("solver_error", f"{type(exc).__name__}: {exc}", iterations,
                             build_time, solve_time)  # fmt: skip

@@ -18,9 +18,6 @@ result is re-checked against the exact closed form by the caller.
 
 from __future__ import annotations
 
-import contextlib
-import os
-import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -113,7 +110,9 @@ class SmoothingQP:
             eps_abs=eps,
             eps_rel=eps,
             eps_prim_inf=1e-9,
-            polishing=True,
+            # Polished only when a row is active (see solve): OSQP prints "polishing not
+            # needed" through Python's stdout, whatever `verbose` says, when none is.
+            polishing=False,
             warm_starting=True,
             max_iter=20000,
         )
@@ -239,6 +238,13 @@ class SmoothingQP:
             self._solver.update(q=lin, l=lower, u=upper, Px=p_data, Ax=a_data)
         result = self._solver.solve(raise_error=False)  # the status is checked here
         status = str(result.info.status)
+        if status in ("solved", "solved inaccurate") and np.any(result.y != 0.0):
+            # ADMM leaves y exactly 0 on rows off their bounds: a warm-started re-solve
+            # with polishing refines the active set without the print.
+            self._solver.update_settings(polishing=True)
+            result = self._solver.solve(raise_error=False)
+            self._solver.update_settings(polishing=False)
+            status = str(result.info.status)
         if status not in ("solved", "solved inaccurate"):
             return None, status
         return np.asarray(result.x), status
@@ -359,11 +365,10 @@ def smooth(
         excess = _excess(cost, q, velocity, acceleration)
         return cost.value(q, a) + mu * float(excess.sum()), q, excess
 
-    with _quiet_stdout():
-        return _iterate(
-            qp, functions, cost, lo, hi, alpha, velocity, acceleration, merit, max_iterations,
-            tolerance,
-        )  # fmt: skip
+    return _iterate(
+        qp, functions, cost, lo, hi, alpha, velocity, acceleration, merit, max_iterations,
+        tolerance,
+    )  # fmt: skip
 
 
 def _iterate(
@@ -414,26 +419,6 @@ def _iterate(
             tighten += np.where(excess > 0.0, 1.1 * excess + 1e-10, 0.0)
             radius = max(radius, 1e-3)
     return SQPResult(alpha, iterations, status, cost.value(q, alpha), qp_status)
-
-
-@contextlib.contextmanager
-def _quiet_stdout():
-    """Silence OSQP's C-level prints (it reports skipped polishing even with verbose off)."""
-    try:
-        fd = sys.stdout.fileno()
-    except (AttributeError, OSError, ValueError):
-        yield
-        return
-    sys.stdout.flush()
-    saved = os.dup(fd)
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, fd)
-        yield
-    finally:
-        os.dup2(saved, fd)
-        os.close(devnull)
-        os.close(saved)
 
 
 def _excess(cost: PathCost, q: np.ndarray, velocity, acceleration) -> np.ndarray:
