@@ -25,8 +25,12 @@ from ..model.joint_functions import branch_coefficients, pose_frame
 from ..model.joint_values import joint_floats
 from ..model.kinematics import FLOAT_OPS, solve
 from ..scene.scene import Scene
+from ..validate import finite_number
 
 TWO_PI = 2.0 * math.pi
+PLACE_TOL = 1e-9
+"""rad: a joint this far below its lower limit (rounding at an arc's end) is placed there, not a
+turn higher (see :meth:`Tracker._place`)."""
 
 
 class TrackerStatus(Enum):
@@ -82,10 +86,19 @@ class Tracker:
         joint_margin: float = 0.0,
         obstacle_margin: float = 0.02,
     ) -> None:
+        if not isinstance(arm, Arm):
+            raise InvalidInput(f"arm: expected an rs.Arm, got {type(arm).__name__}")
+        if scene is not None and not isinstance(scene, Scene):
+            raise InvalidInput(
+                f"scene: expected an rs.Scene or None, got {type(scene).__name__} "
+                "(wrap obstacles as rs.Scene([...]))"
+            )
         self.arm = arm
         self.scene = scene
         self.joint_margin = check_margin(joint_margin)
-        self.obstacle_margin = float(obstacle_margin)
+        self.obstacle_margin = finite_number(
+            obstacle_margin, "obstacle_margin", "a finite clearance ≥ 0 m", minimum=0.0
+        )
         self._e1: tuple[float, float, float] | None = None
         self._axis: tuple[float, float, float] | None = None
         self.alpha: float | None = None
@@ -108,10 +121,19 @@ class Tracker:
             self.config = as_config(config)
         self._windows = arm.limit_windows(self.joint_margin)
         self._velocity = arm.velocity.tolist()
+        # A joint whose range is under a full turn has one value within its limits for each
+        # angle: that value is the one commanded (see _place), never a wound one past a limit.
+        self._lower = (arm.lower - PLACE_TOL).tolist()
+        self._multi_turn = (arm.upper - arm.lower >= TWO_PI).tolist()
 
     def step(self, T: np.ndarray, dt: float) -> TrackerStep:
         """The joint values for the next pose T (4, 4), dt seconds after the previous one."""
-        if not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0.0:
+        if (
+            isinstance(dt, bool)
+            or not isinstance(dt, (int, float))
+            or not math.isfinite(dt)
+            or dt <= 0.0
+        ):
             raise InvalidInput(f"dt: expected a positive time step in s, got {dt!r}")
         try:
             rows, geometry, e1, e2 = self._prepare(T)
@@ -122,9 +144,10 @@ class Tracker:
         if self.alpha is not None:
             # Fast path: if the previous α is still feasible it is the nearest feasible α.
             q = self._solve(rows, geometry, e1, e2, self.alpha)
+            q = self._place(q)
             if self._inside(q, T, e1) and self._speed_excess(q, dt) <= 1.0:
                 self._axis, self._e1 = tuple(geometry[0]), e1
-                self.q = self._wind(q)
+                self.q = q
                 return TrackerStep(self.q.copy(), self.alpha, TrackerStatus.OK, "", None)
         arcs = self._arcs(T, rows, geometry, e1, e2)
         if arcs.is_empty:
@@ -136,7 +159,7 @@ class Tracker:
             target = lo + 0.5 * ((hi - lo) % TWO_PI or TWO_PI)
         else:
             target = arcs.nearest(previous)
-        q = self._solve(rows, geometry, e1, e2, target)
+        q = self._place(self._solve(rows, geometry, e1, e2, target))
         status, message = TrackerStatus.OK, ""
         if self.q is not None:
             excess = self._speed_excess(q, dt)
@@ -148,7 +171,8 @@ class Tracker:
                     mid = 0.5 * (lo_f + hi_f)
                     if (
                         self._speed_excess(
-                            self._solve(rows, geometry, e1, e2, previous + mid * gap), dt
+                            self._place(self._solve(rows, geometry, e1, e2, previous + mid * gap)),
+                            dt,
                         )
                         <= 1.0
                     ):
@@ -160,7 +184,8 @@ class Tracker:
                     status = TrackerStatus.TOO_FAST
                     message = f"joints move {excess:.2f}× faster than their limits this tick"
                 elif partial in arcs and lo_f > 0.0:
-                    target, q = partial, self._solve(rows, geometry, e1, e2, partial)
+                    target = partial
+                    q = self._place(self._solve(rows, geometry, e1, e2, partial))
                     status = TrackerStatus.RATE_LIMITED
                     message = f"α moved {math.degrees(lo_f * gap):.2f}° of {math.degrees(gap):.2f}°"
                 else:
@@ -171,7 +196,7 @@ class Tracker:
                     )
         self._axis, self._e1 = tuple(geometry[0]), e1
         self.alpha = _wrap(target)
-        self.q = self._wind(q)
+        self.q = q
         return TrackerStep(self.q.copy(), self.alpha, status, message, arcs)
 
     def feasible_arcs(self, T: np.ndarray) -> ArcSet:
@@ -193,10 +218,11 @@ class Tracker:
         return arcs
 
     def _inside(self, q: np.ndarray, T, e1) -> bool:
-        """Whether q keeps the joint margins (any winding) and, with a scene, the clearance."""
+        """Whether q, as placed by :meth:`_place`, keeps the joint margins (compared as it is,
+        not modulo 2π: it is the value commanded) and, with a scene, the clearance."""
         w = self._windows
-        for j in range(7):
-            if not w.full[j] and not (float(q[j]) - w.lo[j]) % TWO_PI <= w.width[j]:
+        for j, v in enumerate(q.tolist()):
+            if not w.full[j] and not w.lo[j] <= v <= w.lo[j] + w.width[j]:
                 return False
         if self.scene is not None and len(self.scene):
             return float(self.scene.clearance_along(self.arm, q[None])[0]) >= self.obstacle_margin
@@ -227,18 +253,31 @@ class Tracker:
         return np.array(to_joint_values(self.arm.geometry.signs, th))
 
     def _speed_excess(self, q: np.ndarray, dt: float) -> float:
-        """The largest |Δq| / (q̇max·dt) over the joints, in plain floats (a hot path)."""
+        """The largest |Δq| / (q̇max·dt) over the joints for q placed by :meth:`_place`, in
+        plain floats (a hot path): the motion the robot makes, not the shortest turn."""
         worst = 0.0
         for a, b, v in zip(q.tolist(), self.q.tolist(), self._velocity, strict=True):
-            step = abs((a - b + math.pi) % TWO_PI - math.pi) / (v * dt)
+            step = abs(a - b) / (v * dt)
             worst = step if step > worst else worst
         return worst
 
-    def _wind(self, q: np.ndarray) -> np.ndarray:
-        """Keep joint values continuous with the previous tick (multi-turn joints)."""
-        if self.q is None:
-            return q
-        return self.q + _wrap_array(q - self.q)
+    def _place(self, q: np.ndarray) -> np.ndarray:
+        """The joint values to command for IK angles q in (−π, π]: a joint with less than a
+        full turn of range gets its representative in [lower, lower + 2π), the only one that
+        can lie within its limits (so a limit is never passed by winding, and its speed is
+        measured along the way it really turns); a multi-turn joint stays continuous with the
+        previous tick."""
+        previous = None if self.q is None else self.q.tolist()
+        out = []
+        for j, v in enumerate(q.tolist()):
+            if not self._multi_turn[j]:
+                lo = self._lower[j]
+                out.append(lo + (v - lo) % TWO_PI)
+            elif previous is None:
+                out.append(v)
+            else:
+                out.append(previous[j] + (v - previous[j] + math.pi) % TWO_PI - math.pi)
+        return np.array(out)
 
     def _obstacle_arcs(self, T, e1) -> ArcSet:
         circle = self.arm.circle(T)
@@ -260,10 +299,6 @@ class Tracker:
 
 
 def _wrap(a: float) -> float:
-    return (a + math.pi) % TWO_PI - math.pi
-
-
-def _wrap_array(a: np.ndarray) -> np.ndarray:
     return (a + math.pi) % TWO_PI - math.pi
 
 
