@@ -11,12 +11,23 @@ The format follows the file's extension:
 
 Units are those of the result: s, rad, rad/s, rad/s², m. JSON has no NaN or infinity, so every
 non-finite value is written as ``null``; the files are strict JSON that any parser accepts.
+
+Every file is written atomically: into a temporary file in the same folder, flushed to disk and
+then renamed over the destination, so a crash or a kill at any moment leaves either the old file
+or the new one, complete. :func:`read_result` refuses incomplete files: a JSON or NPZ file cut
+short does not parse (NPZ members also carry CRCs), and a CSV file ends in a line
+``# end: N rows`` that a cut file lacks.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import os
+import tempfile
+import zipfile
+import zlib
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -41,6 +52,9 @@ DEFAULT_JOINT_NAMES = tuple(f"iiwa_joint_{i}" for i in range(1, 8))
 
 CSV_HEADER = ",".join(["t", *(f"q{i}" for i in range(1, 8)), "alpha"])
 
+CSV_TRAILER = "# end: {rows} rows"
+"""Last line of a CSV file; its absence or a wrong count means the file was cut short."""
+
 CONFIG_FIELDS = ("shoulder", "elbow", "wrist", "index")
 
 _ARRAYS = ("t", "q", "qd", "qdd", "alpha", "clearance")
@@ -61,22 +75,81 @@ def write_result(res: Resolution, path: str | PathLike[str], arm: Arm | None = N
 
     Raises:
         InvalidInput: the extension is not one of :data:`FORMATS`.
+        OSError: the file cannot be written (missing folder, a directory, no permission,
+            disk full); the destination is then left as it was.
     """
     target = Path(path)
     kind = _format_of(target)
     if kind == ".ros.json":
-        _write_json(target, _ros_message(res, arm))
+        data = _json_bytes(_ros_message(res, arm))
+        _atomic_write(target, lambda f: f.write(data))
     elif kind == ".json":
-        _write_json(target, _result_dict(res, arm))
+        data = _json_bytes(_result_dict(res, arm))
+        _atomic_write(target, lambda f: f.write(data))
     elif kind == ".csv":
         table = np.column_stack([res.t, res.q, res.alpha])
-        # %.17g keeps every float64 bit, so reading back gives the identical numbers.
-        np.savetxt(target, table, fmt="%.17g", delimiter=",", header=CSV_HEADER, comments="")
+        trailer = CSV_TRAILER.format(rows=len(table))
+
+        def csv(f):
+            # %.17g keeps every float64 bit, so reading back gives the identical numbers.
+            np.savetxt(f, table, fmt="%.17g", delimiter=",", header=CSV_HEADER, comments="")
+            f.write((trailer + "\n").encode("ascii"))
+
+        _atomic_write(target, csv)
     else:
         # Through a file object: given a name, numpy appends ".npz" to one ending in ".NPZ".
-        with target.open("wb") as f:
-            np.savez(f, **_npz_arrays(res, arm))
+        arrays = _npz_arrays(res, arm)
+        _atomic_write(target, lambda f: np.savez(f, **arrays))
     return target
+
+
+def check_destination(path: str | PathLike[str]) -> Path:
+    """Check, before any work, that :func:`write_result` could write ``path``: a known
+    extension, an existing folder, and not a directory itself.
+
+    Raises:
+        InvalidInput: the extension is not one of :data:`FORMATS`.
+        OSError: the folder is missing or not writable, or ``path`` is a directory.
+    """
+    target = Path(path)
+    _format_of(target)
+    folder = target.parent
+    if not folder.is_dir():
+        raise FileNotFoundError(f"{target}: the folder {str(folder)!r} does not exist")
+    if target.is_dir():
+        raise IsADirectoryError(f"{target}: is a directory")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise PermissionError(f"{target}: the folder {str(folder)!r} is not writable")
+    return target
+
+
+def _atomic_write(target: Path, write) -> None:
+    """Run ``write(binary file)`` on a temporary file next to ``target``, flush it to disk and
+    rename it over ``target`` (atomic on POSIX and Windows): readers and crashes see the old
+    file or the new one, never a part. The temporary file is removed on any failure."""
+    if target.is_dir():
+        raise IsADirectoryError(f"{target}: is a directory")
+    fd, temp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        # mkstemp makes the file private (0600); give it the mode a plain open would.
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(temp, 0o666 & ~umask)
+        os.replace(temp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(temp)
+        raise
+    with contextlib.suppress(OSError):  # make the rename itself durable where the OS allows it
+        dir_fd = os.open(target.parent, os.O_RDONLY)
+        try:
+            os.fsync(dir_fd)
+        finally:
+            os.close(dir_fd)
 
 
 def read_result(path: str | PathLike[str]) -> dict[str, Any]:
@@ -103,13 +176,32 @@ def read_result(path: str | PathLike[str]) -> dict[str, Any]:
     """
     source = Path(path)
     kind = _format_of(source)
-    if kind == ".ros.json":
-        return _read_ros(source)
-    if kind == ".json":
-        return _read_json(source)
-    if kind == ".csv":
-        return _read_csv(source)
-    return _read_npz(source)
+    if not source.is_file():
+        raise InvalidInput(f"{source}: not a regular file (or it does not exist)")
+    reader = {".ros.json": _read_ros, ".json": _read_json, ".csv": _read_csv}.get(kind, _read_npz)
+    try:
+        return reader(source)
+    except InvalidInput:
+        raise
+    except (
+        OSError,
+        ValueError,
+        TypeError,
+        KeyError,
+        IndexError,
+        AttributeError,
+        EOFError,
+        NotImplementedError,  # zipfile: an unknown compression method
+        RuntimeError,  # zipfile: an encrypted or otherwise unreadable member
+        RecursionError,
+        OverflowError,
+        zipfile.BadZipFile,
+        zlib.error,
+    ) as exc:
+        # Corrupted or foreign files: one message naming the file, never a traceback.
+        raise InvalidInput(
+            f"{source}: not a complete {kind} file written by write_result ({type(exc).__name__})"
+        ) from None
 
 
 # ---------------------------------------------------------------- formats
@@ -126,18 +218,20 @@ def _format_of(path: Path) -> str:
     )
 
 
-def _write_json(path: Path, data: dict[str, Any]) -> None:
+def _json_bytes(data: dict[str, Any]) -> bytes:
     # allow_nan=False makes a NaN that slipped past the null conversion an error, never a
     # non-standard NaN token in the file.
     text = json.dumps(data, allow_nan=False, ensure_ascii=False)
-    path.write_text(text + "\n", encoding="utf-8")
+    return (text + "\n").encode("utf-8")
 
 
 def _load_json(path: Path) -> dict[str, Any]:
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except json.JSONDecodeError as exc:
-        raise InvalidInput(f"{path}: not valid JSON: {exc}") from None
+        raise InvalidInput(f"{path}: not valid JSON (cut short?): {exc}") from None
+    except UnicodeDecodeError:
+        raise InvalidInput(f"{path}: not UTF-8 text") from None
     if not isinstance(data, dict):
         raise InvalidInput(f"{path}: expected a JSON object, got {type(data).__name__}")
     return data
@@ -170,6 +264,12 @@ def _read_json(path: Path) -> dict[str, Any]:
     out = dict(data)
     for name in _ARRAYS:
         out[name] = _array(data[name], path, name)
+    _check_shapes(path, out)
+    config = data["config"]
+    if config is not None and (
+        not isinstance(config, dict) or sorted(config) != sorted(CONFIG_FIELDS)
+    ):
+        raise InvalidInput(f"{path}: field 'config' is not a configuration")
     out["clearance"] = _clearance_back(out["clearance"], out["q"])
     out.setdefault("arm", None)
     return out
@@ -192,13 +292,16 @@ def _npz_arrays(res: Resolution, arm: Arm | None) -> dict[str, np.ndarray]:
 
 
 def _read_npz(path: Path) -> dict[str, Any]:
-    with np.load(path) as npz:
-        stored = {name: npz[name] for name in npz.files}
+    with np.load(path, allow_pickle=False) as npz:
+        stored = {name: npz[name] for name in npz.files}  # CRCs are checked as members load
     _check_version(path, int(stored["schema_version"]) if "schema_version" in stored else None)
     _check_fields(path, stored, (*_ARRAYS, "config", "status", "ok", "report", "arm"))
     out: dict[str, Any] = {"schema_version": SCHEMA_VERSION}
-    out.update({name: stored[name] for name in _ARRAYS})
+    out.update({name: _array(stored[name], path, name) for name in _ARRAYS})
+    _check_shapes(path, out)
     values = stored["config"].tolist()
+    if values and len(values) != len(CONFIG_FIELDS):
+        raise InvalidInput(f"{path}: field 'config' is not a configuration")
     out["config"] = dict(zip(CONFIG_FIELDS, values, strict=True)) if values else None
     out.update(
         status=str(stored["status"]),
@@ -210,11 +313,22 @@ def _read_npz(path: Path) -> dict[str, Any]:
 
 
 def _read_csv(path: Path) -> dict[str, Any]:
-    with path.open() as f:
-        header = f.readline().strip()
-    if header != CSV_HEADER:
-        raise InvalidInput(f"{path}: expected the header {CSV_HEADER!r}, got {header!r}")
-    table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    try:
+        lines = path.read_text(encoding="ascii").splitlines()
+    except UnicodeDecodeError:
+        raise InvalidInput(f"{path}: not a CSV file written by write_result (not ASCII)") from None
+    if not lines or lines[0].strip() != CSV_HEADER:
+        # The line itself is not echoed: the file may be anything.
+        raise InvalidInput(f"{path}: expected the header {CSV_HEADER!r} on the first line")
+    rows = lines[1:-1]
+    if len(lines) < 2 or lines[-1].strip() != CSV_TRAILER.format(rows=len(rows)):
+        raise InvalidInput(
+            f"{path}: cut short or altered: expected its last line to be "
+            f"{CSV_TRAILER.format(rows=len(rows))!r}"
+        )
+    table = np.loadtxt(rows, delimiter=",", ndmin=2) if rows else np.zeros((0, 9))
+    if table.shape[1] != 9:
+        raise InvalidInput(f"{path}: expected 9 columns, got {table.shape[1]}")
     return {"t": table[:, 0], "q": table[:, 1:8], "alpha": table[:, 8]}
 
 
@@ -282,6 +396,17 @@ def _clearance_back(clearance: np.ndarray, q: np.ndarray) -> np.ndarray:
     """
     solved = np.isfinite(q).all(axis=1)
     return np.where(np.isnan(clearance) & solved, math.inf, clearance)
+
+
+def _check_shapes(path: Path, out: dict[str, Any]) -> None:
+    n = out["t"].shape[0] if out["t"].ndim == 1 else -1
+    expected = {"t": (n,), "q": (n, 7), "qd": (n, 7), "qdd": (n, 7), "alpha": (n,)}
+    expected["clearance"] = (n,)
+    for name, shape in expected.items():
+        if out[name].shape != shape:
+            raise InvalidInput(
+                f"{path}: field {name!r} has shape {out[name].shape}, expected {shape}"
+            )
 
 
 def _check_fields(path: Path, data: dict[str, Any], names: tuple[str, ...]) -> None:
