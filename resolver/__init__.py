@@ -34,6 +34,7 @@ if TYPE_CHECKING:
     from .path.resolve import resolve
     from .path.result import Resolution, Status
     from .path.tracker import Tracker, TrackerStatus, TrackerStep
+    from .problem.limits import Limits
     from .problem.load import Problem, ProblemError, load_problem, parse_problem
     from .scene.obstacles import Box, Capsule, Cylinder, Mesh, Obstacle, Plane, Sphere
     from .scene.results import Clearance, CollisionQueryError, ObstacleArcs, Witness
@@ -49,6 +50,7 @@ _LAZY = {
     "Tracker": "path.tracker",
     "TrackerStatus": "path.tracker",
     "TrackerStep": "path.tracker",
+    "Limits": "problem.limits",
     "Problem": "problem.load",
     "ProblemError": "problem.load",
     "load_problem": "problem.load",
@@ -103,6 +105,7 @@ __all__ = [
     "InvalidInput",
     "JointArcs",
     "JointFunctions",
+    "Limits",
     "Mesh",
     "NLPOptions",
     "Obstacle",

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import difflib
-import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -21,6 +20,7 @@ from pydantic import (
 )
 
 from ..errors import InvalidInput
+from ..validate import brief
 
 SCHEMA_VERSION = 1
 FILE = "(file)"
@@ -160,13 +160,11 @@ def field_path(loc: Sequence[str | int]) -> str:
 
 
 def show_value(value: object) -> str:
+    """The value for an error message, at most 60 characters, in time independent of its size
+    (an alias-expanded YAML value is never serialised whole)."""
     if value is None:
         return "nothing (null)"
-    try:
-        text = json.dumps(value)
-    except (TypeError, ValueError):
-        text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
+    return brief(value, 60)
 
 
 def one_of(spec: Spec, keys: Sequence[str]) -> None:

@@ -19,6 +19,7 @@ from ..path.resolve import resolve
 from ..path.result import Resolution, Status
 from ..scene.scene import Scene
 from .fields import FILE, FieldError, ProblemError, field_path, show_value, unknown_key_message
+from .limits import DEFAULT_LIMITS, Limits, read_bounded
 from .scene_specs import OBSTACLE_TYPES
 from .schema import ProblemSpec
 from .task_specs import TASK_KINDS
@@ -97,39 +98,67 @@ class Problem:
         )
 
 
-def load_problem(path: str | Path) -> Problem:
+def load_problem(path: str | Path, limits: Limits = DEFAULT_LIMITS) -> Problem:
     """Read and validate a problem file (``.json`` as JSON, anything else as YAML).
 
+    Args:
+        path: the file: a regular file of at most ``limits.file_bytes``.
+        limits: the bounds on what the file may ask for (see :class:`Limits`).
+
     Raises:
-        ProblemError: the file is missing or unreadable, has a syntax error (with its line),
-            or any field is invalid; every error carries its field path.
+        ProblemError: the file is missing, unreadable, not a regular file or too large, has a
+            syntax error (with its line), asks for more than ``limits``, or any field is
+            invalid; every error carries its field path.
     """
+    if not isinstance(limits, Limits):
+        raise InvalidInput(f"limits: expected a Limits, got {type(limits).__name__}")
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ProblemError([(FILE, f"not found: {path}")], path) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ProblemError([(FILE, f"cannot read {path}: {exc}")], path) from None
-    data = parse_json(text, path) if path.suffix.lower() == ".json" else parse_yaml(text, path)
-    return parse_problem(data, path.parent, source=path)
+        raw = read_bounded(path, limits.file_bytes, FILE)
+    except InvalidInput as exc:
+        raise ProblemError([(FILE, str(exc).removeprefix(f"{FILE}: "))], path) from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        message = f"not UTF-8 text (byte {exc.start}); expected YAML or JSON"
+        raise ProblemError([(FILE, message)], path) from None
+    if path.suffix.lower() == ".json":
+        data = parse_json(text, path, limits)
+    else:
+        data = parse_yaml(text, path, limits)
+    return parse_problem(data, path.parent, source=path, limits=limits)
 
 
-def parse_problem(data: dict, base_dir: str | Path = ".", *, source: Path | None = None) -> Problem:
+def parse_problem(
+    data: dict,
+    base_dir: str | Path = ".",
+    *,
+    source: Path | None = None,
+    limits: Limits = DEFAULT_LIMITS,
+) -> Problem:
     """Validate a problem given as a dict (as read from YAML or JSON) and build it.
 
     Args:
         data: the problem's keys, see the module docstring.
-        base_dir: the directory that relative file names (``task.csv.file``) start from.
+        base_dir: the directory that relative file names (``task.csv.file``) start from;
+            unless ``limits.data_outside``, data files must lie inside it.
         source: the file the data came from, for messages.
+        limits: the bounds on obstacles, mesh sizes and waypoints (see :class:`Limits`).
 
     Raises:
         ProblemError: every invalid field, each with its path.
     """
+    if not isinstance(limits, Limits):
+        raise InvalidInput(f"limits: expected a Limits, got {type(limits).__name__}")
+    errors = _size_errors(data, limits)
+    if errors:
+        raise ProblemError(errors, source)
     try:
         spec = ProblemSpec.model_validate(data)
     except ValidationError as exc:
         raise ProblemError(validation_errors(exc), source) from None
+    except RecursionError:
+        raise ProblemError([(FILE, "lists and mappings nested too deep")], source) from None
     errors: list[tuple[str, str]] = []
 
     def attempt(path: str, build, join: bool = False):
@@ -152,7 +181,7 @@ def parse_problem(data: dict, base_dir: str | Path = ".", *, source: Path | None
         if None not in obstacles:
             scene = attempt("scene", lambda: Scene(obstacles))
     kind = next(k for k in TASK_KINDS if getattr(spec.task, k) is not None)
-    task = attempt(f"task.{kind}", lambda: spec.task.build(Path(base_dir)), join=True)
+    task = attempt(f"task.{kind}", lambda: spec.task.build(Path(base_dir), limits), join=True)
     if task is not None and len(task[0]) < 3:
         errors.append(("task", f"resolve needs at least 3 poses, the task gives {len(task[0])}"))
     q_start = None
@@ -190,6 +219,46 @@ def parse_problem(data: dict, base_dir: str | Path = ".", *, source: Path | None
 
 
 # ---------------------------------------------------------------- errors
+
+
+def _size_errors(data: object, limits: Limits) -> list[tuple[str, str]]:
+    """Counts that bound the work, checked on the raw data before pydantic builds anything."""
+    if not isinstance(data, dict):
+        return []
+    out = []
+    scene = data.get("scene")
+    if isinstance(scene, list):
+        try:
+            limits.check("obstacles", len(scene), "scene", "lists obstacles:")
+        except InvalidInput as exc:
+            out.append(("scene", str(exc).removeprefix("scene: ")))
+            return out
+        for k, item in enumerate(scene):
+            if not isinstance(item, dict):
+                continue
+            for key, name, what in (
+                ("faces", "triangles", "triangles:"),
+                ("vertices", "points", "vertices:"),
+            ):
+                values = item.get(key)
+                if isinstance(values, list) and len(values) > getattr(limits, name):
+                    field = f"scene[{k}].{key}"
+                    try:
+                        limits.check(name, len(values), field, what)
+                    except InvalidInput as exc:
+                        out.append((field, str(exc).removeprefix(f"{field}: ")))
+    task = data.get("task")
+    if isinstance(task, dict) and isinstance(task.get("waypoints"), list):
+        n = len(task["waypoints"])
+        if n > limits.waypoints:
+            out.append(
+                (
+                    "task.waypoints",
+                    f"lists poses: {n:,}, more than the limit of "
+                    f"{limits.waypoints:,} (Limits.waypoints)",
+                )
+            )
+    return out
 
 
 _MESSAGES = {

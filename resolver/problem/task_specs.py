@@ -19,6 +19,7 @@ from ..errors import InvalidInput
 from ..model.pose import pose_from_quaternion, pose_rows
 from . import tasks
 from .fields import Count, FieldError, Matrix4, Number, Positive, Spec, Text, Vec3, Vec4, one_of
+from .limits import DEFAULT_LIMITS, Limits, data_path
 
 # ---------------------------------------------------------------- poses
 
@@ -110,7 +111,7 @@ class LineSpec(Spec):
         one_of(self, ("speed", "duration"))
         return self
 
-    def build(self) -> tuple[np.ndarray, np.ndarray]:
+    def build(self, limits: Limits = DEFAULT_LIMITS) -> tuple[np.ndarray, np.ndarray]:
         """Poses (N, 4, 4) and times (N,) in s."""
         return tasks.line(
             self.start.matrix4,
@@ -118,6 +119,7 @@ class LineSpec(Spec):
             self.samples,
             speed=self.speed,
             duration=self.duration,
+            limits=limits,
         )
 
 
@@ -146,7 +148,7 @@ class ArcSpec(Spec):
             raise ValueError("expected a non-zero angle in degrees")
         return angle
 
-    def build(self) -> tuple[np.ndarray, np.ndarray]:
+    def build(self, limits: Limits = DEFAULT_LIMITS) -> tuple[np.ndarray, np.ndarray]:
         """Poses (N, 4, 4) and times (N,) in s."""
         return tasks.arc(
             self.start.matrix4,
@@ -155,6 +157,7 @@ class ArcSpec(Spec):
             math.radians(self.angle_deg),
             self.samples,
             self.duration,
+            limits=limits,
         )
 
 
@@ -172,19 +175,22 @@ class ViaSpec(Spec):
         one_of(self, ("samples_per_segment", "dt"))
         return self
 
-    def build(self) -> tuple[np.ndarray, np.ndarray]:
+    def build(self, limits: Limits = DEFAULT_LIMITS) -> tuple[np.ndarray, np.ndarray]:
         """Poses (N, 4, 4) and times (N,) in s."""
         return tasks.via(
             [p.matrix4 for p in self.points],
             self.speed,
             samples_per_segment=self.samples_per_segment,
             dt=self.dt,
+            limits=limits,
         )
 
 
 class CsvSpec(Spec):
-    """A CSV table of timed poses; ``file`` is relative to the problem file, ``columns`` names
-    the header's columns in order. See :func:`resolver.tasks.read_csv`."""
+    """A CSV table of timed poses; ``file`` is relative to the problem file's folder and, unless
+    :attr:`Limits.data_outside`, must stay inside it (no absolute path, no ``..`` or symlink
+    leading out); ``columns`` names the header's columns in order. See
+    :func:`resolver.tasks.read_csv`."""
 
     file: Text
     columns: Text = ",".join(tasks.CSV_NAMES)
@@ -199,9 +205,12 @@ class CsvSpec(Spec):
             )
         return columns
 
-    def build(self, base_dir: Path) -> tuple[np.ndarray, np.ndarray]:
+    def build(
+        self, base_dir: Path, limits: Limits = DEFAULT_LIMITS
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Poses (N, 4, 4) and times (N,) in s from the file, found from ``base_dir``."""
-        return tasks.read_csv(base_dir / self.file, self.columns)
+        path = data_path(base_dir, self.file, limits, "file")
+        return tasks.read_csv(path, self.columns, limits=limits)
 
 
 TASK_KINDS = ("waypoints", "line", "arc", "via", "csv")
@@ -233,11 +242,14 @@ class TaskSpec(Spec):
         one_of(self, TASK_KINDS)
         return self
 
-    def build(self, base_dir: Path) -> tuple[np.ndarray, np.ndarray]:
+    def build(
+        self, base_dir: Path, limits: Limits = DEFAULT_LIMITS
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Poses (N, 4, 4) and times (N,) in s; InvalidInput names the generator's argument."""
         if self.waypoints is not None:
+            limits.check("waypoints", len(self.waypoints), "waypoints", "lists poses:")
             poses = np.array([w.matrix4 for w in self.waypoints])
             return poses, np.array([w.t for w in self.waypoints])
         if self.csv is not None:
-            return self.csv.build(base_dir)
-        return (self.line or self.arc or self.via).build()
+            return self.csv.build(base_dir, limits)
+        return (self.line or self.arc or self.via).build(limits)

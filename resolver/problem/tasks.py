@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -21,6 +22,8 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from ..errors import InvalidInput
 from ..model.pose import as_pose_array
+from ..validate import brief, finite_number
+from .limits import DEFAULT_LIMITS, Limits, read_bounded
 
 CSV_NAMES = ("t", "x", "y", "z", "qw", "qx", "qy", "qz")
 """The columns a pose table must have, in any order; the quaternion is named by component, so
@@ -57,6 +60,7 @@ def line(
     *,
     speed: float | None = None,
     duration: float | None = None,
+    limits: Limits = DEFAULT_LIMITS,
 ) -> tuple[np.ndarray, np.ndarray]:
     """A straight line from ``start`` to ``end`` at constant speed, orientation by slerp.
 
@@ -65,6 +69,7 @@ def line(
         samples: number of poses N ≥ 2, both ends included, equally spaced in time and distance.
         speed: TCP speed in m/s; or
         duration: total time in s (needed when the position does not change).
+        limits: ``samples`` may not exceed ``limits.waypoints``.
 
     Returns:
         poses (N, 4, 4) and times (N,) in s from 0.
@@ -72,7 +77,7 @@ def line(
     A, B = as_pose_array(np.stack([start, end]), "start/end")
     length = float(np.linalg.norm(B[:3, 3] - A[:3, 3]))
     total = _duration(length, speed, duration, "the line")
-    s = np.linspace(0.0, 1.0, _samples(samples, "samples"))
+    s = np.linspace(0.0, 1.0, _samples(samples, "samples", limits=limits))
     return interpolate(A, B, s), total * s
 
 
@@ -83,6 +88,8 @@ def arc(
     angle: float,
     samples: int,
     duration: float,
+    *,
+    limits: Limits = DEFAULT_LIMITS,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The start pose rotated about an axis through a centre point, at constant angular speed.
 
@@ -96,6 +103,7 @@ def arc(
         angle: total rotation in rad, non-zero (negative turns the other way).
         samples: number of poses N ≥ 2, both ends included.
         duration: total time in s.
+        limits: ``samples`` may not exceed ``limits.waypoints``.
 
     Returns:
         poses (N, 4, 4) and times (N,) in s from 0.
@@ -106,10 +114,12 @@ def arc(
     norm = float(np.linalg.norm(u))
     if norm < 1e-9:
         raise InvalidInput(f"axis: expected a non-zero direction, got {u.tolist()}")
-    if not math.isfinite(angle) or angle == 0.0:
-        raise InvalidInput(f"angle: expected a finite non-zero angle in rad, got {angle!r}")
+    what = "a finite non-zero angle in rad"
+    angle = finite_number(angle, "angle", what)
+    if angle == 0.0:
+        raise InvalidInput(f"angle: expected {what}, got 0")
     total = _positive(duration, "duration", "s")
-    s = np.linspace(0.0, 1.0, _samples(samples, "samples"))
+    s = np.linspace(0.0, 1.0, _samples(samples, "samples", limits=limits))
     turn = Rotation.from_rotvec(np.outer(s * angle, u / norm)).as_matrix()
     out = np.zeros((s.size, 4, 4))
     out[:, :3, :3] = turn @ T0[:3, :3]
@@ -125,6 +135,7 @@ def via(
     *,
     samples_per_segment: int | None = None,
     dt: float | None = None,
+    limits: Limits = DEFAULT_LIMITS,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Straight segments through via poses at constant TCP speed, orientation slerped per segment.
 
@@ -135,6 +146,8 @@ def via(
         speed: TCP speed in m/s along the segments.
         samples_per_segment: steps per segment (≥ 1); or
         dt: largest time step in s: each segment gets ``ceil(duration / dt)`` equal steps.
+        limits: the whole path's poses, counted before any is made, may not exceed
+            ``limits.waypoints``.
 
     Returns:
         poses (N, 4, 4) and times (N,) in s from 0.
@@ -148,8 +161,10 @@ def via(
     if dt is not None:
         dt = _positive(dt, "dt", "s")
     else:
-        samples_per_segment = _samples(samples_per_segment, "samples_per_segment", minimum=1)
-    poses, times, t0 = [P[:1]], [np.zeros(1)], 0.0
+        samples_per_segment = _samples(
+            samples_per_segment, "samples_per_segment", minimum=1, limits=limits
+        )
+    plan, total = [], 1
     for k in range(1, len(P)):
         length = float(np.linalg.norm(P[k, :3, 3] - P[k - 1, :3, 3]))
         if length == 0.0:
@@ -158,7 +173,16 @@ def via(
                 "needs a length"
             )
         seconds = length / v
-        steps = samples_per_segment if dt is None else max(1, math.ceil(seconds / dt - 1e-9))
+        ratio = seconds / dt if dt is not None else 0.0
+        if not math.isfinite(ratio):
+            raise InvalidInput(f"dt: {dt!r} s gives no finite number of steps for points[{k}]")
+        steps = samples_per_segment if dt is None else max(1, math.ceil(ratio - 1e-9))
+        total += steps
+        plan.append((k, seconds, steps))
+    # Counted before any pose is made: a typo in a via point must not take all the memory.
+    limits.check("waypoints", total, "points", "the path would have poses:")
+    poses, times, t0 = [P[:1]], [np.zeros(1)], 0.0
+    for k, seconds, steps in plan:
         s = np.arange(1, steps + 1) / steps
         poses.append(interpolate(P[k - 1], P[k], s))
         times.append(t0 + seconds * s)
@@ -167,41 +191,54 @@ def via(
 
 
 def read_csv(
-    path: str | Path, columns: str | Sequence[str] = CSV_NAMES
+    path: str | Path,
+    columns: str | Sequence[str] = CSV_NAMES,
+    *,
+    limits: Limits = DEFAULT_LIMITS,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Read a table of timed poses: a header row, then one pose per row.
 
     Args:
-        path: the CSV file (comma separated).
+        path: the CSV file (comma separated, UTF-8); a regular file of at most
+            ``limits.data_bytes`` (FIFOs and devices are refused before reading).
         columns: the column names to read, as a list or a comma-separated string: each of
             ``t, x, y, z, qw, qx, qy, qz`` exactly once, in the order they appear in the header.
             Other header columns are ignored. Times in s, positions in m; each quaternion is
-            normalised.
+            normalised. Numbers are plain decimals (``0.25``, ``-1e-3``); Python's ``0.2_44``,
+            ``inf`` and ``nan`` are refused.
+        limits: the file size and the number of rows (``limits.waypoints``) allowed.
 
     Returns:
         poses (N, 4, 4) and times (N,) in s, as in the file.
 
     Raises:
-        InvalidInput: a missing file, a header that differs from ``columns``, a row that is
-            not all numbers, a zero quaternion or times that do not increase; the message
-            names the file and the line.
+        InvalidInput: a missing or non-regular file, one too large, a header that differs from
+            ``columns``, a row that is not all numbers, a zero quaternion or times that do not
+            increase; the message names the file, the line and the column, but never repeats
+            the file's contents (it may be any file).
     """
     names = _column_names(columns)
     path = Path(path)
+    raw = read_bounded(path, limits.data_bytes, "file", "data_bytes")
     try:
-        with path.open(newline="") as handle:
-            rows = list(csv.reader(handle))
-    except FileNotFoundError:
-        raise InvalidInput(f"file: not found: {path}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InvalidInput(f"file: cannot read {path}: {exc}") from None
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise InvalidInput(
+            f"file: {path.name} is not UTF-8 text (byte {exc.start}); expected a CSV table"
+        ) from None
+    limits.check("waypoints", text.count("\n") - 1, "file", f"{path.name} has rows:")
+    try:
+        rows = list(csv.reader(text.splitlines()))
+    except csv.Error as exc:
+        raise InvalidInput(f"file: {path.name} is not a CSV table ({exc})") from None
     if not rows:
         raise InvalidInput(f"file: {path.name} is empty, expected a header row")
     header = [h.strip() for h in rows[0]]
     missing = [n for n in names if n not in header]
     if missing:
         raise InvalidInput(
-            f"columns: {', '.join(missing)} not in the header of {path.name} ({', '.join(header)})"
+            f"columns: {', '.join(missing)} not in the header of {path.name} (its first line, "
+            f"{len(header)} column(s), is not repeated here)"
         )
     found = sorted(names, key=header.index)
     if found != names:
@@ -214,13 +251,15 @@ def read_csv(
     for line_number, row in enumerate(rows[1:], start=2):
         if not any(cell.strip() for cell in row):
             continue  # blank lines, typically at the end of the file
-        try:
-            values = [float(row[i]) for i in index]
-        except (IndexError, ValueError):
-            raise InvalidInput(
-                f"file: {path.name} line {line_number}: expected numbers in the columns "
-                f"{', '.join(header)}, got {', '.join(row)}"
-            ) from None
+        values = []
+        for name, i in zip(CSV_NAMES, index, strict=True):
+            cell = row[i].strip() if i < len(row) else ""
+            if not _DECIMAL.fullmatch(cell):
+                what = "is missing" if i >= len(row) else "is not a plain decimal number"
+                raise InvalidInput(
+                    f"file: {path.name} line {line_number}: expected numbers; column {name} {what}"
+                )
+            values.append(float(cell))
         if not all(math.isfinite(v) for v in values):
             raise InvalidInput(f"file: {path.name} line {line_number}: non-finite value")
         table.append(values)
@@ -246,6 +285,10 @@ def read_csv(
     return poses, times
 
 
+_DECIMAL = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+"""A plain decimal number: what float() accepts minus underscores, inf, nan and whitespace."""
+
+
 def _column_names(columns: str | Sequence[str]) -> list[str]:
     names = columns.split(",") if isinstance(columns, str) else list(columns)
     names = [n.strip() for n in names]
@@ -269,15 +312,16 @@ def _duration(length: float, speed: float | None, duration: float | None, what: 
 
 def _positive(value: float, name: str, unit: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0.0:
-        raise InvalidInput(f"{name}: expected a positive number in {unit}, got {value!r}")
+        raise InvalidInput(f"{name}: expected a positive number in {unit}, got {brief(value)}")
     if not math.isfinite(value):
-        raise InvalidInput(f"{name}: expected a finite number in {unit}, got {value!r}")
+        raise InvalidInput(f"{name}: expected a finite number in {unit}, got {brief(value)}")
     return float(value)
 
 
-def _samples(value: int, name: str, minimum: int = 2) -> int:
+def _samples(value: int, name: str, minimum: int = 2, limits: Limits = DEFAULT_LIMITS) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise InvalidInput(f"{name}: expected an integer ≥ {minimum}, got {value!r}")
+        raise InvalidInput(f"{name}: expected an integer ≥ {minimum}, got {brief(value)}")
+    limits.check("waypoints", int(value), name, "asks for poses:")
     return int(value)
 
 
@@ -285,7 +329,7 @@ def _vector(value: Sequence[float], name: str) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise InvalidInput(f"{name}: expected 3 finite numbers, got {value!r}") from None
+        raise InvalidInput(f"{name}: expected 3 finite numbers, got {brief(value)}") from None
     if arr.shape != (3,) or not np.isfinite(arr).all():
-        raise InvalidInput(f"{name}: expected 3 finite numbers, got {value!r}")
+        raise InvalidInput(f"{name}: expected 3 finite numbers, got {brief(value)}")
     return arr
