@@ -1,7 +1,13 @@
 """Homogeneous poses: validation and construction.
 
 A pose is a 4×4 homogeneous transform in the base frame (translation in m). Rotations must be
-orthonormal with determinant +1 to within :data:`ORTHONORMAL_TOL`.
+orthonormal with determinant +1 to within :data:`ORTHONORMAL_TOL`; an accepted rotation that is
+off by more than :data:`EXACT_TOL` (a pose written with 6 decimals) is replaced by the nearest
+rotation matrix (its polar factor, by SVD), so the joint values found for it pass the exact FK
+check (1e-9) against the pose as used. The returned pose, not the one given, is the reference:
+it differs from it by at most about ``ORTHONORMAL_TOL``.
+
+Entries must be real numbers: booleans, complex numbers and strings are refused, not converted.
 """
 
 from __future__ import annotations
@@ -13,14 +19,19 @@ import numpy as np
 
 from ..errors import InvalidInput
 
-ORTHONORMAL_TOL = 1e-6
-"""Largest accepted deviation |RᵀR − I| (max abs entry) of a pose's rotation block."""
+ORTHONORMAL_TOL = 1e-5
+"""Largest accepted deviation |RᵀR − I| (max abs entry) of a pose's rotation block. Entries
+rounded to 6 decimals (errors ≤ 5e-7) deviate by up to about 1.8e-6, so such a pose is always
+accepted; the deviation then costs nothing, since accepted rotations are re-orthonormalised."""
+EXACT_TOL = 1e-13
+"""Deviation |RᵀR − I| above which an accepted rotation is re-orthonormalised."""
 
 QUATERNION_ORDERS = ("wxyz", "xyzw")
 
 
 def pose_rows(T: object, field: str = "T") -> list[float]:
-    """Validate one pose and return its top 3 rows as 12 plain floats (row-major).
+    """Validate one pose and return its top 3 rows as 12 plain floats (row-major), the rotation
+    re-orthonormalised if it is off by more than ``EXACT_TOL`` (see the module docstring).
 
     This is the fast path used by the single-pose IK: plain floats avoid numpy's per-call cost.
 
@@ -32,9 +43,11 @@ def pose_rows(T: object, field: str = "T") -> list[float]:
         if isinstance(T, np.ndarray) and T.shape == (4, 4) and T.dtype == np.float64:
             rows = T.tolist()
         else:
-            rows = [[float(v) for v in r] for r in T]  # type: ignore[union-attr]
+            if isinstance(T, np.ndarray) and T.dtype.kind not in "fiu":
+                raise TypeError  # bool, complex, text: not a pose, whatever float() makes of it
+            rows = [[_real(v) for v in r] for r in T]  # type: ignore[union-attr]
         (r00, r01, r02, px), (r10, r11, r12, py), (r20, r21, r22, pz), bottom = rows
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         shape = np.shape(np.asarray(T, dtype=object))
         raise InvalidInput(
             f"{field}: expected a 4x4 homogeneous transform, got an array of shape {shape}"
@@ -68,7 +81,27 @@ def pose_rows(T: object, field: str = "T") -> list[float]:
         < 0.0
     ):
         raise InvalidInput(f"{field}: rotation is a reflection (det = -1), expected det +1")
+    if d0 * d0 + d1 * d1 + d2 * d2 + d3 * d3 + d4 * d4 + d5 * d5 > EXACT_TOL**2:
+        R = _nearest_rotation(np.array([[r00, r01, r02], [r10, r11, r12], [r20, r21, r22]]))
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+        flat = [r00, r01, r02, px, r10, r11, r12, py, r20, r21, r22, pz]
     return flat
+
+
+_NOT_REAL = (bool, np.bool_, complex, np.complexfloating, str, bytes)
+
+
+def _real(value: object) -> float:
+    """A real number as a float; bools and complex numbers are refused (TypeError)."""
+    if isinstance(value, _NOT_REAL):
+        raise TypeError
+    return float(value)  # type: ignore[arg-type]
+
+
+def _nearest_rotation(R: np.ndarray) -> np.ndarray:
+    """The rotation(s) nearest R (..., 3, 3) in the Frobenius norm: the polar factor U Vᵀ."""
+    U, _, Vt = np.linalg.svd(R)
+    return U @ Vt
 
 
 def compose_rows(a: list[float], b: list[float]) -> list[float]:
@@ -92,10 +125,21 @@ def as_pose_array(Ts: object, field: str = "poses") -> np.ndarray:
             rotation; the message names the first bad index and how many are bad.
     """
     try:
-        arr = np.asarray(Ts, dtype=np.float64)
-    except (TypeError, ValueError):
+        raw = Ts if isinstance(Ts, np.ndarray) else np.asarray(Ts, dtype=object)
+        if raw.dtype.kind == "O":
+            # Nested lists: numpy would turn True into 1 and "1" into 1.0; look at the types.
+            kinds = set(map(type, raw.ravel().tolist()))
+            if any(issubclass(k, _NOT_REAL) for k in kinds):
+                raise TypeError
+            raw = raw.astype(np.float64)
+        if raw.dtype.kind not in "fiu":
+            raise TypeError
+        arr = np.asarray(raw, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        kind = f" of {Ts.dtype}" if isinstance(Ts, np.ndarray) else ""
         raise InvalidInput(
-            f"{field}: expected an array of 4x4 poses, got {type(Ts).__name__}"
+            f"{field}: expected an array of 4x4 poses of real numbers, got "
+            f"{type(Ts).__name__}{kind}"
         ) from None
     if arr.ndim == 2:
         arr = arr[None]
@@ -126,6 +170,10 @@ def as_pose_array(Ts: object, field: str = "poses") -> np.ndarray:
     triple = z[0] * (x[1] * y[2] - x[2] * y[1]) + z[1] * (x[2] * y[0] - x[0] * y[2])
     triple += z[2] * (x[0] * y[1] - x[1] * y[0])
     _report_bad(field, triple < 0.0, "rotation is a reflection (det < 0)")
+    off = dev > EXACT_TOL
+    if off.any():
+        arr = arr.copy()  # the caller's array is not written
+        arr[off, :3, :3] = _nearest_rotation(arr[off, :3, :3])
     return arr
 
 
