@@ -294,9 +294,32 @@ def diagnosis(arm: Arm, poses: np.ndarray, resolution: Resolution) -> str:
 
 
 def finite_differences(q: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Velocities and accelerations by (non-uniform) central differences; one-sided at the ends."""
-    qd = np.gradient(q, t, axis=0, edge_order=2)
-    qdd = np.gradient(qd, t, axis=0, edge_order=2)
+    """The reported velocities (rad/s) and accelerations (rad/s²) at the N waypoints, derived
+    so that they satisfy whatever the exact check enforced.
+
+    The check bounds the forward differences s_k = (q_{k+1} − q_k)/h_k. The velocity at an
+    interior waypoint is the second-order central difference for non-uniform times, which is
+    the convex combination (h_k s_{k−1} + h_{k−1} s_k)/(h_{k−1} + h_k); at the ends it is the
+    adjacent s. So |qd| never exceeds the largest checked |s| (np.gradient's second-order ends
+    extrapolate, and reached 1.036× a limit that the differences kept at 0.971×). The
+    acceleration at an interior waypoint is the second divided difference
+    2 (s_k − s_{k−1})/(h_{k−1} + h_k), the one the acceleration check and the cost use; at the
+    ends, that of the adjacent waypoint.
+    """
+    if len(q) < 2:
+        return np.zeros_like(q), np.zeros_like(q)
+    h = np.diff(t)[:, None]
+    s = np.diff(q, axis=0) / h
+    qd = np.empty_like(q)
+    qd[0], qd[-1] = s[0], s[-1]
+    span = h[:-1] + h[1:]
+    qd[1:-1] = (h[1:] * s[:-1] + h[:-1] * s[1:]) / span
+    qdd = np.empty_like(q)
+    if len(q) >= 3:
+        qdd[1:-1] = 2.0 * (s[1:] - s[:-1]) / span
+        qdd[0], qdd[-1] = qdd[1], qdd[-2]
+    else:
+        qdd[:] = 0.0
     return qd, qdd
 
 
