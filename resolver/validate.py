@@ -10,14 +10,14 @@ from .errors import InvalidInput
 def finite_number(value: object, field: str, what: str, minimum: float | None = None) -> float:
     """``value`` as a float, or :class:`InvalidInput` naming the field, the value and ``what``
     was expected (e.g. "a finite angle in rad"). Strings and bools are refused, not parsed."""
-    if isinstance(value, (str, bytes, bool)):
-        raise InvalidInput(f"{field}: expected {what}, got {value!r}")
+    if isinstance(value, (str, bytes, bool, complex)) or type(value).__name__ == "bool_":
+        raise InvalidInput(f"{field}: expected {what}, got {brief(value)}")
     try:
         number = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise InvalidInput(f"{field}: expected {what}, got {value!r}") from None
+    except (TypeError, ValueError, OverflowError):  # OverflowError: an int beyond float range
+        raise InvalidInput(f"{field}: expected {what}, got {brief(value)}") from None
     if not math.isfinite(number) or (minimum is not None and number < minimum):
-        raise InvalidInput(f"{field}: expected {what}, got {value!r}")
+        raise InvalidInput(f"{field}: expected {what}, got {brief(value)}")
     return number
 
 

@@ -183,7 +183,7 @@ class ArcSet:
         for k, pair in enumerate(items):
             try:
                 raw_lo, raw_hi = pair
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):
                 raise InvalidInput(
                     f"arcs[{k}]: expected a pair (lo, hi) of finite angles in rad, got {pair!r}"
                 ) from None
@@ -358,7 +358,7 @@ class ArcSet:
         """
         try:
             a = np.asarray(alphas, dtype=float)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise InvalidInput(
                 f"alphas: expected an array of finite angles in rad, got {alphas!r}"
             ) from None

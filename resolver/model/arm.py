@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InvalidInput
+from ..validate import brief, finite_number
 from . import ik as _ik
 from . import joint_arcs as _joint_arcs
 from .arcs import ArcSet
@@ -88,14 +89,11 @@ class Arm:
     def __post_init__(self) -> None:
         for length_name in ("d_bs", "d_se", "d_ew", "d_wf"):
             value = getattr(self, length_name)
-            ok = isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(
-                value, bool
-            )
-            if not ok or not math.isfinite(value) or value <= 0.0:
-                raise InvalidInput(
-                    f"Arm.{length_name}: expected a positive finite length in m, got {value!r}"
-                )
-            object.__setattr__(self, length_name, float(value))
+            what = "a positive finite length in m"
+            number = finite_number(value, f"Arm.{length_name}", what)
+            if number <= 0.0:
+                raise InvalidInput(f"Arm.{length_name}: expected {what}, got {brief(value)}")
+            object.__setattr__(self, length_name, number)
         signs = _vector7(self.signs, "signs")
         if not np.all(np.isin(signs, (-1.0, 1.0))):
             raise InvalidInput(
@@ -122,7 +120,7 @@ class Arm:
             tool = np.array([*rows, 0.0, 0.0, 0.0, 1.0]).reshape(4, 4)
         try:
             reference = np.asarray(self.reference, dtype=float)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             reference = np.full(1, np.nan)
         if reference.shape != (3,) or not np.isfinite(reference).all():
             raise InvalidInput(
@@ -371,7 +369,7 @@ class Arm:
 def _vector7(value: object, name: str) -> np.ndarray:
     try:
         arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InvalidInput(f"Arm.{name}: expected 7 numbers, got {value!r}") from None
     if arr.shape != (7,):
         raise InvalidInput(f"Arm.{name}: expected shape (7,), got {arr.shape}")

@@ -7,9 +7,16 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import InvalidInput
+from ..validate import brief
 
 
-class Config(NamedTuple):
+class _Signs(NamedTuple):
+    shoulder: int = 1
+    elbow: int = 1
+    wrist: int = 1
+
+
+class Config(_Signs):
     """One of the 8 IK branches at a given redundancy angle.
 
     Each field is the sign (+1 or −1) of a joint value: ``shoulder`` of q2, ``elbow`` of q4 and
@@ -17,11 +24,22 @@ class Config(NamedTuple):
     ``q`` as the robot reports them, after the per-joint sign convention of the arm.
 
     ``index = (q2 < 0) + 2·(q4 < 0) + 4·(q6 < 0)``, so ``Config(1, 1, 1).index == 0``.
+
+    Raises:
+        InvalidInput: a sign other than the integers +1 and −1 (``Config(2, 1, 1)``, a bool).
     """
 
-    shoulder: int = 1
-    elbow: int = 1
-    wrist: int = 1
+    __slots__ = ()
+
+    def __new__(cls, shoulder: int = 1, elbow: int = 1, wrist: int = 1) -> Config:
+        for name, value in (("shoulder", shoulder), ("elbow", elbow), ("wrist", wrist)):
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, (int, np.integer))
+                or value not in (1, -1)
+            ):
+                raise InvalidInput(f"Config.{name}: expected the sign +1 or -1, got {brief(value)}")
+        return super().__new__(cls, int(shoulder), int(elbow), int(wrist))
 
     @property
     def index(self) -> int:
@@ -45,7 +63,7 @@ class Config(NamedTuple):
         return _ALL
 
     def __repr__(self) -> str:
-        sign = {1: "+", -1: "-"}
+        sign = {1: "+", -1: "-"}  # the signs were checked on construction
         return (
             f"Config(shoulder={sign[self.shoulder]}, elbow={sign[self.elbow]}, "
             f"wrist={sign[self.wrist]}, index={self.index})"
@@ -55,15 +73,17 @@ class Config(NamedTuple):
 def as_config(value: object, field: str = "cfg") -> Config:
     """Accept a :class:`Config`, an index 0..7 or a (shoulder, elbow, wrist) triple of ±1."""
     if isinstance(value, Config):
-        if all(s in (1, -1) for s in value):
-            return value
+        return value
     elif isinstance(value, (int, np.integer)) and not isinstance(value, bool):
         if 0 <= value <= 7:
             return _ALL[int(value)]
-    elif isinstance(value, (tuple, list)) and len(value) == 3 and all(s in (1, -1) for s in value):
-        return Config(*(int(s) for s in value))
+    elif isinstance(value, (tuple, list)) and len(value) == 3:
+        try:
+            return Config(*value)
+        except InvalidInput:
+            pass
     raise InvalidInput(
-        f"{field}: expected a Config, an index 0..7 or three signs of ±1, got {value!r}"
+        f"{field}: expected a Config, an index 0..7 or three signs of ±1, got {brief(value)}"
     )
 
 

@@ -100,7 +100,7 @@ def _hints(arm: ArmModel, q_hint: object) -> tuple[float, float]:
         return 0.0, 0.0
     try:
         h = np.asarray(q_hint, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         h = np.full(1, np.nan)
     if h.shape != (7,) or not np.isfinite(h).all():
         raise InvalidInput(f"q_hint: expected 7 finite joint values in rad, got {q_hint!r}")
@@ -243,7 +243,7 @@ def ik_batch(
     N = rows[0].shape[0]
     try:
         a = np.asarray(alphas, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InvalidInput(f"alphas: expected angles in rad, got {alphas!r}") from None
     if a.ndim == 0:
         a = np.full(N, float(a))
@@ -327,8 +327,4 @@ def config_of(q: object) -> Config:
     """The configuration of joint values q (7,): signs of q2, q4, q6, where 0 counts as +."""
 
     values = joint_floats(q)
-    return Config(
-        shoulder=-1 if values[1] < 0.0 else 1,
-        elbow=-1 if values[3] < 0.0 else 1,
-        wrist=-1 if values[5] < 0.0 else 1,
-    )
+    return Config.from_index((values[1] < 0.0) + 2 * (values[3] < 0.0) + 4 * (values[5] < 0.0))

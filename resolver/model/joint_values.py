@@ -7,6 +7,10 @@ import math
 import numpy as np
 
 from ..errors import InvalidInput
+from ..validate import brief
+
+NOT_REAL = (bool, np.bool_, complex, np.complexfloating, str, bytes)
+"""Element types refused as numbers, although float() or numpy would convert them."""
 
 
 def is_single(q: object) -> bool:
@@ -19,10 +23,17 @@ def is_single(q: object) -> bool:
 def joint_floats(q: object, field: str = "q") -> list[float]:
     """Seven finite floats (rad) from a (7,) joint vector, or InvalidInput naming ``field``."""
     try:
-        values = q.tolist() if isinstance(q, np.ndarray) else list(q)  # type: ignore[attr-defined]
+        if isinstance(q, np.ndarray):
+            if q.dtype.kind not in "fiu":
+                raise TypeError  # bool, complex or text arrays are not joint values
+            values = q.tolist()
+        else:
+            values = list(q)  # type: ignore[call-overload]
+            if any(isinstance(v, NOT_REAL) for v in values):
+                raise TypeError
         values = [float(v) for v in values]
-    except (TypeError, ValueError):
-        raise InvalidInput(f"{field}: expected 7 joint values in rad, got {q!r}") from None
+    except (TypeError, ValueError, OverflowError):
+        raise InvalidInput(f"{field}: expected 7 joint values in rad, got {brief(q)}") from None
     if len(values) != 7:
         raise InvalidInput(f"{field}: expected shape (7,), got {np.shape(q)}")
     if not all(math.isfinite(v) for v in values):
@@ -33,8 +44,15 @@ def joint_floats(q: object, field: str = "q") -> list[float]:
 def joint_array(q: object, field: str = "q") -> np.ndarray:
     """An (N, 7) float array of finite joint values (rad) from (7,) or (N, 7) input."""
     try:
-        Q = np.asarray(q, dtype=float)
-    except (TypeError, ValueError):
+        raw = q if isinstance(q, np.ndarray) else np.asarray(q, dtype=object)
+        if raw.dtype.kind == "O" and any(
+            issubclass(k, NOT_REAL) for k in set(map(type, raw.ravel().tolist()))
+        ):
+            raise TypeError
+        if raw.dtype.kind not in "fiuO":
+            raise TypeError
+        Q = np.asarray(raw, dtype=float)
+    except (TypeError, ValueError, OverflowError):
         raise InvalidInput(
             f"{field}: expected joint values in rad, got {type(q).__name__}"
         ) from None

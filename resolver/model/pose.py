@@ -217,7 +217,7 @@ def pose_from_quaternion(
 def _finite_vector(value: object, size: int, field: str) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InvalidInput(f"{field}: expected {size} numbers, got {value!r}") from None
     if arr.shape != (size,):
         raise InvalidInput(f"{field}: expected {size} numbers, got shape {arr.shape}")

@@ -110,7 +110,7 @@ def check_trajectory(
     P, t = check_path_inputs(arm, poses, times)
     try:
         Q = np.asarray(q, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InvalidInput(f"q: expected ({len(P)}, 7) joint values in rad, got {q!r}") from None
     if Q.shape != (len(P), 7):
         raise InvalidInput(f"q: expected shape ({len(P)}, 7) to match the poses, got {Q.shape}")

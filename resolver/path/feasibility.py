@@ -15,6 +15,7 @@ from ..model.joint_arcs import joint_arcs_along
 from ..model.pose import as_pose_array
 from ..scene.results import ObstacleArcs
 from ..scene.scene import Scene
+from ..validate import brief
 from .options import Progress, ResolveOptions
 
 JOINT_CHUNK = 1000
@@ -86,12 +87,24 @@ class FeasibilityMap:
 # ---------------------------------------------------------------- input checks
 
 
+MIN_TIME_STEP = 1e-9
+"""s: the shortest time between waypoints; below it the finite differences lose all precision
+(1e-200 s made OSQP fail on non-finite data)."""
+MAX_TIME_SPAN = 1e9
+"""s: the longest path (about 32 years); past it squared time steps overflow."""
+
+
 def check_path_inputs(arm: Arm, poses, times) -> tuple[np.ndarray, np.ndarray]:
+    if not isinstance(arm, Arm):
+        raise InvalidInput(f"arm: expected an rs.Arm (e.g. rs.Arm.iiwa14()), got {brief(arm)}")
     P = as_pose_array(poses, "poses")
     try:
-        t = np.asarray(times, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidInput(f"times: expected {len(P)} times in s, got {times!r}") from None
+        raw = np.asarray(times)
+        if raw.dtype.kind not in "fiu":
+            raise TypeError  # bool or complex times are a mistake, not seconds
+        t = raw.astype(float)
+    except (TypeError, ValueError, OverflowError):
+        raise InvalidInput(f"times: expected {len(P)} times in s, got {brief(times)}") from None
     if t.shape != (len(P),):
         raise InvalidInput(f"times: expected shape ({len(P)},) to match the poses, got {t.shape}")
     if not np.isfinite(t).all():
@@ -105,6 +118,12 @@ def check_path_inputs(arm: Arm, poses, times) -> tuple[np.ndarray, np.ndarray]:
         )
     if len(P) < 3:
         raise InvalidInput(f"poses: expected at least 3 waypoints, got {len(P)}")
+    if steps.min() < MIN_TIME_STEP or t[-1] - t[0] > MAX_TIME_SPAN:
+        k = int(np.argmin(steps))
+        raise InvalidInput(
+            f"times: expected steps ≥ {MIN_TIME_STEP:g} s over a span ≤ {MAX_TIME_SPAN:g} s, got "
+            f"a step of {steps[k]:.3g} s after times[{k}] and a span of {t[-1] - t[0]:.3g} s"
+        )
     return P, t
 
 

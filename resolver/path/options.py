@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InvalidInput
+from ..validate import brief, finite_number
 from .cost import CostWeights
 
 TWO_PI = 2.0 * math.pi
@@ -52,9 +53,9 @@ class NLPOptions:
             raise InvalidInput(
                 f"NLPOptions.max_iterations: expected an integer ≥ 0, got {self.max_iterations!r}"
             )
-        tol = self.tolerance
-        if not isinstance(tol, (int, float)) or not math.isfinite(tol) or tol <= 0:
-            raise InvalidInput(f"NLPOptions.tolerance: expected a positive number, got {tol!r}")
+        tol = finite_number(self.tolerance, "NLPOptions.tolerance", "a finite positive number")
+        if tol <= 0:
+            raise InvalidInput(f"NLPOptions.tolerance: expected a positive number, got {tol}")
         if not isinstance(self.expand, bool):
             raise InvalidInput(f"NLPOptions.expand: expected True or False, got {self.expand!r}")
         if self.hessian not in ("exact", "limited-memory"):
@@ -107,11 +108,9 @@ class ResolveOptions:
             "preference_weight",
             "centering_weight",
         ):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-                raise InvalidInput(
-                    f"ResolveOptions.{name}: expected a finite value ≥ 0, got {value!r}"
-                )
+            finite_number(
+                getattr(self, name), f"ResolveOptions.{name}", "a finite value ≥ 0", minimum=0.0
+            )
         pref = self.preference
         if isinstance(pref, str):
             if pref not in ("smooth", "elbow_up"):
@@ -119,25 +118,36 @@ class ResolveOptions:
                     f"ResolveOptions.preference: expected 'smooth', 'elbow_up' or a target α in "
                     f"rad, got {pref!r}"
                 )
-        elif not isinstance(pref, (int, float)) or not math.isfinite(pref):
-            raise InvalidInput(
-                f"ResolveOptions.preference: expected a finite α in rad, got {pref!r}"
-            )
-        w = np.asarray(self.joint_weights, dtype=float)
+        else:
+            finite_number(pref, "ResolveOptions.preference", "a finite α in rad")
+        try:
+            w = np.asarray(self.joint_weights)
+            if w.dtype.kind not in "fiu":
+                raise TypeError
+            w = w.astype(float)
+        except (TypeError, ValueError, OverflowError):
+            w = np.zeros(0)
         if w.shape != (7,) or (w < 0).any() or not np.isfinite(w).all():
             raise InvalidInput(
-                f"ResolveOptions.joint_weights: expected 7 values ≥ 0, got {self.joint_weights!r}"
+                "ResolveOptions.joint_weights: expected 7 values ≥ 0, got "
+                f"{brief(self.joint_weights)}"
             )
-        if not isinstance(self.max_iterations, int) or self.max_iterations < 1:
+        if (
+            not isinstance(self.max_iterations, int)
+            or isinstance(self.max_iterations, bool)
+            or self.max_iterations < 1
+        ):
             raise InvalidInput(
                 "ResolveOptions.max_iterations: expected an integer ≥ 1, got "
                 f"{self.max_iterations!r}"
             )
         for name in ("tolerance", "qp_eps"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not value > 0:
+            value = finite_number(
+                getattr(self, name), f"ResolveOptions.{name}", "a finite positive number"
+            )
+            if not value > 0:
                 raise InvalidInput(
-                    f"ResolveOptions.{name}: expected a positive number, got {value!r}"
+                    f"ResolveOptions.{name}: expected a positive number, got {value}"
                 )
         if not isinstance(self.nlp, NLPOptions):
             raise InvalidInput(

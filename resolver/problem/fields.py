@@ -105,7 +105,11 @@ def joint_values_field(positive: bool):
             )
         out = {}
         for joint, v in items:
-            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            ok = isinstance(v, (int, float)) and not isinstance(v, bool)
+            try:
+                ok = ok and math.isfinite(v)
+            except OverflowError:  # an integer beyond the float range
+                ok = False
             if not ok or (positive and v <= 0):
                 what = "a positive number" if positive else "a finite number"
                 raise ValueError(f"joint {joint}: expected {what}, got {show_value(v)}")

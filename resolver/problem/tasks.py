@@ -328,7 +328,7 @@ def _samples(value: int, name: str, minimum: int = 2, limits: Limits = DEFAULT_L
 def _vector(value: Sequence[float], name: str) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InvalidInput(f"{name}: expected 3 finite numbers, got {brief(value)}") from None
     if arr.shape != (3,) or not np.isfinite(arr).all():
         raise InvalidInput(f"{name}: expected 3 finite numbers, got {brief(value)}")

@@ -35,7 +35,7 @@ def _positive(value: object, field: str) -> float:
 def _vector(value: object, size: int, field: str) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InvalidInput(f"{field}: expected {size} finite numbers, got {value!r}") from None
     if arr.shape != (size,) or not np.isfinite(arr).all():
         raise InvalidInput(f"{field}: expected {size} finite numbers, got {value!r}")
@@ -210,7 +210,7 @@ class Mesh(Obstacle):
         try:
             v = np.asarray(self.vertices, dtype=float)
             f = np.asarray(self.faces)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise InvalidInput(f"{label}: vertices and faces must be numeric arrays") from None
         if v.ndim != 2 or v.shape[1] != 3 or v.shape[0] < 4 or not np.isfinite(v).all():
             raise InvalidInput(

@@ -35,6 +35,13 @@ class Scene:
     """
 
     def __init__(self, obstacles: Sequence[Obstacle] = ()) -> None:
+        if isinstance(obstacles, (Obstacle, str, bytes, dict)) or not hasattr(
+            obstacles, "__iter__"
+        ):
+            raise InvalidInput(
+                "obstacles: expected a list of Sphere, Box, Capsule, Cylinder, Mesh or Plane, "
+                f"got {type(obstacles).__name__}"
+            )
         obstacles = list(obstacles)
         named = []
         for i, o in enumerate(obstacles):

@@ -1,13 +1,25 @@
 """The ``resolver`` command line.
 
-Exit codes: 0 success, 1 unreachable or infeasible (the reason is printed), 2 bad input.
-User errors print one message, never a traceback.
+Exit codes:
+
+- 0: success;
+- 1: unreachable or infeasible (the reason is printed);
+- 2: bad input (a file, a field or an argument; the message names it);
+- 3: an input/output failure: an output that cannot be written (missing folder, a directory,
+  no permission, disk full) or a closed pipe on stdout;
+- 130: interrupted (Ctrl-C, SIGINT).
+
+Every failure prints one line (or, for a problem file, one line per bad field) on stderr, never
+a traceback. Outputs (``-o``, ``--plot``) are checked before solving, so a typo in the last one
+costs no solve and leaves no partial set of files.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
 import sys
 from collections.abc import Sequence
 
@@ -19,7 +31,7 @@ from ..model.config import Config
 from ..model.pose import pose_from_quaternion
 
 ARMS = {"iiwa14": Arm.iiwa14, "iiwa7": Arm.iiwa7}
-EXIT_OK, EXIT_INFEASIBLE, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_INFEASIBLE, EXIT_BAD_INPUT, EXIT_IO, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 PROGRESS_FROM = 500
 """Problems with at least this many waypoints get a progress bar on stderr."""
 
@@ -74,7 +86,9 @@ def _build_parser() -> argparse.ArgumentParser:
         default=[],
         help="write the result: .json, .csv, .npz or .ros.json (may repeat)",
     )
-    solve.add_argument("--plot", help="write the summary figure to this PNG file")
+    solve.add_argument(
+        "--plot", help="write the summary figure to this file (.png, .pdf, .svg, ...)"
+    )
     solve.add_argument("--solver", choices=("osqp",), help="override the problem's solver")
 
     check = sub.add_parser("check", help="validate a problem file and explain its errors")
@@ -82,6 +96,12 @@ def _build_parser() -> argparse.ArgumentParser:
 
     arcs = sub.add_parser("arcs", help="the feasible α at one waypoint, with their causes")
     arcs.add_argument("problem", help="the problem file")
+    for command in (solve, check, arcs):
+        command.add_argument(
+            "--allow-data-outside",
+            action="store_true",
+            help="let the problem read data files (task.csv.file) outside its own folder",
+        )
     arcs.add_argument("--waypoint", type=int, default=0, help="waypoint index (default 0)")
 
     bench = sub.add_parser("bench", help="run benchmark suites and print median timings")
@@ -155,13 +175,48 @@ def _run_ik(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _limits(args: argparse.Namespace):
+    from ..problem.limits import Limits
+
+    return Limits(data_outside=bool(getattr(args, "allow_data_outside", False)))
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Every output path checked before the solve: extension, folder, not a directory."""
+    from .output import check_destination
+
+    for path in args.output:
+        try:
+            check_destination(path)
+        except InvalidInput as exc:
+            raise InvalidInput(f"-o {path}: {str(exc).partition(': ')[2] or exc}") from None
+    if args.plot:
+        from pathlib import Path
+
+        from matplotlib.figure import Figure
+
+        target = Path(args.plot)
+        kinds = Figure().canvas.get_supported_filetypes()
+        suffix = target.suffix.lower().lstrip(".")
+        if suffix not in kinds:
+            raise InvalidInput(
+                f"--plot: cannot tell the image format of {args.plot!r}; expected a name "
+                f"ending in one of {', '.join('.' + k for k in sorted(kinds))}"
+            )
+        if not target.parent.is_dir():
+            raise FileNotFoundError(f"--plot {args.plot}: the folder does not exist")
+        if target.is_dir():
+            raise IsADirectoryError(f"--plot {args.plot}: is a directory")
+
+
 def _run_solve(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from ..problem.load import load_problem
     from .output import write_result
 
-    problem = load_problem(args.problem)
+    _check_outputs(args)
+    problem = load_problem(args.problem, _limits(args))
     if args.solver:
         problem = replace(problem, solver=args.solver)
     print(f"{problem.name}: {problem.description}")
@@ -202,7 +257,7 @@ def _solve_with_progress(problem):
 def _run_check(args: argparse.Namespace) -> int:
     from ..problem.load import load_problem
 
-    problem = load_problem(args.problem)
+    problem = load_problem(args.problem, _limits(args))
     scene = "no obstacles" if problem.scene is None else f"{len(problem.scene)} obstacles"
     print(
         f"{args.problem}: valid — {problem.name}, {problem.arm.name}, {len(problem.times)} "
@@ -216,7 +271,7 @@ def _run_arcs(args: argparse.Namespace) -> int:
 
     from ..problem.load import load_problem
 
-    problem = load_problem(args.problem)
+    problem = load_problem(args.problem, _limits(args))
     N = len(problem.poses)
     if not 0 <= args.waypoint < N:
         raise InvalidInput(f"--waypoint: expected an index in 0..{N - 1}, got {args.waypoint}")
@@ -245,36 +300,83 @@ def _run_arcs(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``resolver`` console script; returns the exit code."""
+    """Entry point of the ``resolver`` console script; returns the exit code (see the module
+    docstring)."""
+    for stream in (sys.stdout, sys.stderr):
+        # PYTHONIOENCODING=ascii or a C locale must not turn "α" or "—" into a traceback.
+        reconfigure = getattr(stream, "reconfigure", None)
+        if reconfigure is not None:
+            with contextlib.suppress(ValueError, OSError):
+                reconfigure(errors="backslashreplace")
     parser = _build_parser()
-    args = parser.parse_args(argv)
     try:
-        if args.command == "ik":
-            return _run_ik(args)
-        if args.command == "solve":
-            return _run_solve(args)
-        if args.command == "check":
-            return _run_check(args)
-        if args.command == "arcs":
-            return _run_arcs(args)
-        if args.command == "bench":
-            if args.compare:
-                if args.suites != ["trajectory"]:
-                    raise InvalidInput(
-                        f"--compare: expected the suite 'trajectory' alone, got {args.suites}"
-                    )
-                from .compare import run_compare
-
-                return run_compare(quick=args.quick)
-            from .bench import run
-
-            return run(args.suites, quick=args.quick)
+        args = parser.parse_args(argv)
+    except KeyboardInterrupt:
+        return _interrupted()
+    try:
+        return _dispatch(parser, args)
+    except KeyboardInterrupt:
+        return _interrupted()
+    except BrokenPipeError:
+        # The reader went away (``resolver ... | head``): nothing more can be printed there.
+        _silence_stdout()
+        _say("resolver: output pipe closed")
+        return EXIT_IO
     except (Unreachable, Infeasible) as exc:
-        print(f"resolver: {exc}", file=sys.stderr)
+        _say(f"resolver: {exc}")
         return EXIT_INFEASIBLE
     except ResolverError as exc:
-        print(f"resolver: {exc}", file=sys.stderr)
+        _say(f"resolver: {exc}")
         return EXIT_BAD_INPUT
+    except OSError as exc:
+        where = f"{exc.filename}: " if exc.filename else ""
+        _say(f"resolver: I/O error: {where}{exc.strerror or exc}")
+        return EXIT_IO
+    except RecursionError:
+        _say("resolver: input nested too deeply")
+        return EXIT_BAD_INPUT
+
+
+def _say(line: str) -> None:
+    with contextlib.suppress(OSError):
+        print(line, file=sys.stderr)
+        sys.stderr.flush()
+
+
+def _interrupted() -> int:
+    _say("resolver: interrupted")
+    return EXIT_INTERRUPTED
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so the interpreter's final flush cannot fail again (the
+    documented way out after EPIPE; the process is ending, no solver is running)."""
+    with contextlib.suppress(OSError, ValueError, AttributeError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+
+
+def _dispatch(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    if args.command == "ik":
+        return _run_ik(args)
+    if args.command == "solve":
+        return _run_solve(args)
+    if args.command == "check":
+        return _run_check(args)
+    if args.command == "arcs":
+        return _run_arcs(args)
+    if args.command == "bench":
+        if args.compare:
+            if args.suites != ["trajectory"]:
+                raise InvalidInput(
+                    f"--compare: expected the suite 'trajectory' alone, got {args.suites}"
+                )
+            from .compare import run_compare
+
+            return run_compare(quick=args.quick)
+        from .bench import run
+
+        return run(args.suites, quick=args.quick)
     parser.error(f"unknown command {args.command!r}")
     return EXIT_BAD_INPUT
 

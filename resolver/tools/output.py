@@ -383,7 +383,7 @@ def _nullable(values: np.ndarray) -> list[Any]:
 def _array(values: Any, path: Path, name: str) -> np.ndarray:
     try:
         return np.array(values, dtype=float)  # None becomes NaN
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InvalidInput(f"{path}: field {name!r} is not an array of numbers") from None
 
 
