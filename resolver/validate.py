@@ -21,8 +21,9 @@ def finite_number(value: object, field: str, what: str, minimum: float | None = 
     return number
 
 
-def brief(value: object, limit: int = 60) -> str:
-    """A short text for ``value`` in messages, JSON-like, at most about ``limit`` characters.
+def brief(value: object, limit: int = 60, style: str = "python") -> str:
+    """A short text for ``value`` in messages, at most about ``limit`` characters, written as
+    Python's repr writes it (``style="python"``) or as JSON (``style="json"``: null, true).
 
     It walks the value itself and stops once the budget is spent, so a huge or alias-shared
     structure (a YAML alias bomb expands to billions of items) costs O(limit), and a huge
@@ -30,6 +31,7 @@ def brief(value: object, limit: int = 60) -> str:
     """
     out: list[str] = []
     budget = [limit + 1]
+    json = style == "json"
 
     def emit(text: str) -> None:
         out.append(text)
@@ -39,16 +41,21 @@ def brief(value: object, limit: int = 60) -> str:
 
     def walk(v: object, depth: int) -> None:
         if v is None:
-            emit("null")
+            emit("null" if json else "None")
         elif isinstance(v, bool):
-            emit("true" if v else "false")
+            emit(("true" if v else "false") if json else repr(v))
         elif isinstance(v, int):
             emit(str(v) if abs(v) < 10**30 else f"<an integer of {v.bit_length()} bits>")
         elif isinstance(v, float):
             emit(repr(v))
         elif isinstance(v, str):
             cut = v[: budget[0] + 1]
-            emit('"' + cut.replace("\\", "\\\\").replace('"', '\\"') + ('"' if cut == v else ""))
+            if json:
+                emit(
+                    '"' + cut.replace("\\", "\\\\").replace('"', '\\"') + ('"' if cut == v else "")
+                )
+            else:
+                emit(repr(cut) if cut == v else repr(cut)[:-1])
         elif depth > 8:
             emit("...")
         elif isinstance(v, dict):
@@ -61,12 +68,13 @@ def brief(value: object, limit: int = 60) -> str:
                 walk(x, depth + 1)
             emit("}")
         elif isinstance(v, (list, tuple)):
-            emit("[")
+            close = ")" if isinstance(v, tuple) and not json else "]"
+            emit("(" if close == ")" else "[")
             for i, x in enumerate(v):
                 if i:
                     emit(", ")
                 walk(x, depth + 1)
-            emit("]")
+            emit("," + close if close == ")" and len(v) == 1 else close)
         else:
             text = object.__repr__(v) if _costly_repr(v) else repr(v)
             emit(text[: budget[0] + 1])

@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from resolver.errors import Infeasible, InvalidInput
+from resolver.validate import brief
 
 PI = math.pi
 TAU = 2.0 * math.pi
@@ -38,8 +39,11 @@ def _circ_dist(a: float, b: float) -> float:
 
 def _show(x: object) -> str:
     if isinstance(x, Real) and not isinstance(x, bool):
-        return repr(float(x))
-    return repr(x)
+        try:
+            return repr(float(x))
+        except OverflowError:
+            pass
+    return brief(x)
 
 
 def _real(x: object) -> float | None:
@@ -47,7 +51,10 @@ def _real(x: object) -> float | None:
     if type(x) is not float:
         if isinstance(x, bool) or not isinstance(x, Real):
             return None
-        x = float(x)
+        try:
+            x = float(x)
+        except OverflowError:  # an integer beyond the float range
+            return None
     return x if math.isfinite(x) else None
 
 
@@ -176,7 +183,7 @@ class ArcSet:
             items = iter(arcs)
         except TypeError:
             raise InvalidInput(
-                f"arcs: expected an iterable of (lo, hi) pairs in rad, got {arcs!r}"
+                f"arcs: expected an iterable of (lo, hi) pairs in rad, got {brief(arcs)}"
             ) from None
         pieces: list[Interval] = []
         full = False
@@ -185,7 +192,8 @@ class ArcSet:
                 raw_lo, raw_hi = pair
             except (TypeError, ValueError, OverflowError):
                 raise InvalidInput(
-                    f"arcs[{k}]: expected a pair (lo, hi) of finite angles in rad, got {pair!r}"
+                    f"arcs[{k}]: expected a pair (lo, hi) of finite angles in rad, "
+                    f"got {brief(pair)}"
                 ) from None
             lo = _real(raw_lo)
             hi = _real(raw_hi)
@@ -360,7 +368,7 @@ class ArcSet:
             a = np.asarray(alphas, dtype=float)
         except (TypeError, ValueError, OverflowError):
             raise InvalidInput(
-                f"alphas: expected an array of finite angles in rad, got {alphas!r}"
+                f"alphas: expected an array of finite angles in rad, got {brief(alphas)}"
             ) from None
         bad = ~np.isfinite(a)
         if bad.any():
@@ -407,7 +415,7 @@ class ArcSet:
             InvalidInput: If alpha is not a finite real number.
         """
         a = _angle(alpha, "alpha")
-        self._require_nonempty(f"nearest({alpha!r})")
+        self._require_nonempty(f"nearest({brief(alpha)})")
         if not _has(self._iv, a):
             a = self._closest_boundary(a)[0]
         return PI if a == -PI else a
@@ -420,7 +428,7 @@ class ArcSet:
             InvalidInput: If alpha is not a finite real number.
         """
         a = _angle(alpha, "alpha")
-        self._require_nonempty(f"distance({alpha!r})")
+        self._require_nonempty(f"distance({brief(alpha)})")
         if _has(self._iv, a):
             return 0.0
         return self._closest_boundary(a)[1]

@@ -124,7 +124,8 @@ class Arm:
             reference = np.full(1, np.nan)
         if reference.shape != (3,) or not np.isfinite(reference).all():
             raise InvalidInput(
-                f"Arm.reference: expected a finite 3-vector, got {np.asarray(self.reference)!r}"
+                "Arm.reference: expected a finite 3-vector, got "
+                f"{brief(np.asarray(self.reference))}"
             )
         ref_norm = float(np.linalg.norm(reference))
         if ref_norm < 1e-9:
@@ -370,7 +371,7 @@ def _vector7(value: object, name: str) -> np.ndarray:
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError, OverflowError):
-        raise InvalidInput(f"Arm.{name}: expected 7 numbers, got {value!r}") from None
+        raise InvalidInput(f"Arm.{name}: expected 7 numbers, got {brief(value)}") from None
     if arr.shape != (7,):
         raise InvalidInput(f"Arm.{name}: expected shape (7,), got {arr.shape}")
     if not np.isfinite(arr).all():

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InvalidInput
+from ..validate import brief
 
 MOVING_LINKS = ("upper_arm", "forearm")
 SELF_PAIRS = (("forearm", "base"), ("hand", "base"), ("hand", "upper_arm"))
@@ -41,7 +42,7 @@ class ToolCapsule:
             if value.shape != (3,) or not np.isfinite(value).all():
                 raise InvalidInput(
                     f"ToolCapsule({self.name!r}).{field}: expected 3 finite coordinates in m, "
-                    f"got {getattr(self, field)!r}"
+                    f"got {brief(getattr(self, field))}"
                 )
             object.__setattr__(self, field, tuple(value.tolist()))
         _check_radius(self.radius, f"ToolCapsule({self.name!r}).radius")
@@ -112,7 +113,7 @@ class CollisionModel:
 def _check_radius(value: object, field: str) -> None:
     ok = isinstance(value, (int, float, np.floating)) and not isinstance(value, bool)
     if not ok or not math.isfinite(value) or value < 0.0:
-        raise InvalidInput(f"{field}: expected a radius ≥ 0 in m, got {value!r}")
+        raise InvalidInput(f"{field}: expected a radius ≥ 0 in m, got {brief(value)}")
 
 
 def fixed_capsules(model: CollisionModel, d_bs: float, W: np.ndarray, flange: np.ndarray):

@@ -54,7 +54,7 @@ class Config(_Signs):
             or not isinstance(index, (int, np.integer))
             or not 0 <= index <= 7
         ):
-            raise InvalidInput(f"config index: expected an integer in 0..7, got {index!r}")
+            raise InvalidInput(f"config index: expected an integer in 0..7, got {brief(index)}")
         return _ALL[int(index)]
 
     @classmethod

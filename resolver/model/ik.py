@@ -24,7 +24,7 @@ from functools import cached_property
 import numpy as np
 
 from ..errors import InvalidInput
-from ..validate import finite_number
+from ..validate import brief, finite_number
 from .circle import MIN_WRIST_DISTANCE, REACH_TOL, check_reach, flange_arrays, flange_rows
 from .config import Config, as_config
 from .geometry import ArmModel
@@ -103,7 +103,7 @@ def _hints(arm: ArmModel, q_hint: object) -> tuple[float, float]:
     except (TypeError, ValueError, OverflowError):
         h = np.full(1, np.nan)
     if h.shape != (7,) or not np.isfinite(h).all():
-        raise InvalidInput(f"q_hint: expected 7 finite joint values in rad, got {q_hint!r}")
+        raise InvalidInput(f"q_hint: expected 7 finite joint values in rad, got {brief(q_hint)}")
     return arm.geometry.signs[0] * float(h[0]), arm.geometry.signs[4] * float(h[4])
 
 
@@ -167,7 +167,7 @@ def ik(
 def _custom_basis(arm: ArmModel, n, e1: object):
     v = np.asarray(e1, dtype=float)
     if v.shape != (3,) or not np.isfinite(v).all():
-        raise InvalidInput(f"e1: expected a finite 3-vector, got {e1!r}")
+        raise InvalidInput(f"e1: expected a finite 3-vector, got {brief(e1)}")
     return reference_basis(FLOAT_OPS, n, tuple(v.tolist()), arm.geometry.fallback)
 
 
@@ -244,7 +244,7 @@ def ik_batch(
     try:
         a = np.asarray(alphas, dtype=float)
     except (TypeError, ValueError, OverflowError):
-        raise InvalidInput(f"alphas: expected angles in rad, got {alphas!r}") from None
+        raise InvalidInput(f"alphas: expected angles in rad, got {brief(alphas)}") from None
     if a.ndim == 0:
         a = np.full(N, float(a))
     if a.shape != (N,):

@@ -18,6 +18,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..errors import InvalidInput
+from ..validate import brief
 
 ORTHONORMAL_TOL = 1e-5
 """Largest accepted deviation |RᵀR − I| (max abs entry) of a pose's rotation block. Entries
@@ -198,9 +199,9 @@ def pose_from_quaternion(
     """
     from scipy.spatial.transform import Rotation
 
-    if order not in QUATERNION_ORDERS:
+    if not isinstance(order, str) or order not in QUATERNION_ORDERS:
         raise InvalidInput(
-            f"order: name the quaternion order, one of {QUATERNION_ORDERS}; got {order!r}"
+            f"order: name the quaternion order, one of {QUATERNION_ORDERS}; got {brief(order)}"
         )
     p = _finite_vector(position, 3, "position")
     quat = _finite_vector(quaternion, 4, "quaternion")
@@ -218,7 +219,7 @@ def _finite_vector(value: object, size: int, field: str) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError, OverflowError):
-        raise InvalidInput(f"{field}: expected {size} numbers, got {value!r}") from None
+        raise InvalidInput(f"{field}: expected {size} numbers, got {brief(value)}") from None
     if arr.shape != (size,):
         raise InvalidInput(f"{field}: expected {size} numbers, got shape {arr.shape}")
     if not np.isfinite(arr).all():

@@ -19,6 +19,7 @@ from ..model.circle import circle_axes, transport_reference
 from ..model.config import Config, as_config
 from ..model.ik import ik_batch
 from ..scene.scene import Scene
+from ..validate import brief
 from .cost import CostWeights, PathCost, unwrap_q
 from .feasibility import FeasibilityMap, check_path_inputs
 from .options import ResolveOptions
@@ -111,7 +112,9 @@ def check_trajectory(
     try:
         Q = np.asarray(q, dtype=float)
     except (TypeError, ValueError, OverflowError):
-        raise InvalidInput(f"q: expected ({len(P)}, 7) joint values in rad, got {q!r}") from None
+        raise InvalidInput(
+            f"q: expected ({{len(P)}}, 7) joint values in rad, got {brief(q)}"
+        ) from None
     if Q.shape != (len(P), 7):
         raise InvalidInput(f"q: expected shape ({len(P)}, 7) to match the poses, got {Q.shape}")
     if not np.isfinite(Q).all():

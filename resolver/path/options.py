@@ -51,16 +51,20 @@ class NLPOptions:
             or self.max_iterations < 0
         ):
             raise InvalidInput(
-                f"NLPOptions.max_iterations: expected an integer ≥ 0, got {self.max_iterations!r}"
+                "NLPOptions.max_iterations: expected an integer ≥ 0, got "
+                f"{brief(self.max_iterations)}"
             )
         tol = finite_number(self.tolerance, "NLPOptions.tolerance", "a finite positive number")
         if tol <= 0:
             raise InvalidInput(f"NLPOptions.tolerance: expected a positive number, got {tol}")
         if not isinstance(self.expand, bool):
-            raise InvalidInput(f"NLPOptions.expand: expected True or False, got {self.expand!r}")
+            raise InvalidInput(
+                f"NLPOptions.expand: expected True or False, got {brief(self.expand)}"
+            )
         if self.hessian not in ("exact", "limited-memory"):
             raise InvalidInput(
-                f"NLPOptions.hessian: expected 'exact' or 'limited-memory', got {self.hessian!r}"
+                "NLPOptions.hessian: expected 'exact' or 'limited-memory', got "
+                f"{brief(self.hessian)}"
             )
 
 
@@ -116,7 +120,7 @@ class ResolveOptions:
             if pref not in ("smooth", "elbow_up"):
                 raise InvalidInput(
                     f"ResolveOptions.preference: expected 'smooth', 'elbow_up' or a target α in "
-                    f"rad, got {pref!r}"
+                    f"rad, got {brief(pref)}"
                 )
         else:
             finite_number(pref, "ResolveOptions.preference", "a finite α in rad")
@@ -139,7 +143,7 @@ class ResolveOptions:
         ):
             raise InvalidInput(
                 "ResolveOptions.max_iterations: expected an integer ≥ 1, got "
-                f"{self.max_iterations!r}"
+                f"{brief(self.max_iterations)}"
             )
         for name in ("tolerance", "qp_eps"):
             value = finite_number(

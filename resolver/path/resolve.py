@@ -31,6 +31,7 @@ from ..model.joint_functions import path_functions
 from ..model.joint_values import joint_floats
 from ..scene.obstacles import Capsule, Sphere
 from ..scene.scene import Scene
+from ..validate import brief
 from . import casadi_backend
 from .casadi_clearance import WitnessSource, clearance_slots, corridor_neighbours
 from .check import check_alpha
@@ -92,11 +93,11 @@ def resolve(
         InvalidInput: malformed poses, times, configuration, q_start, solver or options.
     """
     started = time.perf_counter()
-    options = options or ResolveOptions()
+    options = ResolveOptions() if options is None else options
     if not isinstance(options, ResolveOptions):
         raise InvalidInput(f"options: expected a ResolveOptions, got {type(options).__name__}")
-    if solver not in SOLVERS:
-        raise InvalidInput(f"solver: expected one of {SOLVERS}, got {solver!r}")
+    if not isinstance(solver, str) or solver not in SOLVERS:
+        raise InvalidInput(f"solver: expected one of {SOLVERS}, got {brief(solver)}")
 
     if scene is not None and not isinstance(scene, Scene):
         raise InvalidInput(f"scene: expected a Scene or None, got {type(scene).__name__}")

@@ -25,7 +25,7 @@ from ..model.joint_functions import branch_coefficients, pose_frame
 from ..model.joint_values import joint_floats
 from ..model.kinematics import FLOAT_OPS, solve
 from ..scene.scene import Scene
-from ..validate import finite_number
+from ..validate import brief, finite_number
 
 TWO_PI = 2.0 * math.pi
 PLACE_TOL = 1e-9
@@ -128,13 +128,9 @@ class Tracker:
 
     def step(self, T: np.ndarray, dt: float) -> TrackerStep:
         """The joint values for the next pose T (4, 4), dt seconds after the previous one."""
-        if (
-            isinstance(dt, bool)
-            or not isinstance(dt, (int, float))
-            or not math.isfinite(dt)
-            or dt <= 0.0
-        ):
-            raise InvalidInput(f"dt: expected a positive time step in s, got {dt!r}")
+        what = "a positive time step in s"
+        if not isinstance(dt, (int, float)) or finite_number(dt, "dt", what) <= 0.0:
+            raise InvalidInput(f"dt: expected {what}, got {brief(dt)}")
         try:
             rows, geometry, e1, e2 = self._prepare(T)
         except Unreachable as exc:

@@ -168,7 +168,7 @@ def show_value(value: object) -> str:
     (an alias-expanded YAML value is never serialised whole)."""
     if value is None:
         return "nothing (null)"
-    return brief(value, 60)
+    return brief(value, 60, style="json")
 
 
 def one_of(spec: Spec, keys: Sequence[str]) -> None:

@@ -15,6 +15,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 
 from ..errors import InvalidInput
+from ..validate import brief
 
 
 @dataclass(frozen=True)
@@ -54,10 +55,10 @@ class Limits:
             if f.name == "data_outside":
                 if not isinstance(value, bool):
                     raise InvalidInput(
-                        f"Limits.data_outside: expected True or False, got {value!r}"
+                        f"Limits.data_outside: expected True or False, got {brief(value)}"
                     )
             elif isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise InvalidInput(f"Limits.{f.name}: expected an integer ≥ 1, got {value!r}")
+                raise InvalidInput(f"Limits.{f.name}: expected an integer ≥ 1, got {brief(value)}")
 
     def check(self, name: str, count: int, field: str, what: str) -> None:
         """InvalidInput naming ``field`` when ``count`` exceeds the limit ``name``."""

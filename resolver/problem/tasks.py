@@ -313,9 +313,7 @@ def _duration(length: float, speed: float | None, duration: float | None, what: 
 def _positive(value: float, name: str, unit: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0.0:
         raise InvalidInput(f"{name}: expected a positive number in {unit}, got {brief(value)}")
-    if not math.isfinite(value):
-        raise InvalidInput(f"{name}: expected a finite number in {unit}, got {brief(value)}")
-    return float(value)
+    return finite_number(value, name, f"a finite number in {unit}")
 
 
 def _samples(value: int, name: str, minimum: int = 2, limits: Limits = DEFAULT_LIMITS) -> int:

@@ -50,8 +50,9 @@ ProblemLoader.add_implicit_resolver(
 def parse_yaml(text: str, path: Path, limits: Limits = DEFAULT_LIMITS) -> object:
     """The document in ``text``; its node graph is measured (aliases expanded, nesting depth)
     against ``limits`` before a single value is built from it."""
-    loader = ProblemLoader(text)
+    loader = None
     try:
+        loader = ProblemLoader(text)  # the reader refuses control characters right here
         node = loader.get_single_node()
         if node is None:
             return None
@@ -67,7 +68,8 @@ def parse_yaml(text: str, path: Path, limits: Limits = DEFAULT_LIMITS) -> object
     except yaml.YAMLError as exc:
         raise ProblemError([(FILE, f"invalid YAML: {brief(str(exc), 200)}")], path) from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
 
 
 def parse_json(text: str, path: Path, limits: Limits = DEFAULT_LIMITS) -> object:

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..errors import InvalidInput
 from ..model.pose import pose_rows
+from ..validate import brief, finite_number
 from . import distance as dist
 
 # ---------------------------------------------------------------- obstacles
@@ -26,19 +27,21 @@ def _pose(value: object, field: str) -> np.ndarray:
 
 
 def _positive(value: object, field: str) -> float:
+    what = "a positive finite size in m"
     ok = isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool)
-    if not ok or not math.isfinite(value) or value <= 0.0:
-        raise InvalidInput(f"{field}: expected a positive finite size in m, got {value!r}")
-    return float(value)
+    number = finite_number(value, field, what) if ok else math.nan
+    if not number > 0.0:
+        raise InvalidInput(f"{field}: expected {what}, got {brief(value)}")
+    return number
 
 
 def _vector(value: object, size: int, field: str) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError, OverflowError):
-        raise InvalidInput(f"{field}: expected {size} finite numbers, got {value!r}") from None
+        raise InvalidInput(f"{field}: expected {size} finite numbers, got {brief(value)}") from None
     if arr.shape != (size,) or not np.isfinite(arr).all():
-        raise InvalidInput(f"{field}: expected {size} finite numbers, got {value!r}")
+        raise InvalidInput(f"{field}: expected {size} finite numbers, got {brief(value)}")
     return arr
 
 
@@ -281,7 +284,7 @@ class Plane(Obstacle):
         offset = self.offset
         if not isinstance(offset, (int, float, np.floating)) or not math.isfinite(offset):
             raise InvalidInput(
-                f"{self._label()}.offset: expected a finite offset in m, got {offset!r}"
+                f"{self._label()}.offset: expected a finite offset in m, got {brief(offset)}"
             )
         object.__setattr__(self, "normal", n / norm)
         object.__setattr__(self, "offset", float(offset) / norm)

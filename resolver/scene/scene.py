@@ -12,6 +12,7 @@ from ..errors import InvalidInput
 from ..model.arcs import ArcSet
 from ..model.collision import SELF_PAIRS
 from ..model.pose import as_pose_array
+from ..validate import brief
 from . import distance as dist
 from .fcl_backend import fcl_distances, fcl_object
 from .obstacles import Obstacle
@@ -72,7 +73,7 @@ class Scene:
             if o.name == name:
                 return o
         names = [o.name for o in self.obstacles]
-        raise InvalidInput(f"obstacle: no obstacle named {name!r}, expected one of {names}")
+        raise InvalidInput(f"obstacle: no obstacle named {brief(name)}, expected one of {names}")
 
     # ------------------------------------------------------------ public queries
 

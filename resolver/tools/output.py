@@ -36,6 +36,7 @@ import numpy as np
 from ..errors import InvalidInput
 from ..model.arm import Arm
 from ..path.result import Resolution
+from ..validate import brief
 
 if TYPE_CHECKING:
     from os import PathLike
@@ -78,7 +79,11 @@ def write_result(res: Resolution, path: str | PathLike[str], arm: Arm | None = N
         OSError: the file cannot be written (missing folder, a directory, no permission,
             disk full); the destination is then left as it was.
     """
-    target = Path(path)
+    if not isinstance(res, Resolution):
+        raise InvalidInput(f"res: expected a Resolution, got {type(res).__name__}")
+    if arm is not None and not isinstance(arm, Arm):
+        raise InvalidInput(f"arm: expected an rs.Arm or None, got {type(arm).__name__}")
+    target = _as_path(path)
     kind = _format_of(target)
     if kind == ".ros.json":
         data = _json_bytes(_ros_message(res, arm))
@@ -111,7 +116,7 @@ def check_destination(path: str | PathLike[str]) -> Path:
         InvalidInput: the extension is not one of :data:`FORMATS`.
         OSError: the folder is missing or not writable, or ``path`` is a directory.
     """
-    target = Path(path)
+    target = _as_path(path)
     _format_of(target)
     folder = target.parent
     if not folder.is_dir():
@@ -174,7 +179,7 @@ def read_result(path: str | PathLike[str]) -> dict[str, Any]:
         InvalidInput: an unsupported extension, or a file whose contents are not what
             :func:`write_result` writes (the message names the file and the problem).
     """
-    source = Path(path)
+    source = _as_path(path)
     kind = _format_of(source)
     if not source.is_file():
         raise InvalidInput(f"{source}: not a regular file (or it does not exist)")
@@ -205,6 +210,12 @@ def read_result(path: str | PathLike[str]) -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------- formats
+
+
+def _as_path(path: object) -> Path:
+    if not isinstance(path, (str, os.PathLike)) or not str(path):
+        raise InvalidInput(f"path: expected a file name, got {brief(path)}")
+    return Path(path)
 
 
 def _format_of(path: Path) -> str:
@@ -418,5 +429,5 @@ def _check_fields(path: Path, data: dict[str, Any], names: tuple[str, ...]) -> N
 def _check_version(path: Path, version: object) -> None:
     if version != SCHEMA_VERSION:
         raise InvalidInput(
-            f"{path}: schema_version {version!r} is not supported, expected {SCHEMA_VERSION}"
+            f"{path}: schema_version {brief(version)} is not supported, expected {SCHEMA_VERSION}"
         )
