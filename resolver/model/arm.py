@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InvalidInput
+from ..validate import brief, finite_number
 from . import ik as _ik
 from . import joint_arcs as _joint_arcs
 from . import nearest as _nearest
@@ -110,14 +111,11 @@ class Arm:
     def __post_init__(self) -> None:
         for length_name in ("d_bs", "d_se", "d_ew", "d_wf"):
             value = getattr(self, length_name)
-            ok = isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(
-                value, bool
-            )
-            if not ok or not math.isfinite(value) or value <= 0.0:
-                raise InvalidInput(
-                    f"Arm.{length_name}: expected a positive finite length in m, got {value!r}"
-                )
-            object.__setattr__(self, length_name, float(value))
+            what = "a positive finite length in m"
+            number = finite_number(value, f"Arm.{length_name}", what)
+            if number <= 0.0:
+                raise InvalidInput(f"Arm.{length_name}: expected {what}, got {brief(value)}")
+            object.__setattr__(self, length_name, number)
         signs = _vector7(self.signs, "signs")
         if not np.all(np.isin(signs, (-1.0, 1.0))):
             raise InvalidInput(
@@ -144,11 +142,12 @@ class Arm:
             tool = np.array([*rows, 0.0, 0.0, 0.0, 1.0]).reshape(4, 4)
         try:
             reference = np.asarray(self.reference, dtype=float)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             reference = np.full(1, np.nan)
         if reference.shape != (3,) or not np.isfinite(reference).all():
             raise InvalidInput(
-                f"Arm.reference: expected a finite 3-vector, got {np.asarray(self.reference)!r}"
+                "Arm.reference: expected a finite 3-vector, got "
+                f"{brief(np.asarray(self.reference))}"
             )
         ref_norm = float(np.linalg.norm(reference))
         if ref_norm < 1e-9:
@@ -512,8 +511,8 @@ class Arm:
 def _vector7(value: object, name: str) -> np.ndarray:
     try:
         arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidInput(f"Arm.{name}: expected 7 numbers, got {value!r}") from None
+    except (TypeError, ValueError, OverflowError):
+        raise InvalidInput(f"Arm.{name}: expected 7 numbers, got {brief(value)}") from None
     if arr.shape != (7,):
         raise InvalidInput(f"Arm.{name}: expected shape (7,), got {arr.shape}")
     if not np.isfinite(arr).all():

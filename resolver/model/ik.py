@@ -24,7 +24,7 @@ from functools import cached_property
 import numpy as np
 
 from ..errors import InvalidInput
-from ..validate import finite_number
+from ..validate import brief, finite_number
 from .circle import MIN_WRIST_DISTANCE, REACH_TOL, check_reach, flange_arrays, flange_rows
 from .config import Config, as_config
 from .geometry import ArmModel
@@ -101,10 +101,10 @@ def _hints(arm: ArmModel, q_hint: object) -> tuple[float, float]:
         return 0.0, 0.0
     try:
         h = np.asarray(q_hint, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         h = np.full(1, np.nan)
     if h.shape != (7,) or not np.isfinite(h).all():
-        raise InvalidInput(f"q_hint: expected 7 finite joint values in rad, got {q_hint!r}")
+        raise InvalidInput(f"q_hint: expected 7 finite joint values in rad, got {brief(q_hint)}")
     h = model_values(arm.geometry, h.tolist())
     return arm.geometry.signs[0] * float(h[0]), arm.geometry.signs[4] * float(h[4])
 
@@ -172,7 +172,7 @@ def ik(
 def _custom_basis(arm: ArmModel, n, e1: object):
     v = np.asarray(e1, dtype=float)
     if v.shape != (3,) or not np.isfinite(v).all():
-        raise InvalidInput(f"e1: expected a finite 3-vector, got {e1!r}")
+        raise InvalidInput(f"e1: expected a finite 3-vector, got {brief(e1)}")
     return reference_basis(FLOAT_OPS, n, tuple(v.tolist()), arm.geometry.fallback)
 
 
@@ -250,8 +250,8 @@ def ik_batch(
     N = rows[0].shape[0]
     try:
         a = np.asarray(alphas, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidInput(f"alphas: expected angles in rad, got {alphas!r}") from None
+    except (TypeError, ValueError, OverflowError):
+        raise InvalidInput(f"alphas: expected angles in rad, got {brief(alphas)}") from None
     if a.ndim == 0:
         a = np.full(N, float(a))
     if a.shape != (N,):
@@ -339,8 +339,4 @@ def config_of(q: object) -> Config:
     """The configuration of joint values q (7,): signs of q2, q4, q6, where 0 counts as +."""
 
     values = joint_floats(q)
-    return Config(
-        shoulder=-1 if values[1] < 0.0 else 1,
-        elbow=-1 if values[3] < 0.0 else 1,
-        wrist=-1 if values[5] < 0.0 else 1,
-    )
+    return Config.from_index((values[1] < 0.0) + 2 * (values[3] < 0.0) + 4 * (values[5] < 0.0))

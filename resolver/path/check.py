@@ -19,6 +19,7 @@ from ..model.circle import circle_axes, transport_reference
 from ..model.config import Config, as_config
 from ..model.ik import ik_batch
 from ..scene.scene import Scene
+from ..validate import brief
 from .cost import CostWeights, PathCost, unwrap_q
 from .feasibility import FeasibilityMap, check_path_inputs
 from .options import ResolveOptions
@@ -110,8 +111,10 @@ def check_trajectory(
     P, t = check_path_inputs(arm, poses, times)
     try:
         Q = np.asarray(q, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidInput(f"q: expected ({len(P)}, 7) joint values in rad, got {q!r}") from None
+    except (TypeError, ValueError, OverflowError):
+        raise InvalidInput(
+            f"q: expected ({{len(P)}}, 7) joint values in rad, got {brief(q)}"
+        ) from None
     if Q.shape != (len(P), 7):
         raise InvalidInput(f"q: expected shape ({len(P)}, 7) to match the poses, got {Q.shape}")
     if not np.isfinite(Q).all():
@@ -296,9 +299,32 @@ def diagnosis(arm: Arm, poses: np.ndarray, resolution: Resolution) -> str:
 
 
 def finite_differences(q: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Velocities and accelerations by (non-uniform) central differences; one-sided at the ends."""
-    qd = np.gradient(q, t, axis=0, edge_order=2)
-    qdd = np.gradient(qd, t, axis=0, edge_order=2)
+    """The reported velocities (rad/s) and accelerations (rad/s²) at the N waypoints, derived
+    so that they satisfy whatever the exact check enforced.
+
+    The check bounds the forward differences s_k = (q_{k+1} − q_k)/h_k. The velocity at an
+    interior waypoint is the second-order central difference for non-uniform times, which is
+    the convex combination (h_k s_{k−1} + h_{k−1} s_k)/(h_{k−1} + h_k); at the ends it is the
+    adjacent s. So |qd| never exceeds the largest checked |s| (np.gradient's second-order ends
+    extrapolate, and reached 1.036× a limit that the differences kept at 0.971×). The
+    acceleration at an interior waypoint is the second divided difference
+    2 (s_k − s_{k−1})/(h_{k−1} + h_k), the one the acceleration check and the cost use; at the
+    ends, that of the adjacent waypoint.
+    """
+    if len(q) < 2:
+        return np.zeros_like(q), np.zeros_like(q)
+    h = np.diff(t)[:, None]
+    s = np.diff(q, axis=0) / h
+    qd = np.empty_like(q)
+    qd[0], qd[-1] = s[0], s[-1]
+    span = h[:-1] + h[1:]
+    qd[1:-1] = (h[1:] * s[:-1] + h[:-1] * s[1:]) / span
+    qdd = np.empty_like(q)
+    if len(q) >= 3:
+        qdd[1:-1] = 2.0 * (s[1:] - s[:-1]) / span
+        qdd[0], qdd[-1] = qdd[1], qdd[-2]
+    else:
+        qdd[:] = 0.0
     return qd, qdd
 
 

@@ -41,6 +41,7 @@ from ..model.arcs import ArcSet
 from ..model.arm import Arm
 from ..model.config import Config, as_config
 from ..scene.scene import Scene
+from ..validate import brief
 from .check import check_alpha
 from .context import PathContext, PathFrame, build_context, path_frame, start_joints
 from .grid import grid_alpha
@@ -93,8 +94,8 @@ def resolve(
         InvalidInput: malformed arm, poses, times, configuration, q_start, solver or options.
     """
     started = time.perf_counter()
-    if solver not in SOLVERS:
-        raise InvalidInput(f"solver: expected one of {SOLVERS}, got {solver!r}")
+    if not isinstance(solver, str) or solver not in SOLVERS:
+        raise InvalidInput(f"solver: expected one of {SOLVERS}, got {brief(solver)}")
     if progress is not None and not callable(progress):
         raise InvalidInput(
             f"progress: expected a callable (stage, done, total) or None, got "

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import difflib
-import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -21,6 +20,7 @@ from pydantic import (
 )
 
 from ..errors import InvalidInput
+from ..validate import brief
 
 SCHEMA_VERSION = 1
 FILE = "(file)"
@@ -108,7 +108,11 @@ def joint_values_field(positive: bool):
             )
         out = {}
         for joint, v in items:
-            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            ok = isinstance(v, (int, float)) and not isinstance(v, bool)
+            try:
+                ok = ok and math.isfinite(v)
+            except OverflowError:  # an integer beyond the float range
+                ok = False
             if not ok or (positive and v <= 0):
                 what = "a positive number" if positive else "a finite number"
                 raise ValueError(f"joint {joint}: expected {what}, got {show_value(v)}")
@@ -163,13 +167,11 @@ def field_path(loc: Sequence[str | int]) -> str:
 
 
 def show_value(value: object) -> str:
+    """The value for an error message, at most 60 characters, in time independent of its size
+    (an alias-expanded YAML value is never serialised whole)."""
     if value is None:
         return "nothing (null)"
-    try:
-        text = json.dumps(value)
-    except (TypeError, ValueError):
-        text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
+    return brief(value, 60, style="json")
 
 
 def one_of(spec: Spec, keys: Sequence[str]) -> None:
