@@ -84,6 +84,17 @@ def _build_parser() -> argparse.ArgumentParser:
     arcs.add_argument("problem", help="the problem file")
     arcs.add_argument("--waypoint", type=int, default=0, help="waypoint index (default 0)")
 
+    batch = sub.add_parser(
+        "batch",
+        help="solve many problem files or a path set: one output each, a summary, resumable",
+        description="Solve every problem file (or every path of a template + table) on local "
+        "worker processes or a Dask cluster. Exit code 0 when all are solved, 1 when some are "
+        "not, 2 for a bad input.",
+    )
+    from .tools.batch.runner import add_arguments as add_batch_arguments
+
+    add_batch_arguments(batch)
+
     bench = sub.add_parser("bench", help="run benchmark suites and print median timings")
     bench.add_argument("suites", nargs="*", help="suites to run (default: all)")
     bench.add_argument("--quick", action="store_true", help="fewer repetitions, for a smoke test")
@@ -257,7 +268,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _run_check(args)
         if args.command == "arcs":
             return _run_arcs(args)
+        if args.command == "batch":
+            from .tools.batch.runner import run as run_batch
+
+            return run_batch(args)
         if args.command == "bench":
+            if args.suites == ["batch"]:
+                from .tools.bench_batch import run as run_bench_batch
+
+                return run_bench_batch(quick=args.quick)
             if args.compare:
                 if args.suites != ["trajectory"]:
                     raise InvalidInput(
