@@ -69,12 +69,12 @@ class Template:
     Attributes:
         problem: the :class:`resolver.Problem` with a placeholder path.
         digest: SHA-256 of the template's validated contents (for resume hashes).
-        source: the template file.
+        source: the template file, or None.
     """
 
     problem: rs.Problem
     digest: str
-    source: Path
+    source: Path | None
 
     @classmethod
     def load(cls, path: str | Path) -> Template:
@@ -90,7 +90,18 @@ class Template:
         except (OSError, UnicodeDecodeError) as exc:
             raise rs.ProblemError([("(file)", f"cannot read {path}: {exc}")], path) from None
         parse = _parse_json if path.suffix.lower() == ".json" else _parse_yaml
-        data = parse(text, path)
+        return cls.from_dict(parse(text, path), path.parent, source=path)
+
+    @classmethod
+    def from_dict(
+        cls, data: object, base_dir: str | Path = ".", *, source: Path | None = None
+    ) -> Template:
+        """Validate a template given as a dict (the keys of a problem file, without task).
+
+        Raises:
+            ProblemError: as :meth:`load`.
+        """
+        path = source
         if not isinstance(data, dict):
             raise rs.ProblemError([("(top level)", "expected a mapping of keys")], path)
         if "task" in data:
@@ -103,7 +114,8 @@ class Template:
                 [("solve.q_start_deg", "not allowed in a template: one start for every path")],
                 path,
             )
-        problem = rs.parse_problem({**data, "task": _PLACEHOLDER_TASK}, path.parent, source=path)
+        task = {"task": _PLACEHOLDER_TASK}
+        problem = rs.parse_problem({**data, **task}, Path(base_dir), source=path)
         canonical = json.dumps(data, sort_keys=True, default=str).encode()
         return cls(problem, hashlib.sha256(canonical).hexdigest(), path)
 
