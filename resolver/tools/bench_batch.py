@@ -18,6 +18,7 @@ Start-up (the forkserver and the cluster) is paid once per process and reported 
 
 from __future__ import annotations
 
+import os
 import platform
 import resource
 import subprocess
@@ -64,23 +65,24 @@ def _timed(jobs, engine) -> tuple[float, float, int]:
     return time.perf_counter() - t0, inside, solved
 
 
+def _unreachable(count: int):
+    """``count`` distinct paths of N = 300 out of reach: resolve stops at its first check."""
+    template = Template.from_dict(TEMPLATE).problem
+    ((_, poses, times),) = line_paths(1, SAMPLES, seed=1, speed=SPEED)
+    far = poses.copy()
+    far[:, 0, 3] += 2.0
+    for p in range(count):
+        shifted = far.copy()
+        shifted[:, 2, 3] += 1e-6 * p  # a distinct array per path, as a reader makes
+        yield f"far_{p}", PathJob(template, f"far_{p}", shifted, times)
+
+
 def _memory_probe(count: int) -> None:
     """Run in a fresh process: stream ``count`` unreachable paths of N = 300 through 2 local
     processes and print the driver's resident sizes (MiB) after imports and at its peak."""
     base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    template = Template.from_dict(TEMPLATE).problem
-    ((_, poses, times),) = line_paths(1, SAMPLES, seed=1, speed=SPEED)
-    far = poses.copy()
-    far[:, 0, 3] += 2.0  # out of reach: resolve stops at its first check
-
-    def source():
-        for p in range(count):
-            shifted = far.copy()
-            shifted[:, 2, 3] += 1e-6 * p  # a distinct array per path, as a reader makes
-            yield f"far_{p}", PathJob(template, f"far_{p}", shifted, times)
-
     t0 = time.perf_counter()
-    n = sum(1 for _ in resolve_many(source(), engine=2))
+    n = sum(1 for _ in resolve_many(_unreachable(count), engine=2))
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"{n} {base:.1f} {peak:.1f} {time.perf_counter() - t0:.1f}")
 
@@ -116,7 +118,18 @@ def suite_batch(quick: bool = False) -> list[Row]:
     ratios: dict[str, list[float]] = {"local": [], "dask": []}
     overhead: dict[str, list[float]] = {"local": [], "dask": []}
     solved = {"serial": 0, "local": 0, "dask": 0}
+    dispatch: dict[str, float] = {}
     try:
+        fast = 500 if quick else 2000
+        serial_fast = time.perf_counter()
+        for _ in resolve_many(_unreachable(fast), engine="serial"):
+            pass
+        serial_fast = time.perf_counter() - serial_fast
+        for name, engine in (("local", 2), ("dask", client)):
+            wall = time.perf_counter()
+            for _ in resolve_many(_unreachable(fast), engine=engine):
+                pass
+            dispatch[name] = (2 * (time.perf_counter() - wall) - serial_fast) / fast
         size = count // blocks
         for b in range(blocks):
             block = jobs[b * size : (b + 1) * size]
@@ -155,8 +168,22 @@ def suite_batch(quick: bool = False) -> list[Row]:
             "higher",
             spread(ratios["dask"]),
         ),
-        Row("overhead per path, local processes", med(overhead["local"], 1e3), "ms", 5.0),
-        Row("overhead per path, Dask", med(overhead["dask"], 1e3), "ms", 5.0),
+        Row(
+            "overhead per path, local processes",
+            med(overhead["local"], 1e3),
+            "ms",
+            5.0,
+            note="2·wall − Σ solve, per path; includes the idle tail of each block",
+        ),
+        Row("overhead per path, Dask", med(overhead["dask"], 1e3), "ms", 5.0, note="the same"),
+        Row(
+            "dispatch per path, local processes",
+            dispatch["local"] * 1e3,
+            "ms",
+            5.0,
+            note=f"{fast:,} paths that fail in ms: (2·wall − serial wall) / paths",
+        ),
+        Row("dispatch per path, Dask", dispatch["dask"] * 1e3, "ms", 5.0, note="the same"),
         Row(
             f"driver memory, {memory_paths:,} paths queued",
             peak,
@@ -172,10 +199,14 @@ def suite_batch(quick: bool = False) -> list[Row]:
 def run(quick: bool = False) -> int:
     """Print the batch benchmark's table; returns 0."""
     print(
-        f"machine: {platform.machine()}, {platform.processor() or 'cpu'}, "
-        f"Python {platform.python_version()}, numpy {np.__version__}; "
+        f"machine: {platform.machine()}, {platform.processor() or 'cpu'}, {os.cpu_count()} "
+        f"cores, Python {platform.python_version()}, numpy {np.__version__}; "
         f"{PATHS if not quick else 40} paths of N = {SAMPLES}"
     )
+    # Other processes compete for the cores: the load average says how much.
+    before = os.getloadavg()[0]
+    rows = suite_batch(quick)
+    print(f"load average (1 min) before and after: {before:.2f}, {os.getloadavg()[0]:.2f}")
     print()
-    print(format_rows("== batch ==", suite_batch(quick)))
+    print(format_rows("== batch ==", rows))
     return 0
