@@ -53,8 +53,28 @@ def _jobs(count: int, seed: int = 0) -> list[tuple[str, PathJob]]:
     ]
 
 
-def _timed(jobs, engine) -> tuple[float, float, int]:
-    """(wall time s, Σ solve time s in the workers, solved count) of one batch."""
+def _cpu_of_descendants() -> float:
+    """CPU time (s) used so far by this process's descendants that are still running."""
+    import psutil
+
+    total = 0.0
+    for p in psutil.Process().children(recursive=True):
+        try:
+            t = p.cpu_times()
+            total += t.user + t.system
+        except psutil.Error:  # exited meanwhile
+            pass
+    return total
+
+
+def _timed(jobs, engine) -> tuple[float, float, int, float]:
+    """(wall time s, Σ solve time s in the workers, solved count, CPU time s) of one batch.
+
+    The CPU time is the driver's own for the serial engine, else the workers' (sampled at
+    the last outcome, while they still run)."""
+    serial = engine == "serial"
+    cpu0 = time.process_time() if serial else _cpu_of_descendants()
+    cpu = cpu0
     t0 = time.perf_counter()
     inside = 0.0
     solved = 0
@@ -62,7 +82,8 @@ def _timed(jobs, engine) -> tuple[float, float, int]:
         if isinstance(out, rs.Resolution):
             inside += out.timings.get("total", 0.0)
             solved += out.ok
-    return time.perf_counter() - t0, inside, solved
+        cpu = time.process_time() if serial else _cpu_of_descendants()
+    return time.perf_counter() - t0, inside, solved, cpu - cpu0
 
 
 def _unreachable(count: int):
@@ -119,6 +140,8 @@ def suite_batch(quick: bool = False) -> list[Row]:
     overhead: dict[str, list[float]] = {"local": [], "dask": []}
     solved = {"serial": 0, "local": 0, "dask": 0}
     dispatch: dict[str, float] = {}
+    cpu_ratio: dict[str, list[float]] = {"local": [], "dask": []}
+    busy: dict[str, list[float]] = {"local": [], "dask": []}
     try:
         fast = 500 if quick else 2000
         serial_fast = time.perf_counter()
@@ -133,13 +156,15 @@ def suite_batch(quick: bool = False) -> list[Row]:
         size = count // blocks
         for b in range(blocks):
             block = jobs[b * size : (b + 1) * size]
-            serial, _, ok = _timed(block, "serial")
+            serial, _, ok, serial_cpu = _timed(block, "serial")
             solved["serial"] += ok
             for name, engine in (("local", 2), ("dask", client)):
-                wall, inside, ok = _timed(block, engine)
+                wall, inside, ok, cpu = _timed(block, engine)
                 solved[name] += ok
                 ratios[name].append(serial / wall)
                 overhead[name].append((2 * wall - inside) / len(block))
+                cpu_ratio[name].append(cpu / serial_cpu)
+                busy[name].append(cpu / (2 * wall))
     finally:
         client.close()
         cluster.close()
@@ -190,6 +215,18 @@ def suite_batch(quick: bool = False) -> list[Row]:
             "MiB",
             1024.0,
             note=f"{base:.0f} MiB after imports; {seconds:.0f} s",
+        ),
+        Row(
+            "CPU time of the solves, local / serial",
+            med(cpu_ratio["local"]),
+            "×",
+            note=f"workers' CPU over their cores' wall time: {med(busy['local']):.2f}",
+        ),
+        Row(
+            "CPU time of the solves, Dask / serial",
+            med(cpu_ratio["dask"]),
+            "×",
+            note=f"workers' CPU over their cores' wall time: {med(busy['dask']):.2f}",
         ),
         Row("start-up: forkserver and 2 workers", local_start, "s", note="once per process"),
         Row("start-up: LocalCluster of 2 workers", dask_start, "s"),

@@ -48,14 +48,14 @@ def line_paths(
 
 
 def obstacle_scene() -> rs.Scene:
-    """A post and a ball beside the lines' box: some elbow positions collide, most paths stay
-    feasible."""
+    """A lamp above where the elbow rises for these lines and a post beside the robot: they
+    forbid arcs of α on many paths and leave most of them feasible."""
     post = np.eye(4)
-    post[:3, 3] = [0.25, -0.55, 0.5]
+    post[:3, 3] = [0.1, -0.5, 0.5]
     return rs.Scene(
         [
+            rs.Sphere(0.1, [0.3, -0.05, 0.82], name="lamp"),
             rs.Capsule(0.05, 0.8, post, name="post"),
-            rs.Sphere(0.08, [0.2, 0.45, 0.75], name="ball"),
         ]
     )
 

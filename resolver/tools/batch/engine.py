@@ -143,6 +143,14 @@ def _keyed(problems: Any) -> Iterator[tuple[Hashable, Any]]:
             yield index, entry
 
 
+def _cores() -> int:
+    """The cores this process may run on (fewer than the machine's in a container)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
 def _is_dask_client(engine: object) -> bool:
     cls = type(engine)
     return cls.__name__ == "Client" and cls.__module__.startswith("distributed")
@@ -184,7 +192,7 @@ def resolve_many(
     if engine == "serial":
         stream = _serial(_keyed(problems))
     elif engine is None or (isinstance(engine, int) and not isinstance(engine, bool)):
-        workers = (os.cpu_count() or 1) if engine is None else engine
+        workers = _cores() if engine is None else engine
         if workers < 1:
             raise rs.InvalidInput(f"engine: expected at least 1 worker process, got {engine}")
         stream = _local(_keyed(problems), workers, retries)
@@ -241,6 +249,26 @@ def _worker_main(conn) -> None:
             return
 
 
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+"""Set to 1 (unless already set) for the local workers: one BLAS thread each, as Dask's nanny
+does, so that two workers on two cores do not run four threads."""
+
+
+@contextlib.contextmanager
+def _one_thread_each():
+    saved = {name: os.environ.get(name) for name in THREAD_VARIABLES}
+    for name in THREAD_VARIABLES:
+        os.environ.setdefault(name, "1")
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
 def _context():
     # forkserver: workers fork from a clean server that has imported resolver once, so a
     # (re)started worker is ready in milliseconds and never inherits the driver's threads.
@@ -278,7 +306,9 @@ def _local(
     """Each worker holds one task at a time: a send never blocks on a busy worker, and a
     dead worker's sentinel tells exactly which task to send elsewhere."""
     ctx = _context()
-    pool = [_Worker(ctx) for _ in range(workers)]
+    # The forkserver starts with the first worker and keeps the environment it started with.
+    with _one_thread_each():
+        pool = [_Worker(ctx) for _ in range(workers)]
     held: dict[int, tuple[Hashable, Any, int]] = {}  # task → (key, item, attempts so far)
     again: deque[int] = deque()  # tasks whose worker died, to send first
     next_task = start_failures = 0
