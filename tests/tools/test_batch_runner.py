@@ -185,3 +185,18 @@ def test_sigint_then_restart_completes(tmp_path):
     keys = [r["key"] for r in rows]
     assert len(keys) == count and len(set(keys)) == count
     assert len([p for p in out.iterdir() if p.suffix == ".json"]) == count
+
+
+def test_other_format_replaces_the_outputs(tmp_path, capsys):
+    data = paths(3)
+    table = write_table(tmp_path / "lines.npz", data)
+    out = tmp_path / "out"
+    base = ["batch", str(write_template(tmp_path)), str(table), "-o", str(out), "--quiet"]
+    assert main([*base, "--workers", "1"]) == 0
+    assert outputs(out) == sorted(f"{k}.json" for k, _, _ in data)
+    stale = out / ".resolver-batch" / ".line_0.json.tmp-1"
+    stale.write_text("{")  # left by a run killed mid-write
+    assert main([*base, "--workers", "1", "--format", "npz"]) == 0
+    assert "(0 done before, skipped)" in capsys.readouterr().out
+    assert outputs(out) == sorted(f"{k}.npz" for k, _, _ in data)  # one output per path
+    assert not stale.exists()

@@ -414,11 +414,12 @@ def _local(
 
 def _dask(items: Iterator[tuple[Hashable, Any]], client) -> Iterator[tuple[Hashable, Any]]:
     """Dask reschedules the tasks of a worker that died (``distributed.scheduler.allowed-
-    failures`` times, then ``KilledWorker``); a window of twice the cluster's threads keeps
-    the inputs streaming."""
+    failures`` times, then ``KilledWorker``). A window of tasks in flight keeps the inputs
+    streaming; it is wide enough (4 per thread, at least 16) that the round trip through the
+    scheduler hides behind the solves."""
     from distributed import as_completed
 
-    window = 2 * max(1, sum(client.nthreads().values()))
+    window = max(16, 4 * sum(client.nthreads().values()))
     pending: dict[Any, Hashable] = {}
     flow = as_completed()
 

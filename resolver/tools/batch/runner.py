@@ -202,6 +202,13 @@ def _atomic_result(res: rs.Resolution, path: Path, arm: rs.Arm, fmt: str) -> Non
     os.replace(tmp, path)
 
 
+def _previous_output(manifest: Path) -> str | None:
+    try:
+        return json.loads(manifest.read_text(encoding="utf-8"))["row"]["output"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
 def _finite(value: float) -> float | None:
     return float(value) if math.isfinite(value) else None
 
@@ -292,6 +299,9 @@ def run(args: argparse.Namespace) -> int:
     outdir = Path(args.output_dir)
     state = outdir / STATE_DIR
     state.mkdir(parents=True, exist_ok=True)
+    for folder in (outdir, state):  # temporary files of a run that was killed mid-write
+        for stale in folder.glob(".*.tmp-*"):
+            stale.unlink(missing_ok=True)
     engine = _engine(args)
     suffix = f".{args.format}"
     rows: dict[str, dict[str, Any]] = {}
@@ -334,10 +344,11 @@ def run(args: argparse.Namespace) -> int:
                     error = {"key": key, "error": type(out).__name__, "message": str(out)}
                     _atomic_json(outdir / name, error)
                 row = _row(key, out, name, digest)
-                _atomic_json(
-                    state / f"{stem}.json",
-                    {"input_hash": digest, "format": args.format, "row": row},
-                )
+                manifest = state / f"{stem}.json"
+                before = _previous_output(manifest)
+                _atomic_json(manifest, {"input_hash": digest, "format": args.format, "row": row})
+                if before and before != name:  # an earlier run's output (other format, error)
+                    (outdir / before).unlink(missing_ok=True)
                 rows[key] = row
                 bar.advance(failed=row["status"] != "solved")
     except KeyboardInterrupt:
