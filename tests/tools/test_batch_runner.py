@@ -200,3 +200,20 @@ def test_other_format_replaces_the_outputs(tmp_path, capsys):
     assert "(0 done before, skipped)" in capsys.readouterr().out
     assert outputs(out) == sorted(f"{k}.npz" for k, _, _ in data)  # one output per path
     assert not stale.exists()
+
+
+@pytest.mark.slow
+def test_scheduler_address(tmp_path, capsys):
+    distributed = pytest.importorskip("distributed")
+    data = paths(4)
+    table = write_table(tmp_path / "lines.parquet", data)
+    out = tmp_path / "out"
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        argv = ["batch", str(write_template(tmp_path)), str(table), "-o", str(out), "--quiet"]
+        assert main([*argv, "--scheduler", cluster.scheduler_address]) == 0
+    assert outputs(out) == sorted(f"{k}.json" for k, _, _ in data)
+    assert [r["status"] for r in summary(out)] == ["solved"] * 4
+    assert main([*argv, "--scheduler", "tcp://127.0.0.1:9"]) == 2
+    assert "--scheduler: cannot reach" in capsys.readouterr().err
