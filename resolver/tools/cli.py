@@ -29,6 +29,7 @@ from ..errors import Infeasible, InvalidInput, ResolverError, Unreachable
 from ..model.arm import Arm
 from ..model.config import Config
 from ..model.pose import pose_from_quaternion
+from .batch.runner import add_arguments as add_batch_arguments
 from .service.limits import add_arguments as add_serve_arguments
 
 ARMS = {"iiwa14": Arm.iiwa14, "iiwa7": Arm.iiwa7}
@@ -123,6 +124,15 @@ def _build_parser() -> argparse.ArgumentParser:
         "the OpenAPI schema at /openapi.json. Binds to loopback unless --host says otherwise.",
     )
     add_serve_arguments(serve)
+
+    batch = sub.add_parser(
+        "batch",
+        help="solve many problem files or a path set: one output each, a summary, resumable",
+        description="Solve every problem file (or every path of a template + table) on local "
+        "worker processes or a Dask cluster. Exit code 0 when all are solved, 1 when some are "
+        "not, 2 for a bad input.",
+    )
+    add_batch_arguments(batch)
 
     bench = sub.add_parser("bench", help="run benchmark suites and print median timings")
     bench.add_argument("suites", nargs="*", help="suites to run (default: all)")
@@ -403,6 +413,10 @@ def _dispatch(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             ) from None
 
         return run_serve(args)
+    if args.command == "batch":
+        from .batch.runner import run as run_batch
+
+        return run_batch(args)
     if args.command == "bench":
         return _run_bench(args)
     parser.error(f"unknown command {args.command!r}")
@@ -410,6 +424,10 @@ def _dispatch(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
 
 
 def _run_bench(args: argparse.Namespace) -> int:
+    if args.suites == ["batch"]:
+        from .bench_batch import run as run_bench_batch
+
+        return run_bench_batch(quick=args.quick)
     if args.compare:
         if args.suites != ["trajectory"]:
             raise InvalidInput(

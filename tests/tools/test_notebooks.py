@@ -42,6 +42,7 @@ def test_kernel_is_this_interpreter():
     )
 
 
+@pytest.mark.slow  # the studies take a minute or two each on 2 cores
 @pytest.mark.parametrize("path", FOUND, ids=[p.name for p in FOUND])
 def test_notebook_runs(path: Path):
     nb = nbformat.read(path, as_version=4)
