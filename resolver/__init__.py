@@ -26,6 +26,8 @@ from .model.config import Config
 from .model.ik import IKBatch, IKStatus
 from .model.joint_arcs import JointArcs, joint_arcs_along, seed_wrist_forbidden_arc
 from .model.joint_functions import JointFunctions
+from .model.nearest import NearestIK
+from .model.nearest_batch import NearestIKBatch
 from .model.pose import pose_from_quaternion
 
 if TYPE_CHECKING:
@@ -39,6 +41,8 @@ if TYPE_CHECKING:
     from .scene.obstacles import Box, Capsule, Cylinder, Mesh, Obstacle, Plane, Sphere
     from .scene.results import Clearance, CollisionQueryError, ObstacleArcs, Witness
     from .scene.scene import Scene
+    from .tools.batch.engine import resolve_many
+    from .tools.batch.pathset import PathSet, PathSetError
 
 _LAZY = {
     "FeasibilityMap": "path.feasibility",
@@ -51,6 +55,9 @@ _LAZY = {
     "TrackerStatus": "path.tracker",
     "TrackerStep": "path.tracker",
     "Limits": "problem.limits",
+    "resolve_many": "tools.batch.engine",
+    "PathSet": "tools.batch.pathset",
+    "PathSetError": "tools.batch.pathset",
     "Problem": "problem.load",
     "ProblemError": "problem.load",
     "load_problem": "problem.load",
@@ -108,8 +115,12 @@ __all__ = [
     "Limits",
     "Mesh",
     "NLPOptions",
+    "NearestIK",
+    "NearestIKBatch",
     "Obstacle",
     "ObstacleArcs",
+    "PathSet",
+    "PathSetError",
     "Plane",
     "Problem",
     "ProblemError",
@@ -130,6 +141,7 @@ __all__ = [
     "parse_problem",
     "pose_from_quaternion",
     "resolve",
+    "resolve_many",
     "seed_wrist_forbidden_arc",
     "transport_reference",
 ]
