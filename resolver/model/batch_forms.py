@@ -11,6 +11,7 @@ import numpy as np
 
 from .circle import flange_arrays
 from .joint_functions import branch_coefficients
+from .joint_functions import sinusoids as joint_sinusoids
 from .kinematics import ARRAY_OPS, circle_geometry, reference_basis
 
 if TYPE_CHECKING:
@@ -131,7 +132,7 @@ def path_rows(arm: Arm, poses: np.ndarray, configs) -> tuple[np.ndarray, np.ndar
         if cfg.elbow not in coef:
             t4 = arm.geometry.signs[3] * cfg.elbow
             coef[cfg.elbow] = branch_coefficients(arm, flange, geometry, e1, e2, t4)
-        tangent, cosine, q4_k = sinusoids(arm, coef[cfg.elbow], cfg)
+        tangent, cosine, q4_k = joint_sinusoids(arm, coef[cfg.elbow], cfg)
         triples = [row for j in (0, 2, 4, 6) for row in tangent[j]] + [cosine[1][0], cosine[5][0]]
         for r, triple in enumerate(triples):
             for col in range(3):

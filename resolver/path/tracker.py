@@ -87,9 +87,9 @@ class Tracker:
         joint_margin: float = 0.0,
         obstacle_margin: float = 0.02,
     ) -> None:
-        require_plain(arm, "Tracker")
         if not isinstance(arm, Arm):
             raise InvalidInput(f"arm: expected an rs.Arm, got {type(arm).__name__}")
+        require_plain(arm, "Tracker")
         if scene is not None and not isinstance(scene, Scene):
             raise InvalidInput(
                 f"scene: expected an rs.Scene or None, got {type(scene).__name__} "
