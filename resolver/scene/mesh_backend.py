@@ -1,0 +1,462 @@
+"""Exact signed distances from capsules (segment-swept spheres) to triangle meshes, with coal.
+
+A :class:`MeshGeometry` holds one mesh, placed in the base frame by a pose, and answers
+:meth:`MeshGeometry.capsule_distances` for K capsules at once. coal (the maintained successor
+of FCL) computes the distances; measured against the closed-form segment-box distance it is
+exact to rounding (about 4e-16 m), where python-fcl's GJK over-estimated by up to 4e-4 m.
+
+Three kinds of mesh, decided at construction:
+
+- **convex** (``convex=True``): the convex hull of the vertices, a solid. coal's GJK/EPA gives
+  the exact signed distance, minus the penetration depth when the capsule enters it.
+- **solid** (watertight, the default for a watertight mesh): the closed volume. Outside, the
+  distance to the surface is exact. A capsule that cuts the surface gets coal's value against
+  the nearest triangle (≤ 0). A capsule wholly inside gets ``−(D + r)``, D the distance from its
+  segment to the surface. Both are negative and no deeper than the true penetration depth (an
+  upper bound of the signed distance, the convention of the lean box and cylinder distances):
+  any overlap is reported as a collision, never as a positive distance.
+- **surface** (an open mesh, or ``solid=False``): only the triangles count, the distance to them
+  minus the radius (negative when the capsule cuts a triangle, again a bound of the depth).
+
+Whether a capsule clear of the surface of a solid lies inside it is decided from the closest
+point coal returns, by the sign against the angle-weighted pseudo-normal of the closest
+feature (face, edge or vertex; Bærentzen and Aanæs 2005), which is exact for a closed,
+consistently oriented mesh. When that sign is unclear (a knife edge, a degenerate triangle) the
+generalized winding number of the point decides it.
+
+coal and trimesh are imported here at module top: load this module only when meshes are used.
+"""
+
+from __future__ import annotations
+
+import math
+
+import coal
+import numpy as np
+import trimesh
+
+from resolver.distance import segment_box_distance
+from resolver.errors import InvalidInput
+from resolver.pose import pose_rows
+
+FEATURE_TOL = 1e-9
+"""Barycentric coordinate below which the closest point counts as on an edge or a vertex."""
+
+SIGN_TOL = 0.05
+"""Smallest |cos| between the offset to the closest point and the feature's pseudo-normal that
+decides inside or outside; below it the winding number decides."""
+
+GJK_TOLERANCE = 1e-12
+"""coal's GJK and EPA stopping tolerance. At its default of 1e-6 distances were off by up to
+6e-7 m on a box-shaped mesh; from 1e-9 down they agree with the closed form to 6e-16 m."""
+
+_CAPSULE_CACHE_LIMIT = 256
+
+
+class MeshGeometry:
+    """A triangle mesh obstacle with exact capsule distances.
+
+    Args:
+        vertices: (V, 3) vertex positions in m, in the mesh's own frame.
+        faces: (F, 3) integer vertex indices of the triangles.
+        convex: use the convex hull of the vertices (a solid) instead of the triangles.
+        solid: whether the mesh encloses a solid volume. ``None`` (default): solid when the
+            mesh is watertight (every edge shared by exactly two triangles) or convex.
+            ``True`` on a mesh that is not watertight raises :class:`InvalidInput`.
+        pose: (4, 4) pose of the mesh frame in the base frame; identity when omitted.
+        name: the name used in error messages.
+
+    Raises:
+        InvalidInput: bad shapes, non-finite vertices, out-of-range indices, a flat convex
+            mesh, or ``solid=True`` for a mesh that is not watertight.
+    """
+
+    def __init__(
+        self,
+        vertices: np.ndarray,
+        faces: np.ndarray,
+        convex: bool = False,
+        solid: bool | None = None,
+        pose: np.ndarray | None = None,
+        name: str = "mesh",
+    ) -> None:
+        self.name = str(name)
+        v, f = _check_arrays(vertices, faces, self.name)
+        self.pose = np.eye(4) if pose is None else _pose(pose, f"{self.name}.pose")
+        self.convex = bool(convex)
+        # trimesh merges duplicate vertices (an STL repeats them per triangle), which the
+        # watertightness test and the edge pseudo-normals need.
+        mesh = trimesh.Trimesh(v, f, process=True)
+        self.watertight = bool(mesh.is_watertight)
+        if self.convex:
+            if solid is False:
+                raise InvalidInput(
+                    f"{self.name}.solid: a convex hull is a solid, got solid=False with "
+                    "convex=True (use convex=False, solid=False for a surface)"
+                )
+            mesh = _hull(mesh.vertices, self.name)
+            self.solid = True
+        elif solid is None:
+            self.solid = self.watertight
+        elif solid:
+            if not self.watertight:
+                open_edges = _open_edge_count(mesh.faces)
+                raise InvalidInput(
+                    f"{self.name}.solid: solid=True needs a watertight mesh (every edge shared by "
+                    f"exactly two triangles), this one has {open_edges} edges that are not; "
+                    "use solid=False to count its surface only"
+                )
+            self.solid = True
+        else:
+            self.solid = False
+        if self.solid and not self.convex:
+            mesh = _outward(mesh)
+        self.vertices = np.ascontiguousarray(mesh.vertices, dtype=float)
+        self.faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
+        lo, hi = self.vertices.min(axis=0), self.vertices.max(axis=0)
+        self._box_center, self._box_half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        self._geometry = _coal_geometry(self.vertices, self.faces, self.convex)
+        self._request = coal.DistanceRequest()
+        self._request.enable_signed_distance = True
+        self._request.gjk_tolerance = GJK_TOLERANCE
+        self._request.epa_tolerance = GJK_TOLERANCE
+        self._identity = coal.Transform3s()
+        self._capsules: dict[tuple[float, float], coal.Capsule] = {}
+        if self.solid and not self.convex:
+            self._normals = _pseudo_normals(self.vertices, self.faces)
+
+    @property
+    def n_triangles(self) -> int:
+        """Number of triangles used (the hull's when convex)."""
+        return int(self.faces.shape[0])
+
+    @property
+    def kind(self) -> str:
+        """``"convex"``, ``"solid"`` or ``"surface"``: how distances are signed."""
+        return "convex" if self.convex else ("solid" if self.solid else "surface")
+
+    def capsule_distances(
+        self,
+        p0: np.ndarray,
+        p1: np.ndarray,
+        radius: np.ndarray | float,
+        cutoff: float | None = None,
+    ) -> np.ndarray:
+        """Signed distances (m) from K capsules to the mesh.
+
+        Args:
+            p0, p1: (K, 3) segment ends in the base frame, m.
+            radius: (K,) or scalar capsule radii, m (≥ 0; 0 gives the segment itself).
+            cutoff: when given, a capsule whose cheap lower bound (its distance to the mesh's
+                bounding box) exceeds ``cutoff`` gets that lower bound instead of the exact
+                distance: sound for certificates that only ask whether clearance > cutoff.
+
+        Returns:
+            (K,) signed distances: exact outside; negative for any overlap (see the module
+            docstring for the depth reported by each kind).
+        """
+        p0, p1, r = _check_capsules(p0, p1, radius, self.name)
+        K = p0.shape[0]
+        out = np.empty(K)
+        if K == 0:
+            return out
+        # Query in the mesh frame, where the coal object sits at the identity.
+        R, t = self.pose[:3, :3], self.pose[:3, 3]
+        a, b = (p0 - t) @ R, (p1 - t) @ R
+        todo = np.arange(K)
+        if cutoff is not None:
+            c = self._box_center
+            half = np.broadcast_to(self._box_half, a.shape)
+            bound = segment_box_distance(a - c, b - c, half) - r
+            far = bound > float(cutoff)
+            out[far] = bound[far]
+            todo = todo[~far]
+        if todo.size:
+            out[todo] = self._exact(a[todo], b[todo], r[todo])
+        return out
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        """Whether points (P, 3) in the base frame lie inside the solid (bool (P,)), from the
+        generalized winding number: exact away from the surface, O(P·F). Surfaces contain
+        nothing."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        if not self.solid:
+            return np.zeros(pts.shape[0], dtype=bool)
+        R, t = self.pose[:3, :3], self.pose[:3, 3]
+        return winding_number(self.vertices, self.faces, (pts - t) @ R) > 0.5
+
+    # ------------------------------------------------------------------ internals
+
+    def _capsule(self, radius: float, length: float) -> coal.Capsule:
+        # Link capsules repeat their radius and length, so coal objects are kept per pair.
+        key = (radius, length)
+        capsule = self._capsules.get(key)
+        if capsule is None:
+            if len(self._capsules) >= _CAPSULE_CACHE_LIMIT:
+                self._capsules.clear()
+            capsule = self._capsules[key] = coal.Capsule(radius, length)
+        return capsule
+
+    def _exact(self, a: np.ndarray, b: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """Signed distances in the mesh frame, one coal query per capsule."""
+        K = a.shape[0]
+        axis = b - a
+        lengths = np.sqrt(np.add.reduce(axis * axis, -1))
+        frames = _frames_along(axis, lengths)
+        centers = 0.5 * (a + b)
+        d = np.empty(K)
+        nearest = np.empty((K, 3))
+        triangle = np.empty(K, dtype=np.int64)
+        geometry, request, identity = self._geometry, self._request, self._identity
+        for k in range(K):
+            result = coal.DistanceResult()  # a reused result keeps the old minimum
+            capsule = self._capsule(float(r[k]), float(lengths[k]))
+            try:
+                d[k] = coal.distance(
+                    geometry,
+                    identity,
+                    capsule,
+                    coal.Transform3s(frames[k], centers[k]),
+                    request,
+                    result,
+                )
+            except RuntimeError as exc:
+                from resolver import CollisionQueryError  # the public error type, loaded late
+
+                raise CollisionQueryError(
+                    f"coal failed on a capsule from {a[k].tolist()} to {b[k].tolist()} "
+                    f"(radius {r[k]} m, mesh frame) against {self.name!r}: {exc}"
+                ) from None
+            nearest[k] = result.getNearestPoint1()
+            triangle[k] = result.b1
+        if not self.solid or self.convex:
+            return d
+        clear = np.flatnonzero(d > 0.0)
+        if clear.size:
+            inside = self._inside(a[clear], b[clear], nearest[clear], triangle[clear])
+            # Wholly inside: every point of the segment is at least D = d + r deep, so moving
+            # the capsule out takes at least D + r.
+            d[clear[inside]] = -(d[clear[inside]] + 2.0 * r[clear[inside]])
+        return d
+
+    def _inside(self, a, b, nearest, triangle) -> np.ndarray:
+        """Whether segments clear of the surface lie inside the solid, from their closest
+        surface points (mesh frame) and the triangles that hold them."""
+        x = _closest_on_segment(a, b, nearest)
+        offset = x - nearest
+        normal = self._normals.at(self.vertices, self.faces, triangle, nearest)
+        norm = np.linalg.norm(offset, axis=1) * np.linalg.norm(normal, axis=1)
+        cos = np.einsum("ij,ij->i", offset, normal) / np.where(norm > 0.0, norm, 1.0)
+        inside = cos < 0.0
+        unclear = (np.abs(cos) < SIGN_TOL) | (norm == 0.0) | (triangle < 0)
+        if unclear.any():
+            inside[unclear] = winding_number(self.vertices, self.faces, x[unclear]) > 0.5
+        return inside
+
+
+class _PseudoNormals:
+    """Angle-weighted pseudo-normals of faces, edges and vertices of an outward mesh."""
+
+    def __init__(self, face: np.ndarray, edge: np.ndarray, vertex: np.ndarray) -> None:
+        self.face = face  # (F, 3) unit face normals
+        self.edge = edge  # (F, 3, 3): edge j of face f joins its vertices j and j + 1
+        self.vertex = vertex  # (V, 3)
+
+    def at(self, vertices, faces, triangle, point) -> np.ndarray:
+        """Pseudo-normals (K, 3) of the feature of each triangle that holds each point."""
+        tri = vertices[faces[triangle]]  # (K, 3, 3)
+        lam = _barycentric(tri, point)
+        small = lam < FEATURE_TOL
+        count = small.sum(axis=1)
+        normal = self.face[triangle].copy()
+        rows = np.flatnonzero(count == 1)
+        if rows.size:
+            # On the edge opposite the vertex whose coordinate vanished.
+            j = (np.argmax(small[rows], axis=1) + 1) % 3
+            normal[rows] = self.edge[triangle[rows], j]
+        rows = np.flatnonzero(count >= 2)
+        if rows.size:
+            corner = np.argmax(lam[rows], axis=1)
+            normal[rows] = self.vertex[faces[triangle[rows], corner]]
+        return normal
+
+
+def _pseudo_normals(vertices: np.ndarray, faces: np.ndarray) -> _PseudoNormals:
+    tri = vertices[faces]
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area2 = np.linalg.norm(cross, axis=1)
+    face = cross / np.where(area2 > 0.0, area2, 1.0)[:, None]  # degenerate faces: zero
+    # Edges: sum the unit normals of the two faces that share each one.
+    pairs = np.stack([faces, np.roll(faces, -1, axis=1)], axis=2).reshape(-1, 2)
+    _, inverse = np.unique(np.sort(pairs, axis=1), axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    edge_sum = np.zeros((inverse.max() + 1, 3))
+    np.add.at(edge_sum, inverse, np.repeat(face, 3, axis=0))
+    edge = edge_sum[inverse].reshape(-1, 3, 3)
+    # Vertices: each incident face's normal weighted by its angle at the vertex.
+    vertex = np.zeros_like(vertices)
+    for j in range(3):
+        u = tri[:, (j + 1) % 3] - tri[:, j]
+        w = tri[:, (j + 2) % 3] - tri[:, j]
+        angle = np.arctan2(np.linalg.norm(np.cross(u, w), axis=1), np.einsum("ij,ij->i", u, w))
+        np.add.at(vertex, faces[:, j], angle[:, None] * face)
+    return _PseudoNormals(face, edge, vertex)
+
+
+def winding_number(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Generalized winding numbers (P,) of points (P, 3) with respect to the outward triangle
+    mesh (vertices (V, 3), faces (F, 3)), all in one frame: the sum of the solid angles the
+    triangles subtend (van Oosterom and Strackee's formula) over 4π. About 1 inside a closed
+    mesh, 0 outside; exact to rounding away from the surface."""
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    tri = vertices[faces]
+    out = np.empty(points.shape[0])
+    chunk = max(1, 2_000_000 // max(1, faces.shape[0]))
+    for start in range(0, points.shape[0], chunk):
+        p = points[start : start + chunk, None, None, :]
+        rel = tri[None] - p  # (P, F, 3, 3)
+        length = np.linalg.norm(rel, axis=-1)
+        u, v, w = rel[..., 0, :], rel[..., 1, :], rel[..., 2, :]
+        lu, lv, lw = length[..., 0], length[..., 1], length[..., 2]
+        det = np.einsum("pfi,pfi->pf", u, np.cross(v, w))
+        den = (
+            lu * lv * lw
+            + np.einsum("pfi,pfi->pf", u, v) * lw
+            + np.einsum("pfi,pfi->pf", u, w) * lv
+            + np.einsum("pfi,pfi->pf", v, w) * lu
+        )
+        out[start : start + chunk] = np.arctan2(det, den).sum(axis=1) / (2.0 * math.pi)
+    return out
+
+
+def _barycentric(tri: np.ndarray, point: np.ndarray) -> np.ndarray:
+    """Barycentric coordinates (K, 3) of points (K, 3) in triangles (K, 3, 3)."""
+    e0, e1 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    w = point - tri[:, 0]
+    d00 = np.einsum("ij,ij->i", e0, e0)
+    d01 = np.einsum("ij,ij->i", e0, e1)
+    d11 = np.einsum("ij,ij->i", e1, e1)
+    d20 = np.einsum("ij,ij->i", w, e0)
+    d21 = np.einsum("ij,ij->i", w, e1)
+    den = d00 * d11 - d01 * d01
+    den = np.where(den > 0.0, den, 1.0)
+    l1 = (d11 * d20 - d01 * d21) / den
+    l2 = (d00 * d21 - d01 * d20) / den
+    return np.stack([1.0 - l1 - l2, l1, l2], axis=1)
+
+
+def _closest_on_segment(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    d = b - a
+    dd = np.einsum("ij,ij->i", d, d)
+    t = np.clip(np.einsum("ij,ij->i", c - a, d) / np.where(dd > 0.0, dd, 1.0), 0.0, 1.0)
+    return a + t[:, None] * d
+
+
+def _frames_along(axis: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """Rotations (K, 3, 3) whose z columns point along the axes (coal's capsule axis)."""
+    z = np.where(
+        lengths[:, None] > 0.0, axis / np.where(lengths > 0.0, lengths, 1.0)[:, None], [0, 0, 1.0]
+    )
+    helper = np.where(np.abs(z[:, :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    return np.stack([x, np.cross(z, x), z], axis=2)
+
+
+def _coal_geometry(vertices: np.ndarray, faces: np.ndarray, convex: bool):
+    points = coal.StdVec_Vec3s()
+    for p in vertices:
+        points.append(p)
+    triangles = coal.StdVec_Triangle()
+    for i, j, k in faces.tolist():
+        triangles.append(coal.Triangle(i, j, k))
+    if convex:
+        return coal.Convex(points, triangles)
+    model = coal.BVHModelOBBRSS()
+    model.beginModel(len(faces), len(vertices))
+    model.addSubModel(points, triangles)
+    model.endModel()
+    return model
+
+
+def _hull(vertices: np.ndarray, name: str) -> trimesh.Trimesh:
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        hull = ConvexHull(vertices)
+    except QhullError:
+        raise InvalidInput(
+            f"{name}.vertices: a convex mesh needs vertices that span a volume, these are flat "
+            "or degenerate (use convex=False for a surface)"
+        ) from None
+    return _outward(trimesh.Trimesh(vertices, hull.simplices, process=True))
+
+
+def _outward(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    """The mesh with every closed body's triangles wound counter-clockwise seen from outside."""
+    mesh = mesh.copy()
+    mesh.fix_normals(multibody=True)
+    return mesh
+
+
+def _open_edge_count(faces: np.ndarray) -> int:
+    pairs = np.sort(np.stack([faces, np.roll(faces, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
+    _, counts = np.unique(pairs, axis=0, return_counts=True)
+    return int((counts != 2).sum())
+
+
+def _pose(value: object, field: str) -> np.ndarray:
+    rows = pose_rows(value, field)
+    return np.array([*rows, 0.0, 0.0, 0.0, 1.0]).reshape(4, 4)
+
+
+def _check_arrays(vertices: object, faces: object, name: str) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        v = np.asarray(vertices, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidInput(f"{name}.vertices: expected a numeric (V, 3) array in m") from None
+    if v.ndim != 2 or v.shape[1] != 3 or v.shape[0] < 3:
+        raise InvalidInput(
+            f"{name}.vertices: expected at least 3 points of shape (V, 3), got shape {v.shape}"
+        )
+    bad = ~np.isfinite(v).all(axis=1)
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        raise InvalidInput(
+            f"{name}.vertices: {int(bad.sum())} vertices are not finite, first row {row}: "
+            f"{v[row].tolist()}"
+        )
+    f = np.asarray(faces)
+    if f.ndim != 2 or f.shape[1] != 3 or f.shape[0] < 1 or not np.issubdtype(f.dtype, np.integer):
+        raise InvalidInput(
+            f"{name}.faces: expected integer triangles of shape (F, 3), got shape {f.shape} "
+            f"and dtype {f.dtype}"
+        )
+    if f.min() < 0 or f.max() >= v.shape[0]:
+        raise InvalidInput(
+            f"{name}.faces: vertex index out of range 0..{v.shape[0] - 1}, got "
+            f"{int(f.min())}..{int(f.max())}"
+        )
+    return v, f.astype(np.int64)
+
+
+def _check_capsules(p0, p1, radius, name: str):
+    try:
+        a = np.asarray(p0, dtype=float)
+        b = np.asarray(p1, dtype=float)
+        r = np.asarray(radius, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidInput(f"{name}: capsule ends and radii must be numeric arrays") from None
+    if a.ndim != 2 or a.shape[1] != 3 or b.shape != a.shape:
+        raise InvalidInput(
+            f"{name}: expected capsule ends p0, p1 of shape (K, 3), got {a.shape} and {b.shape}"
+        )
+    if r.ndim == 0:
+        r = np.full(a.shape[0], float(r))
+    if r.shape != (a.shape[0],):
+        raise InvalidInput(f"{name}: expected radius of shape ({a.shape[0]},), got {r.shape}")
+    if not (np.isfinite(a).all() and np.isfinite(b).all()):
+        raise InvalidInput(f"{name}: capsule ends p0, p1 must be finite (m)")
+    if not np.isfinite(r).all() or (r < 0.0).any():
+        raise InvalidInput(f"{name}: capsule radii must be finite and ≥ 0 m, got min {r.min()}")
+    return a, b, r
