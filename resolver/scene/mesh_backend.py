@@ -38,6 +38,7 @@ import trimesh
 from resolver.distance import segment_box_distance
 from resolver.errors import InvalidInput
 from resolver.pose import pose_rows
+from resolver.scene.capsule_input import check_capsules
 
 FEATURE_TOL = 1e-9
 """Barycentric coordinate below which the closest point counts as on an edge or a vertex."""
@@ -155,7 +156,7 @@ class MeshGeometry:
             (K,) signed distances: exact outside; negative for any overlap (see the module
             docstring for the depth reported by each kind).
         """
-        p0, p1, r = _check_capsules(p0, p1, radius, self.name)
+        p0, p1, r = check_capsules(p0, p1, radius, self.name)
         K = p0.shape[0]
         out = np.empty(K)
         if K == 0:
@@ -438,25 +439,3 @@ def _check_arrays(vertices: object, faces: object, name: str) -> tuple[np.ndarra
             f"{int(f.min())}..{int(f.max())}"
         )
     return v, f.astype(np.int64)
-
-
-def _check_capsules(p0, p1, radius, name: str):
-    try:
-        a = np.asarray(p0, dtype=float)
-        b = np.asarray(p1, dtype=float)
-        r = np.asarray(radius, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidInput(f"{name}: capsule ends and radii must be numeric arrays") from None
-    if a.ndim != 2 or a.shape[1] != 3 or b.shape != a.shape:
-        raise InvalidInput(
-            f"{name}: expected capsule ends p0, p1 of shape (K, 3), got {a.shape} and {b.shape}"
-        )
-    if r.ndim == 0:
-        r = np.full(a.shape[0], float(r))
-    if r.shape != (a.shape[0],):
-        raise InvalidInput(f"{name}: expected radius of shape ({a.shape[0]},), got {r.shape}")
-    if not (np.isfinite(a).all() and np.isfinite(b).all()):
-        raise InvalidInput(f"{name}: capsule ends p0, p1 must be finite (m)")
-    if not np.isfinite(r).all() or (r < 0.0).any():
-        raise InvalidInput(f"{name}: capsule radii must be finite and ≥ 0 m, got min {r.min()}")
-    return a, b, r

@@ -1,0 +1,124 @@
+"""A balanced tree of axis-aligned boxes over points or triangles, for exact segment distances.
+
+:class:`AABBTree` splits the items at the median of their centres along the longest axis of
+each node, level by level, so the tree is a complete binary tree stored as arrays: node i of a
+level has children 2i and 2i + 1 on the next one, and every node covers a contiguous range of
+the item permutation. A query for K segments walks the levels for all segments at once
+(branch and bound, vectorised): a (segment, node) pair survives while the closed-form distance
+from the segment to the node's box is no more than the best exact distance found so far, and
+the survivors at the leaves get the exact distance of every item they hold. The result is the
+exact minimum, since a pruned box holds no item closer than that bound.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from resolver.distance import segment_box_distance
+
+LEAF_SIZE = 16
+"""Items per leaf, at most; leaves hold between LEAF_SIZE / 2 and LEAF_SIZE."""
+
+_ROUNDING = 1e-12  # box bounds are widened by this (m), so rounding cannot prune the best item
+
+ItemDistance = Callable[[np.ndarray, np.ndarray], np.ndarray]
+"""``(segment index (M,), item index (M,)) -> exact distance (M,)`` for M pairs, m."""
+
+
+class AABBTree:
+    """The tree over N items whose boxes are ``lo``, ``hi`` (N, 3) in m.
+
+    Args:
+        lo, hi: (N, 3) corners of each item's box (equal for points).
+        leaf_size: items per leaf at most.
+    """
+
+    def __init__(self, lo: np.ndarray, hi: np.ndarray, leaf_size: int = LEAF_SIZE) -> None:
+        n = lo.shape[0]
+        centre = 0.5 * (lo + hi)
+        depth = max(0, int(np.ceil(np.log2(max(n, 1) / leaf_size))))
+        perm = np.arange(n)
+        starts, ends = np.array([0]), np.array([n])
+        # Per level: box centre, box half size, and each node's range of the permutation.
+        self.levels: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+        for level in range(depth + 1):
+            sizes = ends - starts
+            node = np.repeat(np.arange(starts.size), sizes)
+            box_lo = np.minimum.reduceat(lo[perm], starts, axis=0)
+            box_hi = np.maximum.reduceat(hi[perm], starts, axis=0)
+            self.levels.append(
+                (0.5 * (box_lo + box_hi), 0.5 * (box_hi - box_lo) + _ROUNDING, starts, ends)
+            )
+            if level == depth:
+                break
+            # Order each node's items along its longest axis, then split it at the middle.
+            c_lo = np.minimum.reduceat(centre[perm], starts, axis=0)
+            c_hi = np.maximum.reduceat(centre[perm], starts, axis=0)
+            axis = np.argmax(c_hi - c_lo, axis=1)
+            extent = (c_hi - c_lo)[np.arange(axis.size), axis]
+            lo_axis = c_lo[np.arange(axis.size), axis]
+            # One sort for all nodes: the node index plus the position in the node, in [0, 0.5].
+            rel = (centre[perm, axis[node]] - lo_axis[node]) / np.maximum(extent[node], 1e-300)
+            perm = perm[np.argsort(node + 0.5 * rel)]
+            mid = starts + sizes // 2
+            starts = np.stack([starts, mid], axis=1).ravel()
+            ends = np.stack([mid, ends], axis=1).ravel()
+        self.perm = perm
+        self.leaf_starts, self.leaf_ends = starts, ends
+        self.size = n
+
+    def segment_distances(
+        self,
+        p0: np.ndarray,
+        p1: np.ndarray,
+        item_distance: ItemDistance,
+        cutoff: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Exact distances (K,) from K segments (p0, p1 (K, 3)) to the nearest item.
+
+        Args:
+            item_distance: the exact distance of (segment, item) pairs.
+            cutoff: (K,) optional; a segment with no item within its cutoff gets a lower bound
+                of its distance above the cutoff instead (a box distance).
+        """
+        K = p0.shape[0]
+        best = np.full(K, np.inf)
+        bound = np.full(K, np.inf)  # the smallest box distance pruned by the cutoff
+        limit = np.full(K, np.inf) if cutoff is None else np.asarray(cutoff, dtype=float)
+        seg = np.arange(K)  # stays sorted: filtering and repeating keep the order
+        node = np.zeros(K, dtype=np.int64)
+        last = len(self.levels) - 1
+        for level, (centre, half, starts, ends) in enumerate(self.levels):
+            c = centre[node]
+            lb = segment_box_distance(p0[seg] - c, p1[seg] - c, half[node])
+            if level < last:
+                # The middle item of each node is a real item: its exact distance bounds the
+                # minimum from above and lets far boxes be pruned early.
+                middle = self.perm[(starts[node] + ends[node]) // 2]
+                _min_into(best, seg, item_distance(seg, middle))
+            keep = lb <= np.minimum(best[seg], limit[seg])
+            cut = ~keep & (lb > limit[seg])
+            if cut.any():
+                _min_into(bound, seg[cut], lb[cut])
+            seg, node = seg[keep], node[keep]
+            if level < last:
+                seg = np.repeat(seg, 2)
+                node = np.stack([2 * node, 2 * node + 1], axis=1).ravel()
+        if seg.size:  # every item of the surviving leaves, exactly
+            counts = self.leaf_ends[node] - self.leaf_starts[node]
+            pair_seg = np.repeat(seg, counts)
+            offset = np.arange(pair_seg.size) - np.repeat(np.cumsum(counts) - counts, counts)
+            items = self.perm[np.repeat(self.leaf_starts[node], counts) + offset]
+            _min_into(best, pair_seg, item_distance(pair_seg, items))
+        return np.where(best <= limit, best, np.minimum(best, bound))
+
+
+def _min_into(target: np.ndarray, index: np.ndarray, values: np.ndarray) -> None:
+    """target[index] = min(target[index], values), for sorted index with repeats."""
+    if index.size == 0:
+        return
+    first = np.flatnonzero(np.r_[True, index[1:] != index[:-1]])
+    rows = index[first]
+    target[rows] = np.minimum(target[rows], np.minimum.reduceat(values, first))

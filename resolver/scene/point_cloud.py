@@ -1,0 +1,180 @@
+"""Exact capsule distances to point clouds (a depth-camera or lidar scan), through a box tree.
+
+Each point of a :class:`PointCloudGeometry` is a solid sphere of the cloud's radius, so the
+signed distance from a capsule (segment p0-p1, radius r) is ``min_p |segment − p| − r − ρ``,
+and its negative is the exact penetration depth of the deepest sphere.
+
+The minimum is found exactly without visiting every point, by branch and bound in an
+:class:`~resolver.scene.aabb_tree.AABBTree` of the points, all K capsules at once. A k-d tree
+queried for the points near samples of the segment (scipy's ``cKDTree``) was tried first: to
+stay exact its balls must reach the best distance plus half the sample spacing, which gathered
+thousands of candidates per capsule near a dense scan (0.25–0.45 s for 100 capsules against
+10⁵ points, against milliseconds here).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+from resolver.distance import segment_point_distance
+from resolver.errors import InvalidInput
+from resolver.pose import pose_rows
+from resolver.scene.aabb_tree import AABBTree
+from resolver.scene.capsule_input import check_capsules
+
+DEFAULT_MAX_POINTS = 5_000_000
+"""Largest cloud :func:`load_point_cloud` accepts unless told otherwise."""
+
+
+class PointCloudGeometry:
+    """A point cloud obstacle: every point a sphere of ``radius``.
+
+    Args:
+        points: (P, 3) point positions in m, in the cloud's frame.
+        radius: the radius of each point's sphere, m (≥ 0): the sensor's noise or the voxel
+            size the scan was filtered with.
+        pose: (4, 4) pose of the cloud's frame in the base frame; identity when omitted.
+        name: the name used in error messages.
+
+    Raises:
+        InvalidInput: an empty cloud, a wrong shape, non-finite points, a negative radius.
+    """
+
+    def __init__(
+        self,
+        points: np.ndarray,
+        radius: float,
+        pose: np.ndarray | None = None,
+        name: str = "point_cloud",
+    ) -> None:
+        self.name = str(name)
+        pts = _check_points(points, self.name)
+        self.radius = _non_negative(radius, f"{self.name}.radius", "a radius in m, ≥ 0")
+        if pose is not None:
+            rows = pose_rows(pose, f"{self.name}.pose")
+            T = np.array([*rows, 0.0, 0.0, 0.0, 1.0]).reshape(4, 4)
+            pts = pts @ T[:3, :3].T + T[:3, 3]
+        self.points = np.ascontiguousarray(pts)
+        self._tree = AABBTree(self.points, self.points)
+
+    def __len__(self) -> int:
+        return int(self.points.shape[0])
+
+    def capsule_distances(
+        self,
+        p0: np.ndarray,
+        p1: np.ndarray,
+        radius: np.ndarray | float,
+        cutoff: float | None = None,
+    ) -> np.ndarray:
+        """Signed distances (m) from K capsules (ends p0, p1 (K, 3) in the base frame, radii
+        (K,) or scalar) to the cloud: exact, negative by the depth of the deepest point sphere.
+
+        With ``cutoff``, a capsule farther than ``cutoff`` from every point sphere may get a
+        lower bound of its distance (above ``cutoff``) instead of the exact value.
+        """
+        p0, p1, r = check_capsules(p0, p1, radius, self.name)
+        if p0.shape[0] == 0:
+            return np.empty(0)
+        pad = r + self.radius
+        points = self.points
+
+        def item_distance(seg: np.ndarray, item: np.ndarray) -> np.ndarray:
+            return segment_point_distance(p0[seg], p1[seg], points[item])
+
+        limit = None if cutoff is None else float(cutoff) + pad
+        return self._tree.segment_distances(p0, p1, item_distance, limit) - pad
+
+
+def load_point_cloud(
+    path: str | os.PathLike,
+    radius: float,
+    pose: np.ndarray | None = None,
+    max_points: int = DEFAULT_MAX_POINTS,
+    name: str | None = None,
+) -> PointCloudGeometry:
+    """Read a point cloud from ``.npy`` (a (P, 3) float array, m) or ``.ply`` (its vertices).
+
+    Raises:
+        InvalidInput: naming the file, when it is missing, of another type, unreadable, empty,
+            not (P, 3), non-finite, or holds more than ``max_points`` points.
+    """
+    path = os.fspath(path)
+    label = name or os.path.basename(path)
+    if not os.path.isfile(path):
+        raise InvalidInput(f"{path}: point cloud file not found")
+    ext = os.path.splitext(path)[1].lower()
+    if ext == ".npy":
+        try:
+            points = np.load(path, allow_pickle=False)
+        except (OSError, ValueError) as exc:
+            raise InvalidInput(f"{path}: not a readable .npy array ({exc})") from None
+    elif ext == ".ply":
+        points = _read_ply_points(path)
+    else:
+        raise InvalidInput(f"{path}: expected a point cloud file .npy or .ply, got {ext!r}")
+    points = np.asarray(points)
+    if points.dtype.kind not in "fiu":
+        raise InvalidInput(f"{path}: expected numeric points, got dtype {points.dtype}")
+    if points.ndim != 2 or points.shape[1] != 3:
+        raise InvalidInput(f"{path}: expected points of shape (P, 3), got {points.shape}")
+    if points.shape[0] == 0:
+        raise InvalidInput(f"{path}: the point cloud is empty")
+    if points.shape[0] > max_points:
+        raise InvalidInput(
+            f"{path}: {points.shape[0]} points, more than the limit of {max_points} "
+            "(downsample the scan, or raise max_points)"
+        )
+    try:
+        return PointCloudGeometry(points.astype(float), radius, pose=pose, name=label)
+    except InvalidInput as exc:
+        raise InvalidInput(f"{path}: {exc}") from None
+
+
+def _read_ply_points(path: str) -> np.ndarray:
+    import trimesh  # only for .ply files
+
+    try:
+        loaded = trimesh.load(path, process=False)
+    except Exception as exc:  # trimesh raises many types on malformed files
+        raise InvalidInput(
+            f"{path}: not a readable PLY file ({type(exc).__name__}: {exc})"
+        ) from None
+    vertices = getattr(loaded, "vertices", None)
+    if vertices is None:
+        raise InvalidInput(f"{path}: the PLY file holds no vertices")
+    return np.asarray(vertices)
+
+
+def _check_points(points: object, name: str) -> np.ndarray:
+    try:
+        pts = np.asarray(points, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidInput(f"{name}.points: expected a numeric (P, 3) array in m") from None
+    if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] < 1:
+        raise InvalidInput(
+            f"{name}.points: expected at least one point of shape (P, 3), got shape {pts.shape}"
+        )
+    bad = ~np.isfinite(pts).all(axis=1)
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        raise InvalidInput(
+            f"{name}.points: {int(bad.sum())} points are not finite, first row {row}: "
+            f"{pts[row].tolist()}"
+        )
+    return pts
+
+
+def _non_negative(value: object, field: str, what: str) -> float:
+    if isinstance(value, (str, bytes, bool)):
+        raise InvalidInput(f"{field}: expected {what}, got {value!r}")
+    try:
+        number = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise InvalidInput(f"{field}: expected {what}, got {value!r}") from None
+    if not math.isfinite(number) or number < 0.0:
+        raise InvalidInput(f"{field}: expected {what}, got {value!r}")
+    return number
