@@ -114,6 +114,28 @@ class AABBTree:
             _min_into(best, pair_seg, item_distance(pair_seg, items))
         return np.where(best <= limit, best, np.minimum(best, bound))
 
+    def far_bounds(self, p0: np.ndarray, p1: np.ndarray, limit: np.ndarray) -> np.ndarray:
+        """Lower bounds (K,) of the distance from K segments to the items, from boxes alone:
+        a value above ``limit`` (K,) is a valid lower bound (no leaf box comes within the
+        limit); segments with a leaf box within their limit get −inf (decide them exactly)."""
+        K = p0.shape[0]
+        bound = np.full(K, np.inf)
+        near = np.zeros(K, dtype=bool)
+        seg = np.arange(K)
+        node = np.zeros(K, dtype=np.int64)
+        last = len(self.levels) - 1
+        for level, (centre, half, _, _) in enumerate(self.levels):
+            c = centre[node]
+            lb = segment_box_distance(p0[seg] - c, p1[seg] - c, half[node])
+            keep = lb <= limit[seg]
+            _min_into(bound, seg[~keep], lb[~keep])
+            seg, node = seg[keep], node[keep]
+            if level < last:
+                seg = np.repeat(seg, 2)
+                node = np.stack([2 * node, 2 * node + 1], axis=1).ravel()
+        near[seg] = True
+        return np.where(near, -np.inf, bound)
+
 
 def _min_into(target: np.ndarray, index: np.ndarray, values: np.ndarray) -> None:
     """target[index] = min(target[index], values), for sorted index with repeats."""

@@ -38,6 +38,7 @@ import trimesh
 from resolver.distance import segment_box_distance
 from resolver.errors import InvalidInput
 from resolver.pose import pose_rows
+from resolver.scene.aabb_tree import AABBTree
 from resolver.scene.capsule_input import check_capsules
 
 FEATURE_TOL = 1e-9
@@ -116,6 +117,8 @@ class MeshGeometry:
         self.faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
         lo, hi = self.vertices.min(axis=0), self.vertices.max(axis=0)
         self._box_center, self._box_half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        tri = self.vertices[self.faces]
+        self._tree = AABBTree(tri.min(axis=1), tri.max(axis=1), leaf_size=8)
         self._geometry = _coal_geometry(self.vertices, self.faces, self.convex)
         self._request = coal.DistanceRequest()
         self._request.enable_signed_distance = True
@@ -148,9 +151,10 @@ class MeshGeometry:
         Args:
             p0, p1: (K, 3) segment ends in the base frame, m.
             radius: (K,) or scalar capsule radii, m (≥ 0; 0 gives the segment itself).
-            cutoff: when given, a capsule whose cheap lower bound (its distance to the mesh's
-                bounding box) exceeds ``cutoff`` gets that lower bound instead of the exact
-                distance: sound for certificates that only ask whether clearance > cutoff.
+            cutoff: when given, a capsule that no leaf box of the triangle tree comes within
+                ``cutoff`` of (and, for a solid, outside the mesh's bounding box) gets the box
+                lower bound, above ``cutoff``, instead of the exact distance: sound for
+                certificates that only ask whether clearance > cutoff, and much cheaper.
 
         Returns:
             (K,) signed distances: exact outside; negative for any overlap (see the module
@@ -166,11 +170,16 @@ class MeshGeometry:
         a, b = (p0 - t) @ R, (p1 - t) @ R
         todo = np.arange(K)
         if cutoff is not None:
-            c = self._box_center
-            half = np.broadcast_to(self._box_half, a.shape)
-            bound = segment_box_distance(a - c, b - c, half) - r
-            far = bound > float(cutoff)
-            out[far] = bound[far]
+            limit = float(cutoff) + r
+            bound = self._tree.far_bounds(a, b, limit)
+            far = bound > limit
+            if self.solid:
+                # Far from the surface is not enough: the capsule might be deep inside. Only
+                # a segment outside the mesh's bounding box is surely outside the solid.
+                c = self._box_center
+                half = np.broadcast_to(self._box_half, a.shape)
+                far &= segment_box_distance(a - c, b - c, half) > 0.0
+            out[far] = (bound - r)[far]
             todo = todo[~far]
         if todo.size:
             out[todo] = self._exact(a[todo], b[todo], r[todo])

@@ -181,18 +181,27 @@ def test_a_pose_equals_moving_the_vertices():
     assert (a[~clear] <= 0.0).all()
 
 
-def test_cutoff_gives_lower_bounds_above_it_and_exact_values_below():
+@pytest.mark.parametrize("shape", ["box", "torus", "surface"])
+def test_cutoff_gives_lower_bounds_above_it_and_exact_values_below(shape):
     rng = np.random.default_rng(6)
-    box = _box()
-    mesh = MeshGeometry(box.vertices, box.faces, pose=_pose(rng))
-    p0, p1, r = _capsules(rng, 2000, spread=1.5)
+    if shape == "torus":
+        source = trimesh.creation.torus(major_radius=0.3, minor_radius=0.08)
+    else:
+        source = _box()
+    faces = source.faces[2:] if shape == "surface" else source.faces
+    T = _pose(rng)
+    mesh = MeshGeometry(source.vertices, faces, pose=T)
+    assert mesh.kind == ("surface" if shape == "surface" else "solid")
+    p0, p1, r = _capsules(rng, 2000, spread=0.8)
+    p0, p1 = p0 + T[:3, 3], p1 + T[:3, 3]
     exact = mesh.capsule_distances(p0, p1, r)
     cut = mesh.capsule_distances(p0, p1, r, cutoff=0.1)
     assert (cut <= exact + TOL).all()
     low = exact <= 0.1
-    np.testing.assert_allclose(cut[low], exact[low], atol=TOL)
+    assert low.sum() > 100
+    np.testing.assert_allclose(cut[low], exact[low], atol=TOL, rtol=0.0)
     assert (cut[~low] > 0.1).all()
-    assert (cut != exact).any()  # the bound did skip some
+    assert (cut < exact).sum() > 100  # bounds (box distances, a little below) replaced many
 
 
 def test_open_mesh_counts_its_surface_only():
