@@ -136,6 +136,32 @@ class AABBTree:
         near[seg] = True
         return np.where(near, -np.inf, bound)
 
+    def ray_candidates(
+        self, origins: np.ndarray, direction: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(ray index, item index) pairs whose leaf box the ray origin + t·direction, t ≥ 0,
+        meets: every item the ray can hit is among them. ``origins`` (M, 3), one direction
+        (3,) with no zero component."""
+        inv = 1.0 / direction
+        ray = np.arange(origins.shape[0])
+        node = np.zeros(ray.size, dtype=np.int64)
+        last = len(self.levels) - 1
+        for level, (centre, half, _, _) in enumerate(self.levels):
+            c, h = centre[node], half[node]
+            t0 = (c - h - origins[ray]) * inv
+            t1 = (c + h - origins[ray]) * inv
+            enter = np.minimum(t0, t1).max(axis=1)
+            leave = np.maximum(t0, t1).min(axis=1)
+            keep = leave >= np.maximum(enter, 0.0)
+            ray, node = ray[keep], node[keep]
+            if level < last:
+                ray = np.repeat(ray, 2)
+                node = np.stack([2 * node, 2 * node + 1], axis=1).ravel()
+        counts = self.leaf_ends[node] - self.leaf_starts[node]
+        pair_ray = np.repeat(ray, counts)
+        offset = np.arange(pair_ray.size) - np.repeat(np.cumsum(counts) - counts, counts)
+        return pair_ray, self.perm[np.repeat(self.leaf_starts[node], counts) + offset]
+
 
 def _min_into(target: np.ndarray, index: np.ndarray, values: np.ndarray) -> None:
     """target[index] = min(target[index], values), for sorted index with repeats."""

@@ -35,7 +35,6 @@ import coal
 import numpy as np
 import trimesh
 
-from resolver.distance import segment_box_distance
 from resolver.errors import InvalidInput
 from resolver.pose import pose_rows
 from resolver.scene.aabb_tree import AABBTree
@@ -51,6 +50,16 @@ decides inside or outside; below it the winding number decides."""
 GJK_TOLERANCE = 1e-12
 """coal's GJK and EPA stopping tolerance. At its default of 1e-6 distances were off by up to
 6e-7 m on a box-shaped mesh; from 1e-9 down they agree with the closed form to 6e-16 m."""
+
+RAY_DIRECTIONS = tuple(
+    np.array(u) / np.linalg.norm(u)
+    for u in ([0.5413, 0.2945, 0.7877], [-0.3178, 0.8846, 0.3414], [0.7191, -0.4527, -0.5271])
+)
+"""Directions of the parity rays: generic, so no face, edge or axis is parallel to them."""
+
+RAY_EDGE_TOL = 1e-9
+"""A ray that meets a triangle within this barycentric margin of its edges is unclear (it may
+be counted twice or not at all there) and is cast again along the next direction."""
 
 _CAPSULE_CACHE_LIMIT = 256
 
@@ -115,8 +124,6 @@ class MeshGeometry:
             mesh = _outward(mesh)
         self.vertices = np.ascontiguousarray(mesh.vertices, dtype=float)
         self.faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
-        lo, hi = self.vertices.min(axis=0), self.vertices.max(axis=0)
-        self._box_center, self._box_half = 0.5 * (lo + hi), 0.5 * (hi - lo)
         tri = self.vertices[self.faces]
         self._tree = AABBTree(tri.min(axis=1), tri.max(axis=1), leaf_size=8)
         self._geometry = _coal_geometry(self.vertices, self.faces, self.convex)
@@ -173,13 +180,13 @@ class MeshGeometry:
             limit = float(cutoff) + r
             bound = self._tree.far_bounds(a, b, limit)
             far = bound > limit
-            if self.solid:
-                # Far from the surface is not enough: the capsule might be deep inside. Only
-                # a segment outside the mesh's bounding box is surely outside the solid.
-                c = self._box_center
-                half = np.broadcast_to(self._box_half, a.shape)
-                far &= segment_box_distance(a - c, b - c, half) > 0.0
             out[far] = (bound - r)[far]
+            if self.solid and far.any():
+                # Far from the surface, the whole segment is on one side of it: inside, every
+                # point is at least `bound` deep, so the capsule at least bound + r.
+                rows = np.flatnonzero(far)
+                inside = self._ray_inside(a[rows])
+                out[rows[inside]] = -(bound + r)[rows[inside]]
             todo = todo[~far]
         if todo.size:
             out[todo] = self._exact(a[todo], b[todo], r[todo])
@@ -196,6 +203,29 @@ class MeshGeometry:
         return winding_number(self.vertices, self.faces, (pts - t) @ R) > 0.5
 
     # ------------------------------------------------------------------ internals
+
+    def _ray_inside(self, points: np.ndarray) -> np.ndarray:
+        """Whether points (mesh frame), away from the surface, lie inside the solid: the parity
+        of a ray's crossings, cast along a fixed generic direction through the triangle tree.
+        A ray that passes within rounding of an edge is cast again along another direction;
+        after RAY_TRIES the winding number decides."""
+        inside = np.zeros(points.shape[0], dtype=bool)
+        todo = np.arange(points.shape[0])
+        for direction in RAY_DIRECTIONS:
+            if todo.size == 0:
+                break
+            ray, tri = self._tree.ray_candidates(points[todo], direction)
+            hit, unclear = _ray_triangle(
+                points[todo][ray], direction, self.vertices[self.faces[tri]]
+            )
+            crossings = np.bincount(ray[hit], minlength=todo.size)
+            bad = np.zeros(todo.size, dtype=bool)
+            bad[ray[unclear]] = True
+            inside[todo[~bad]] = (crossings[~bad] % 2) == 1
+            todo = todo[bad]
+        if todo.size:
+            inside[todo] = winding_number(self.vertices, self.faces, points[todo]) > 0.5
+        return inside
 
     def _capsule(self, radius: float, length: float) -> coal.Capsule:
         # Link capsules repeat their radius and length, so coal objects are kept per pair.
@@ -337,6 +367,37 @@ def winding_number(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray) 
         )
         out[start : start + chunk] = np.arctan2(det, den).sum(axis=1) / (2.0 * math.pi)
     return out
+
+
+def _ray_triangle(origin: np.ndarray, direction: np.ndarray, tri: np.ndarray):
+    """Möller-Trumbore for M (origin, triangle) pairs and one direction: (hit, unclear) bools,
+    hit for a crossing at t > 0, unclear when the crossing is within RAY_EDGE_TOL of an edge
+    or the ray runs in the triangle's plane."""
+    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    p = np.cross(direction, e2)
+    det = np.einsum("ij,ij->i", e1, p)
+    scale = np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1)
+    flat = np.abs(det) <= 1e-12 * scale
+    inv = 1.0 / np.where(flat, 1.0, det)
+    s = origin - tri[:, 0]
+    u = np.einsum("ij,ij->i", s, p) * inv
+    q = np.cross(s, e1)
+    v = (q @ direction) * inv
+    t = np.einsum("ij,ij->i", e2, q) * inv
+    w = 1.0 - u - v
+    ahead = t > 0.0
+    hit = ~flat & ahead & (u >= 0.0) & (v >= 0.0) & (w >= 0.0)
+    near_edge = (np.minimum(np.minimum(np.abs(u), np.abs(v)), np.abs(w)) <= RAY_EDGE_TOL) & (
+        (u >= -RAY_EDGE_TOL) & (v >= -RAY_EDGE_TOL) & (w >= -RAY_EDGE_TOL)
+    )
+    unclear = ahead & (near_edge | (flat & _in_plane(s, e1, e2, scale)))
+    return hit & ~unclear, unclear
+
+
+def _in_plane(s: np.ndarray, e1: np.ndarray, e2: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """Whether the ray origins lie in their triangles' planes (a flat ray could run along it)."""
+    n = np.cross(e1, e2)
+    return np.abs(np.einsum("ij,ij->i", s, n)) <= 1e-12 * scale * np.linalg.norm(s, axis=1)
 
 
 def _barycentric(tri: np.ndarray, point: np.ndarray) -> np.ndarray:

@@ -251,3 +251,36 @@ def test_bad_options_and_capsules_raise_invalid_input():
     with pytest.raises(rs.InvalidInput, match="finite"):
         mesh.capsule_distances(np.full((1, 3), np.nan), np.ones((1, 3)), 0.1)
     assert mesh.capsule_distances(np.zeros((0, 3)), np.zeros((0, 3)), 0.1).shape == (0,)
+
+
+def test_cutoff_still_catches_capsules_deep_inside_a_solid():
+    """Capsules far from the surface but inside: the parity ray says inside, the value is
+    negative and no deeper than the truth (checked with the closed-form box depth)."""
+    half = np.array([0.5, 0.4, 0.3])
+    box = trimesh.creation.box(extents=2.0 * half)
+    box = trimesh.Trimesh(*trimesh.remesh.subdivide(box.vertices, box.faces))  # 48 triangles
+    mesh = MeshGeometry(box.vertices, box.faces)
+    rng = np.random.default_rng(8)
+    p0 = rng.uniform(-0.6 * half, 0.6 * half, (500, 3))
+    p1 = p0 + rng.normal(size=(500, 3)) * 0.05
+    p0[:250] *= 3.0  # half of them outside
+    p1[:250] *= 3.0
+    r = np.full(500, 0.02)
+    exact = segment_box(p0, p1, half)[0] - r
+    cut = mesh.capsule_distances(p0, p1, r, cutoff=0.03)
+    inside = exact < 0.0
+    assert inside.sum() > 150
+    assert (cut[inside] < 0.0).all() and (cut[inside] >= exact[inside] - TOL).all()
+    assert (cut[~inside] > 0.0).all() and (cut[~inside] <= exact[~inside] + TOL).all()
+
+
+def test_parity_rays_agree_with_trimesh_on_a_torus():
+    torus = trimesh.creation.torus(major_radius=0.3, minor_radius=0.1)
+    mesh = MeshGeometry(torus.vertices, torus.faces)
+    rng = np.random.default_rng(12)
+    pts = rng.uniform([-0.45, -0.45, -0.15], [0.45, 0.45, 0.15], (4000, 3))
+    gap = np.abs(mesh.capsule_distances(pts, pts, 0.0))
+    pts = pts[gap > 1e-6]
+    inside = torus.contains(pts)
+    assert 500 < inside.sum() < len(pts) - 500
+    np.testing.assert_array_equal(mesh._ray_inside(pts), inside)
