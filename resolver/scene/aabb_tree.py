@@ -16,7 +16,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from resolver.distance import segment_box_distance
+from resolver.distance import segment_box_distance, segment_point_distance
 
 LEAF_SIZE = 16
 """Items per leaf, at most; leaves hold between LEAF_SIZE / 2 and LEAF_SIZE."""
@@ -114,25 +114,44 @@ class AABBTree:
             _min_into(best, pair_seg, item_distance(pair_seg, items))
         return np.where(best <= limit, best, np.minimum(best, bound))
 
-    def far_bounds(self, p0: np.ndarray, p1: np.ndarray, limit: np.ndarray) -> np.ndarray:
+    def far_bounds(
+        self,
+        p0: np.ndarray,
+        p1: np.ndarray,
+        limit: np.ndarray,
+        anchors: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Lower bounds (K,) of the distance from K segments to the items, from boxes alone:
         a value above ``limit`` (K,) is a valid lower bound (no leaf box comes within the
-        limit); segments with a leaf box within their limit get −inf (decide them exactly)."""
+        limit); segments found near get −inf (decide them exactly).
+
+        Args:
+            anchors: (N, 3) optional, a point on each item (a triangle's vertex): a segment
+                within its limit of the anchor of a node's middle item is near, and stops
+                descending early.
+        """
         K = p0.shape[0]
         bound = np.full(K, np.inf)
         near = np.zeros(K, dtype=bool)
         seg = np.arange(K)
         node = np.zeros(K, dtype=np.int64)
         last = len(self.levels) - 1
-        for level, (centre, half, _, _) in enumerate(self.levels):
+        for level, (centre, half, starts, ends) in enumerate(self.levels):
             c = centre[node]
             lb = segment_box_distance(p0[seg] - c, p1[seg] - c, half[node])
             keep = lb <= limit[seg]
             _min_into(bound, seg[~keep], lb[~keep])
             seg, node = seg[keep], node[keep]
-            if level < last:
-                seg = np.repeat(seg, 2)
-                node = np.stack([2 * node, 2 * node + 1], axis=1).ravel()
+            if level == last:
+                break
+            if anchors is not None and seg.size:
+                point = anchors[self.perm[(starts[node] + ends[node]) // 2]]
+                close = segment_point_distance(p0[seg], p1[seg], point) <= limit[seg]
+                near[seg[close]] = True
+                keep = ~near[seg]
+                seg, node = seg[keep], node[keep]
+            seg = np.repeat(seg, 2)
+            node = np.stack([2 * node, 2 * node + 1], axis=1).ravel()
         near[seg] = True
         return np.where(near, -np.inf, bound)
 

@@ -178,7 +178,7 @@ class MeshGeometry:
         todo = np.arange(K)
         if cutoff is not None:
             limit = float(cutoff) + r
-            bound = self._tree.far_bounds(a, b, limit)
+            bound = self._tree.far_bounds(a, b, limit, anchors=self.vertices[self.faces[:, 0]])
             far = bound > limit
             out[far] = (bound - r)[far]
             if self.solid and far.any():
