@@ -136,6 +136,23 @@ class MeshGeometry:
         if self.solid and not self.convex:
             self._normals = _pseudo_normals(self.vertices, self.faces)
 
+    def __getstate__(self) -> dict:
+        # coal objects do not pickle: keep the inputs and rebuild (for process pools).
+        return {
+            "vertices": self.vertices,
+            "faces": self.faces,
+            "convex": self.convex,
+            "solid": self.solid,
+            "pose": self.pose,
+            "name": self.name,
+            "watertight": self.watertight,
+        }
+
+    def __setstate__(self, state: dict) -> None:
+        watertight = state.pop("watertight")
+        self.__init__(**state)
+        self.watertight = watertight  # of the original input, before hull or repair
+
     @property
     def n_triangles(self) -> int:
         """Number of triangles used (the hull's when convex)."""

@@ -284,3 +284,17 @@ def test_parity_rays_agree_with_trimesh_on_a_torus():
     inside = torus.contains(pts)
     assert 500 < inside.sum() < len(pts) - 500
     np.testing.assert_array_equal(mesh._ray_inside(pts), inside)
+
+
+def test_pickles_for_process_pools():
+    import pickle
+
+    torus = trimesh.creation.torus(major_radius=0.3, minor_radius=0.08)
+    rng = np.random.default_rng(13)
+    mesh = MeshGeometry(torus.vertices, torus.faces, pose=_pose(rng), name="ring")
+    copy = pickle.loads(pickle.dumps(mesh))
+    assert (copy.name, copy.kind, copy.watertight) == ("ring", "solid", True)
+    p0, p1, r = _capsules(rng, 200)
+    np.testing.assert_array_equal(
+        copy.capsule_distances(p0, p1, r), mesh.capsule_distances(p0, p1, r)
+    )
