@@ -298,3 +298,49 @@ def test_pickles_for_process_pools():
     np.testing.assert_array_equal(
         copy.capsule_distances(p0, p1, r), mesh.capsule_distances(p0, p1, r)
     )
+
+
+@pytest.mark.parametrize("solid", [True, False])
+def test_capsules_near_a_torus_match_brute_force_over_every_triangle(solid):
+    from triangle_reference import segment_triangle_distance
+
+    torus = trimesh.creation.torus(
+        major_radius=0.3, minor_radius=0.1, major_sections=40, minor_sections=12
+    )
+    mesh = MeshGeometry(torus.vertices, torus.faces, solid=solid)
+    rng = np.random.default_rng(14)
+    p0, p1, r = _capsules(rng, 300, spread=0.5, length=0.2, r_max=0.05)
+    # And 40 short capsules along the core circle of the tube, inside it.
+    theta = rng.uniform(-np.pi, np.pi, 40)
+    core = np.column_stack([0.3 * np.cos(theta), 0.3 * np.sin(theta), np.zeros(40)])
+    tangent = np.column_stack([-np.sin(theta), np.cos(theta), np.zeros(40)])
+    core += rng.uniform(-0.02, 0.02, (40, 3))
+    p0 = np.vstack([p0, core - 0.03 * tangent])
+    p1 = np.vstack([p1, core + 0.03 * tangent])
+    r = np.concatenate([r, rng.uniform(0.0, 0.02, 40)])
+    tri = mesh.vertices[mesh.faces]
+    M = len(tri)
+    surface = np.array(
+        [
+            segment_triangle_distance(
+                np.broadcast_to(p0[k], (M, 3)),
+                np.broadcast_to(p1[k], (M, 3)),
+                tri[:, 0],
+                tri[:, 1],
+                tri[:, 2],
+            ).min()
+            for k in range(len(p0))
+        ]
+    )
+    d = mesh.capsule_distances(p0, p1, r)
+    inside = torus.contains(p0) & (surface > 0.0)
+    outside = (surface > r) & ~inside
+    assert outside.sum() > 150
+    np.testing.assert_allclose(d[outside], surface[outside] - r[outside], atol=TOL, rtol=0.0)
+    assert (d[surface <= r] <= 0.0).all()
+    if solid:
+        assert inside.sum() >= 40
+        np.testing.assert_allclose(d[inside], -(surface + r)[inside], atol=TOL, rtol=0.0)
+    else:
+        clear = inside & (surface > r)
+        np.testing.assert_allclose(d[clear], (surface - r)[clear], atol=TOL, rtol=0.0)
