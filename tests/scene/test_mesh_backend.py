@@ -344,3 +344,17 @@ def test_capsules_near_a_torus_match_brute_force_over_every_triangle(solid):
     else:
         clear = inside & (surface > r)
         np.testing.assert_allclose(d[clear], (surface - r)[clear], atol=TOL, rtol=0.0)
+
+
+def test_inconsistent_winding_is_repaired_for_solids():
+    """Half the triangles of a torus flipped: still a solid, with the right signs."""
+    torus = trimesh.creation.torus(major_radius=0.3, minor_radius=0.1)
+    faces = torus.faces.copy()
+    faces[::2] = faces[::2, ::-1]
+    mesh = MeshGeometry(torus.vertices, faces)
+    assert mesh.kind == "solid"
+    rng = np.random.default_rng(15)
+    pts = rng.uniform([-0.45, -0.45, -0.15], [0.45, 0.45, 0.15], (1000, 3))
+    d = mesh.capsule_distances(pts, pts, 0.0)
+    keep = np.abs(d) > 1e-6
+    np.testing.assert_array_equal(d[keep] < 0.0, torus.contains(pts[keep]))
