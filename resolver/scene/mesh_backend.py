@@ -2,21 +2,24 @@
 
 A :class:`MeshGeometry` holds one mesh, placed in the base frame by a pose, and answers
 :meth:`MeshGeometry.capsule_distances` for K capsules at once. coal (the maintained successor
-of FCL) computes the distances; measured against the closed-form segment-box distance it is
-exact to rounding (about 4e-16 m), where python-fcl's GJK over-estimated by up to 4e-4 m.
+of FCL) measures the distance d from each capsule's segment to the mesh; the capsule of radius
+r is then d − r away. Against the closed-form segment-box distance coal is exact to rounding
+(about 4e-16 m), where python-fcl's GJK over-estimated by 5e-4 m to 0.12 m.
 
 Three kinds of mesh, decided at construction:
 
 - **convex** (``convex=True``): the convex hull of the vertices, a solid. coal's GJK/EPA gives
-  the exact signed distance, minus the penetration depth when the capsule enters it.
+  the exact signed distance of the segment, minus its penetration depth when it enters the
+  hull; less r, that is exactly the capsule's.
 - **solid** (watertight, the default for a watertight mesh): the closed volume. Outside, the
-  distance to the surface is exact. A capsule that cuts the surface gets coal's value against
-  the nearest triangle (≤ 0). A capsule wholly inside gets ``−(D + r)``, D the distance from its
-  segment to the surface. Both are negative and no deeper than the true penetration depth (an
-  upper bound of the signed distance, the convention of the lean box and cylinder distances):
-  any overlap is reported as a collision, never as a positive distance.
-- **surface** (an open mesh, or ``solid=False``): only the triangles count, the distance to them
-  minus the radius (negative when the capsule cuts a triangle, again a bound of the depth).
+  distance to the surface is exact. A capsule that cuts the surface gets d − r ≤ 0 (d ≤ 0, coal's
+  depth of the segment against one triangle, when the segment itself crosses). A capsule wholly
+  inside gets ``−(d + r)``, d the distance from its segment to the surface. Both are negative
+  and no deeper than the true penetration depth (an upper bound of the signed distance, the
+  convention of the lean box and cylinder distances): any overlap is reported as a collision,
+  never as a positive distance.
+- **surface** (an open mesh, or ``solid=False``): only the triangles count, d − r (negative
+  when the capsule cuts a triangle, again a bound of the depth).
 
 Whether a capsule clear of the surface of a solid lies inside it is decided from the closest
 point coal returns, by the sign against the angle-weighted pseudo-normal of the closest
@@ -132,7 +135,7 @@ class MeshGeometry:
         self._request.gjk_tolerance = GJK_TOLERANCE
         self._request.epa_tolerance = GJK_TOLERANCE
         self._identity = coal.Transform3s()
-        self._capsules: dict[tuple[float, float], coal.Capsule] = {}
+        self._segments: dict[float, coal.Capsule] = {}
         if self.solid and not self.convex:
             self._normals = _pseudo_normals(self.vertices, self.faces)
 
@@ -244,18 +247,24 @@ class MeshGeometry:
             inside[todo] = winding_number(self.vertices, self.faces, points[todo]) > 0.5
         return inside
 
-    def _capsule(self, radius: float, length: float) -> coal.Capsule:
-        # Link capsules repeat their radius and length, so coal objects are kept per pair.
-        key = (radius, length)
-        capsule = self._capsules.get(key)
-        if capsule is None:
-            if len(self._capsules) >= _CAPSULE_CACHE_LIMIT:
-                self._capsules.clear()
-            capsule = self._capsules[key] = coal.Capsule(radius, length)
-        return capsule
+    def _segment(self, length: float) -> coal.Capsule:
+        # Link segments repeat their lengths, so coal objects are kept per length.
+        segment = self._segments.get(length)
+        if segment is None:
+            if len(self._segments) >= _CAPSULE_CACHE_LIMIT:
+                self._segments.clear()
+            segment = self._segments[length] = coal.Capsule(0.0, length)
+        return segment
 
     def _exact(self, a: np.ndarray, b: np.ndarray, r: np.ndarray) -> np.ndarray:
-        """Signed distances in the mesh frame, one coal query per capsule."""
+        """Signed distances in the mesh frame, one coal query per capsule.
+
+        coal measures the segment itself (a capsule of radius 0) and the radius is taken off
+        here: the same distances (equal to rounding on the measured cases) at a third of the
+        cost on a 5,000-triangle mesh, since coal's tree prunes far more against a thin
+        shape. A capsule is the segment's r-neighbourhood, so for a convex solid the signed
+        distance, depth included, is exactly the segment's less r.
+        """
         K = a.shape[0]
         axis = b - a
         lengths = np.sqrt(np.add.reduce(axis * axis, -1))
@@ -267,12 +276,11 @@ class MeshGeometry:
         geometry, request, identity = self._geometry, self._request, self._identity
         for k in range(K):
             result = coal.DistanceResult()  # a reused result keeps the old minimum
-            capsule = self._capsule(float(r[k]), float(lengths[k]))
             try:
                 d[k] = coal.distance(
                     geometry,
                     identity,
-                    capsule,
+                    self._segment(float(lengths[k])),
                     coal.Transform3s(frames[k], centers[k]),
                     request,
                     result,
@@ -281,20 +289,21 @@ class MeshGeometry:
                 from resolver import CollisionQueryError  # the public error type, loaded late
 
                 raise CollisionQueryError(
-                    f"coal failed on a capsule from {a[k].tolist()} to {b[k].tolist()} "
-                    f"(radius {r[k]} m, mesh frame) against {self.name!r}: {exc}"
+                    f"coal failed on the segment from {a[k].tolist()} to {b[k].tolist()} "
+                    f"(mesh frame) against {self.name!r}: {exc}"
                 ) from None
             nearest[k] = result.getNearestPoint1()
             triangle[k] = result.b1
         if not self.solid or self.convex:
-            return d
+            return d - r
+        out = d - r
         clear = np.flatnonzero(d > 0.0)
         if clear.size:
             inside = self._inside(a[clear], b[clear], nearest[clear], triangle[clear])
-            # Wholly inside: every point of the segment is at least D = d + r deep, so moving
-            # the capsule out takes at least D + r.
-            d[clear[inside]] = -(d[clear[inside]] + 2.0 * r[clear[inside]])
-        return d
+            # Wholly inside: every point of the segment is at least d deep, so moving the
+            # capsule out takes at least d + r.
+            out[clear[inside]] = -(d[clear[inside]] + r[clear[inside]])
+        return out
 
     def _inside(self, a, b, nearest, triangle) -> np.ndarray:
         """Whether segments clear of the surface lie inside the solid, from their closest
