@@ -8,6 +8,8 @@ Two tables, printed as Markdown:
    the scene used it), with the time per query.
 2. **cost per call**: K capsules (link-sized, near the obstacle) against ten boxes in closed
    form, a 5,000-triangle mesh, and a 100,000-point cloud, with and without a cutoff; medians.
+3. **one pose, many α**: the iiwa 14's link capsules at N α of one pose (what a certification
+   round asks), against the same kinds of obstacle placed beside the elbow's circle.
 
 Wire as ``resolver bench mesh`` with :func:`add_arguments` and :func:`run`. Timings are medians
 on this machine; they are not tests.
@@ -33,6 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--placements", type=int, default=5000, help="capsules in table 1")
     parser.add_argument("--capsules", type=int, default=100, help="K, capsules per call")
     parser.add_argument("--repeats", type=int, default=15, help="calls per median in table 2")
+    parser.add_argument("--alphas", type=int, default=64, help="α samples in table 3")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--no-fcl", action="store_true", help="skip python-fcl in table 1")
 
@@ -43,6 +46,8 @@ def run(args: argparse.Namespace) -> int:
     print(exactness_table(rng, args.placements, with_fcl=not args.no_fcl))
     print()
     print(cost_table(rng, args.capsules, args.repeats))
+    print()
+    print(arm_table(rng, args.alphas, args.repeats))
     return 0
 
 
@@ -217,6 +222,62 @@ def cost_table(rng, K: int, repeats: int) -> str:
     for label, _, geometry, cutoff in cases[1:]:
         ms = _median_ms(lambda g=geometry, c=cutoff: g.capsule_distances(p0, p1, r, c), repeats)
         lines.append(f"| {label} | {ms:.2f} | {ms / K * 1e3:.1f} | {ms / base:.1f} |")
+    return "\n".join(lines)
+
+
+def arm_table(rng, n_alpha: int, repeats: int) -> str:
+    """Median ms for the link capsules of the iiwa 14 at ``n_alpha`` α of one pose."""
+    import trimesh
+
+    import resolver as rs
+
+    arm = rs.Arm.iiwa14()
+    q = np.radians([10, 40, -20, -70, 30, 60, 0])
+    T, cfg = arm.fk(q), arm.config_of(q)
+    caps = [arm.collision_capsules(arm.ik(T, a, cfg)) for a in np.linspace(-np.pi, np.pi, n_alpha)]
+    p0 = np.array([c[1] for row in caps for c in row])
+    p1 = np.array([c[2] for row in caps for c in row])
+    r = np.array([c[3] for row in caps for c in row])
+    K = len(r)
+    # Obstacles beside the elbow's circle, on the +y side: a fixture ring, a scanned wall.
+    ring = trimesh.creation.torus(
+        major_radius=0.15, minor_radius=0.05, major_sections=100, minor_sections=25
+    )
+    place = np.eye(4)
+    place[:3, 3] = [0.35, 0.5, 0.5]
+    mesh = MeshGeometry(ring.vertices, ring.faces, pose=place)
+    uv = rng.uniform(-0.5, 0.5, (100_000, 2))
+    wall = np.column_stack([uv[:, 0] + 0.35, 0.36 + 0.02 * np.sin(9 * uv[:, 1]), uv[:, 1] + 0.5])
+    cloud = PointCloudGeometry(wall, 0.005)
+    centres = np.array([0.35, 0.45, 0.5]) + rng.uniform(-0.3, 0.3, (10, 3))
+    halves = rng.uniform(0.03, 0.1, (10, 3))
+
+    def boxes():
+        a = (p0[:, None, :] - centres).reshape(-1, 3)
+        b = (p1[:, None, :] - centres).reshape(-1, 3)
+        half = np.broadcast_to(halves, (K, 10, 3)).reshape(-1, 3)
+        return (segment_box_distance(a, b, half) - np.repeat(r, 10)).reshape(K, 10).min(1)
+
+    base = _median_ms(boxes, repeats)
+    d_mesh = mesh.capsule_distances(p0, p1, r)
+    d_cloud = cloud.capsule_distances(p0, p1, r)
+    lines = [
+        f"one pose, {n_alpha} α: K = {K} iiwa 14 link capsules; clearance to the ring "
+        f"{d_mesh.min():.3f} .. {d_mesh.max():.3f} m, to the wall {d_cloud.min():.3f} .. "
+        f"{d_cloud.max():.3f} m; median of {repeats}",
+        "",
+        "| obstacle | ms per call | × 10 boxes |",
+        "|---|---|---|",
+        f"| 10 boxes, closed form | {base:.2f} | 1.0 |",
+    ]
+    for label, geometry, cutoff in [
+        (f"ring mesh, {mesh.n_triangles} triangles, solid", mesh, None),
+        (f"ring mesh, {mesh.n_triangles} triangles, cutoff 0.05 m", mesh, 0.05),
+        (f"wall cloud, {len(cloud)} points", cloud, None),
+        (f"wall cloud, {len(cloud)} points, cutoff 0.05 m", cloud, 0.05),
+    ]:
+        ms = _median_ms(lambda g=geometry, c=cutoff: g.capsule_distances(p0, p1, r, c), repeats)
+        lines.append(f"| {label} | {ms:.2f} | {ms / base:.1f} |")
     return "\n".join(lines)
 
 
