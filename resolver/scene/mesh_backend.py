@@ -205,7 +205,11 @@ class MeshGeometry:
                 # Far from the surface, the whole segment is on one side of it: inside, every
                 # point is at least `bound` deep, so the capsule at least bound + r.
                 rows = np.flatnonzero(far)
-                inside = self._ray_inside(a[rows])
+                # Only a point in the mesh's bounding box can be inside: cast rays from those.
+                centre, half = self._tree.levels[0][0][0], self._tree.levels[0][1][0]
+                boxed = np.all(np.abs(a[rows] - centre) <= half, axis=1)
+                inside = np.zeros(rows.size, dtype=bool)
+                inside[boxed] = self._ray_inside(a[rows[boxed]])
                 out[rows[inside]] = -(bound + r)[rows[inside]]
             todo = todo[~far]
         if todo.size:
