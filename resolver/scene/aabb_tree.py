@@ -21,6 +21,9 @@ from resolver.distance import segment_box_distance, segment_point_distance
 LEAF_SIZE = 16
 """Items per leaf, at most; leaves hold between LEAF_SIZE / 2 and LEAF_SIZE."""
 
+LEVEL_STRIDE = 2
+"""Levels descended between box tests in a query (a fan-out of 2**LEVEL_STRIDE)."""
+
 _ROUNDING = 1e-12  # box bounds are widened by this (m), so rounding cannot prune the best item
 
 ItemDistance = Callable[[np.ndarray, np.ndarray], np.ndarray]
@@ -69,6 +72,14 @@ class AABBTree:
         self.leaf_starts, self.leaf_ends = starts, ends
         self.size = n
 
+    def _steps(self) -> list[tuple[int, int]]:
+        """The levels a query tests and how many levels it then jumps: every LEVEL_STRIDE-th
+        level and the leaves. Skipping levels trades more box tests per call for fewer numpy
+        calls, whose fixed cost dominates on the few hundred pairs of a query."""
+        last = len(self.levels) - 1
+        tested = [*range(0, last, LEVEL_STRIDE), last]
+        return [(a, b - a) for a, b in zip(tested, [*tested[1:], last], strict=True)]
+
     def segment_distances(
         self,
         p0: np.ndarray,
@@ -89,11 +100,12 @@ class AABBTree:
         limit = np.full(K, np.inf) if cutoff is None else np.asarray(cutoff, dtype=float)
         seg = np.arange(K)  # stays sorted: filtering and repeating keep the order
         node = np.zeros(K, dtype=np.int64)
-        last = len(self.levels) - 1
-        for level, (centre, half, starts, ends) in enumerate(self.levels):
+        steps = self._steps()
+        for level, jump in steps:
+            centre, half, starts, ends = self.levels[level]
             c = centre[node]
             lb = segment_box_distance(p0[seg] - c, p1[seg] - c, half[node])
-            if level < last:
+            if jump:
                 # The middle item of each node is a real item: its exact distance bounds the
                 # minimum from above and lets far boxes be pruned early.
                 middle = self.perm[(starts[node] + ends[node]) // 2]
@@ -102,10 +114,7 @@ class AABBTree:
             cut = ~keep & (lb > limit[seg])
             if cut.any():
                 _min_into(bound, seg[cut], lb[cut])
-            seg, node = seg[keep], node[keep]
-            if level < last:
-                seg = np.repeat(seg, 2)
-                node = np.stack([2 * node, 2 * node + 1], axis=1).ravel()
+            seg, node = _children(seg[keep], node[keep], jump)
         if seg.size:  # every item of the surviving leaves, exactly
             counts = self.leaf_ends[node] - self.leaf_starts[node]
             pair_seg = np.repeat(seg, counts)
@@ -135,14 +144,14 @@ class AABBTree:
         near = np.zeros(K, dtype=bool)
         seg = np.arange(K)
         node = np.zeros(K, dtype=np.int64)
-        last = len(self.levels) - 1
-        for level, (centre, half, starts, ends) in enumerate(self.levels):
+        for level, jump in self._steps():
+            centre, half, starts, ends = self.levels[level]
             c = centre[node]
             lb = segment_box_distance(p0[seg] - c, p1[seg] - c, half[node])
             keep = lb <= limit[seg]
             _min_into(bound, seg[~keep], lb[~keep])
             seg, node = seg[keep], node[keep]
-            if level == last:
+            if not jump:
                 break
             if anchors is not None and seg.size:
                 point = anchors[self.perm[(starts[node] + ends[node]) // 2]]
@@ -150,8 +159,7 @@ class AABBTree:
                 near[seg[close]] = True
                 keep = ~near[seg]
                 seg, node = seg[keep], node[keep]
-            seg = np.repeat(seg, 2)
-            node = np.stack([2 * node, 2 * node + 1], axis=1).ravel()
+            seg, node = _children(seg, node, jump)
         near[seg] = True
         return np.where(near, -np.inf, bound)
 
@@ -164,22 +172,28 @@ class AABBTree:
         inv = 1.0 / direction
         ray = np.arange(origins.shape[0])
         node = np.zeros(ray.size, dtype=np.int64)
-        last = len(self.levels) - 1
-        for level, (centre, half, _, _) in enumerate(self.levels):
+        for level, jump in self._steps():
+            centre, half = self.levels[level][:2]
             c, h = centre[node], half[node]
             t0 = (c - h - origins[ray]) * inv
             t1 = (c + h - origins[ray]) * inv
             enter = np.minimum(t0, t1).max(axis=1)
             leave = np.maximum(t0, t1).min(axis=1)
             keep = leave >= np.maximum(enter, 0.0)
-            ray, node = ray[keep], node[keep]
-            if level < last:
-                ray = np.repeat(ray, 2)
-                node = np.stack([2 * node, 2 * node + 1], axis=1).ravel()
+            ray, node = _children(ray[keep], node[keep], jump)
         counts = self.leaf_ends[node] - self.leaf_starts[node]
         pair_ray = np.repeat(ray, counts)
         offset = np.arange(pair_ray.size) - np.repeat(np.cumsum(counts) - counts, counts)
         return pair_ray, self.perm[np.repeat(self.leaf_starts[node], counts) + offset]
+
+
+def _children(seg: np.ndarray, node: np.ndarray, jump: int):
+    """Each (segment, node) pair replaced by the pairs of its descendants ``jump`` levels
+    down (the pairs themselves when jump is 0); segments stay sorted."""
+    if jump == 0:
+        return seg, node
+    fan = 1 << jump
+    return np.repeat(seg, fan), (node[:, None] * fan + np.arange(fan)).ravel()
 
 
 def _min_into(target: np.ndarray, index: np.ndarray, values: np.ndarray) -> None:
