@@ -226,6 +226,26 @@ class MeshGeometry:
         R, t = self.pose[:3, :3], self.pose[:3, 3]
         return winding_number(self.vertices, self.faces, (pts - t) @ R) > 0.5
 
+    def closest_points(
+        self, p0: np.ndarray, p1: np.ndarray, radius: np.ndarray | float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Signed distances (K,) as :meth:`capsule_distances` (no cutoff), with witnesses in
+        the base frame: the point of each capsule's surface nearest the mesh and the nearest
+        point of the mesh's surface, (K, 3) each. For overlapping capsules the capsule
+        witness is the segment point nearest the surface witness."""
+        p0, p1, r = check_capsules(p0, p1, radius, self.name)
+        R, t = self.pose[:3, :3], self.pose[:3, 3]
+        a, b = (p0 - t) @ R, (p1 - t) @ R
+        d, nearest, triangle = self._query(a, b)
+        signed = self._signed(a, b, r, d, nearest, triangle)
+        x = _closest_on_segment(a, b, nearest)
+        offset = nearest - x
+        gap = np.linalg.norm(offset, axis=1)
+        clear = (signed > 0.0) & (gap > 0.0)
+        step = np.where(clear, r / np.where(gap > 0.0, gap, 1.0), 0.0)
+        on_capsule = x + step[:, None] * offset
+        return signed, on_capsule @ R.T + t, nearest @ R.T + t
+
     # ------------------------------------------------------------------ internals
 
     def _ray_inside(self, points: np.ndarray) -> np.ndarray:
@@ -261,11 +281,16 @@ class MeshGeometry:
         return segment
 
     def _exact(self, a: np.ndarray, b: np.ndarray, r: np.ndarray) -> np.ndarray:
-        """Signed distances in the mesh frame, one coal query per capsule.
+        """Signed distances in the mesh frame, one coal query per capsule."""
+        return self._signed(a, b, r, *self._query(a, b))
+
+    def _query(self, a: np.ndarray, b: np.ndarray):
+        """coal's distance d (K,) from each segment (mesh frame) to the mesh, the nearest
+        mesh point (K, 3) and its triangle (K,).
 
         coal measures the segment itself (a capsule of radius 0) and the radius is taken off
-        here: the same distances (equal to rounding on the measured cases) at a third of the
-        cost on a 5,000-triangle mesh, since coal's tree prunes far more against a thin
+        by the caller: the same distances (equal to rounding on the measured cases) at a third
+        of the cost on a 5,000-triangle mesh, since coal's tree prunes far more against a thin
         shape. A capsule is the segment's r-neighbourhood, so for a convex solid the signed
         distance, depth included, is exactly the segment's less r.
         """
@@ -298,9 +323,13 @@ class MeshGeometry:
                 ) from None
             nearest[k] = result.getNearestPoint1()
             triangle[k] = result.b1
-        if not self.solid or self.convex:
-            return d - r
+        return d, nearest, triangle
+
+    def _signed(self, a, b, r, d, nearest, triangle) -> np.ndarray:
+        """Capsule signed distances from the segments' distances d (see the module doc)."""
         out = d - r
+        if not self.solid or self.convex:
+            return out
         clear = np.flatnonzero(d > 0.0)
         if clear.size:
             inside = self._inside(a[clear], b[clear], nearest[clear], triangle[clear])

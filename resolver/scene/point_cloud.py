@@ -88,6 +88,36 @@ class PointCloudGeometry:
         limit = None if cutoff is None else float(cutoff) + pad
         return self._tree.segment_distances(p0, p1, item_distance, limit) - pad
 
+    def closest_points(
+        self, p0: np.ndarray, p1: np.ndarray, radius: np.ndarray | float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Signed distances (K,) with witnesses (base frame): the point of each capsule's
+        surface nearest the cloud and the nearest point of the nearest point's sphere, (K, 3)
+        each (the segment point and the cloud point themselves when they overlap). Checks
+        every point for every capsule, O(K·P): for reports on a few capsules, not for hot
+        paths."""
+        p0, p1, r = check_capsules(p0, p1, radius, self.name)
+        K = p0.shape[0]
+        signed = self.capsule_distances(p0, p1, r)
+        on_capsule = np.empty((K, 3))
+        on_cloud = np.empty((K, 3))
+        for k in range(K):
+            n = len(self.points)
+            d = segment_point_distance(
+                np.broadcast_to(p0[k], (n, 3)), np.broadcast_to(p1[k], (n, 3)), self.points
+            )
+            c = self.points[int(np.argmin(d))]
+            u = p1[k] - p0[k]
+            uu = float(u @ u)
+            x = p0[k] + (min(max(float((c - p0[k]) @ u) / uu, 0.0), 1.0) if uu else 0.0) * u
+            gap = float(np.linalg.norm(c - x))
+            if signed[k] > 0.0 and gap > 0.0:
+                on_capsule[k] = x + (r[k] / gap) * (c - x)
+                on_cloud[k] = c + (self.radius / gap) * (x - c)
+            else:
+                on_capsule[k], on_cloud[k] = x, c
+        return signed, on_capsule, on_cloud
+
 
 def load_point_cloud(
     path: str | os.PathLike,

@@ -358,3 +358,27 @@ def test_inconsistent_winding_is_repaired_for_solids():
     d = mesh.capsule_distances(pts, pts, 0.0)
     keep = np.abs(d) > 1e-6
     np.testing.assert_array_equal(d[keep] < 0.0, torus.contains(pts[keep]))
+
+
+def test_closest_points_are_witnesses_of_the_distance():
+    rng = np.random.default_rng(16)
+    T = _pose(rng)
+    torus = trimesh.creation.torus(major_radius=0.3, minor_radius=0.08)
+    mesh = MeshGeometry(torus.vertices, torus.faces, pose=T)
+    p0, p1, r = _capsules(rng, 300, spread=0.6)
+    p0, p1 = p0 + T[:3, 3], p1 + T[:3, 3]
+    d, on_capsule, on_mesh = mesh.closest_points(p0, p1, r)
+    np.testing.assert_array_equal(d, mesh.capsule_distances(p0, p1, r))
+    clear = d > 0.0
+    assert clear.sum() > 100
+    np.testing.assert_allclose(
+        np.linalg.norm(on_capsule - on_mesh, axis=1)[clear], d[clear], atol=TOL
+    )
+    # The mesh witness lies on the placed surface; the capsule witness on the capsule's.
+    local = (on_mesh - T[:3, 3]) @ T[:3, :3]
+    _, gap, _ = trimesh.proximity.closest_point(torus, local)
+    assert gap.max() <= 1e-6
+    u = p1 - p0
+    t = np.clip(np.einsum("ij,ij->i", on_capsule - p0, u) / np.einsum("ij,ij->i", u, u), 0, 1)
+    axis_gap = np.linalg.norm(on_capsule - (p0 + t[:, None] * u), axis=1)
+    np.testing.assert_allclose(axis_gap[clear], r[clear], atol=1e-9)

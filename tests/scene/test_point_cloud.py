@@ -141,3 +141,20 @@ def test_bad_capsules_raise_invalid_input():
     with pytest.raises(rs.InvalidInput, match=r"scan: capsule radii"):
         cloud.capsule_distances(np.zeros((1, 3)), np.zeros((1, 3)), -1.0)
     assert cloud.capsule_distances(np.zeros((0, 3)), np.zeros((0, 3)), 0.1).shape == (0,)
+
+
+def test_closest_points_are_witnesses_of_the_distance():
+    rng = np.random.default_rng(12)
+    points = _scan(rng, 2000)
+    cloud = PointCloudGeometry(points, 0.004)
+    p0, p1, r = _capsules(rng, 30)
+    d, on_capsule, on_cloud = cloud.closest_points(p0, p1, r)
+    np.testing.assert_array_equal(d, cloud.capsule_distances(p0, p1, r))
+    clear = d > 0.0
+    assert clear.sum() > 10
+    np.testing.assert_allclose(
+        np.linalg.norm(on_capsule - on_cloud, axis=1)[clear], d[clear], atol=1e-12
+    )
+    # The cloud witness is on some point's sphere.
+    gap = np.linalg.norm(on_cloud[:, None, :] - points[None], axis=2).min(axis=1)
+    np.testing.assert_allclose(gap[clear], 0.004, atol=1e-12)
