@@ -40,31 +40,44 @@ class AABBTree:
 
     def __init__(self, lo: np.ndarray, hi: np.ndarray, leaf_size: int = LEAF_SIZE) -> None:
         n = lo.shape[0]
-        centre = 0.5 * (lo + hi)
         depth = max(0, int(np.ceil(np.log2(max(n, 1) / leaf_size))))
         perm = np.arange(n)
+        points = lo is hi  # boxes of points: one array serves as corners and centres
+        # The items' corners and centres in the current order, permuted along with perm.
+        lo_p = lo
+        hi_p = lo_p if points else hi
+        centre_p = lo_p if points else 0.5 * (lo + hi)
         starts, ends = np.array([0]), np.array([n])
         # Per level: box centre, box half size, and each node's range of the permutation.
         self.levels: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
         for level in range(depth + 1):
             sizes = ends - starts
-            node = np.repeat(np.arange(starts.size), sizes)
-            box_lo = np.minimum.reduceat(lo[perm], starts, axis=0)
-            box_hi = np.maximum.reduceat(hi[perm], starts, axis=0)
+            box_lo = np.minimum.reduceat(lo_p, starts, axis=0)
+            box_hi = np.maximum.reduceat(hi_p, starts, axis=0)
             self.levels.append(
                 (0.5 * (box_lo + box_hi), 0.5 * (box_hi - box_lo) + _ROUNDING, starts, ends)
             )
             if level == depth:
                 break
             # Order each node's items along its longest axis, then split it at the middle.
-            c_lo = np.minimum.reduceat(centre[perm], starts, axis=0)
-            c_hi = np.maximum.reduceat(centre[perm], starts, axis=0)
+            if points:
+                c_lo, c_hi = box_lo, box_hi
+            else:
+                c_lo = np.minimum.reduceat(centre_p, starts, axis=0)
+                c_hi = np.maximum.reduceat(centre_p, starts, axis=0)
+            rows = np.arange(starts.size)
             axis = np.argmax(c_hi - c_lo, axis=1)
-            extent = (c_hi - c_lo)[np.arange(axis.size), axis]
-            lo_axis = c_lo[np.arange(axis.size), axis]
+            extent = (c_hi - c_lo)[rows, axis]
+            node = np.repeat(rows, sizes)
             # One sort for all nodes: the node index plus the position in the node, in [0, 0.5].
-            rel = (centre[perm, axis[node]] - lo_axis[node]) / np.maximum(extent[node], 1e-300)
-            perm = perm[np.argsort(node + 0.5 * rel)]
+            rel = (centre_p[np.arange(n), axis[node]] - c_lo[rows, axis][node]) / np.maximum(
+                extent[node], 1e-300
+            )
+            order = np.argsort(node + 0.5 * rel)
+            perm = perm[order]
+            lo_p = lo_p[order]
+            hi_p = lo_p if points else hi_p[order]
+            centre_p = lo_p if points else centre_p[order]
             mid = starts + sizes // 2
             starts = np.stack([starts, mid], axis=1).ravel()
             ends = np.stack([mid, ends], axis=1).ravel()
