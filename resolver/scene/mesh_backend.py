@@ -386,8 +386,7 @@ def _pseudo_normals(vertices: np.ndarray, faces: np.ndarray) -> _PseudoNormals:
     area2 = np.linalg.norm(cross, axis=1)
     face = cross / np.where(area2 > 0.0, area2, 1.0)[:, None]  # degenerate faces: zero
     # Edges: sum the unit normals of the two faces that share each one.
-    pairs = np.stack([faces, np.roll(faces, -1, axis=1)], axis=2).reshape(-1, 2)
-    _, inverse = np.unique(np.sort(pairs, axis=1), axis=0, return_inverse=True)
+    _, inverse = np.unique(_edge_keys(faces, len(vertices)), return_inverse=True)
     inverse = inverse.reshape(-1)
     edge_sum = np.zeros((inverse.max() + 1, 3))
     np.add.at(edge_sum, inverse, np.repeat(face, 3, axis=0))
@@ -494,19 +493,20 @@ def _frames_along(axis: np.ndarray, lengths: np.ndarray) -> np.ndarray:
 
 
 def _coal_geometry(vertices: np.ndarray, faces: np.ndarray, convex: bool):
+    if not convex:
+        model = coal.BVHModelOBBRSS()
+        model.beginModel(len(faces), len(vertices))
+        model.addVertices(np.ascontiguousarray(vertices, dtype=np.float64))
+        model.addTriangles(np.ascontiguousarray(faces, dtype=np.int64))
+        model.endModel()
+        return model
     points = coal.StdVec_Vec3s()
     for p in vertices:
         points.append(p)
     triangles = coal.StdVec_Triangle()
     for i, j, k in faces.tolist():
         triangles.append(coal.Triangle(i, j, k))
-    if convex:
-        return coal.Convex(points, triangles)
-    model = coal.BVHModelOBBRSS()
-    model.beginModel(len(faces), len(vertices))
-    model.addSubModel(points, triangles)
-    model.endModel()
-    return model
+    return coal.Convex(points, triangles)
 
 
 def _hull(vertices: np.ndarray, name: str) -> trimesh.Trimesh:
@@ -529,9 +529,16 @@ def _outward(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
     return mesh
 
 
+def _edge_keys(faces: np.ndarray, n_vertices: int) -> np.ndarray:
+    """One integer per face edge (F·3,), equal for the two directions of an edge; edge j of a
+    face joins its vertices j and j + 1."""
+    pairs = np.stack([faces, np.roll(faces, -1, axis=1)], axis=2).reshape(-1, 2)
+    return pairs.min(axis=1) * np.int64(n_vertices) + pairs.max(axis=1)
+
+
 def _open_edge_count(faces: np.ndarray) -> int:
-    pairs = np.sort(np.stack([faces, np.roll(faces, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
-    _, counts = np.unique(pairs, axis=0, return_counts=True)
+    n = int(faces.max()) + 1 if faces.size else 0
+    _, counts = np.unique(_edge_keys(faces, n), return_counts=True)
     return int((counts != 2).sum())
 
 
