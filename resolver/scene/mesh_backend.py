@@ -129,6 +129,7 @@ class MeshGeometry:
         self.faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
         tri = self.vertices[self.faces]
         self._tree = AABBTree(tri.min(axis=1), tri.max(axis=1), leaf_size=8)
+        self._anchors = np.ascontiguousarray(tri[:, 0])  # a point on each triangle
         self._geometry = _coal_geometry(self.vertices, self.faces, self.convex)
         self._request = coal.DistanceRequest()
         self._request.enable_signed_distance = True
@@ -179,9 +180,10 @@ class MeshGeometry:
             p0, p1: (K, 3) segment ends in the base frame, m.
             radius: (K,) or scalar capsule radii, m (≥ 0; 0 gives the segment itself).
             cutoff: when given, a capsule that no leaf box of the triangle tree comes within
-                ``cutoff`` of (and, for a solid, outside the mesh's bounding box) gets the box
-                lower bound, above ``cutoff``, instead of the exact distance: sound for
-                certificates that only ask whether clearance > cutoff, and much cheaper.
+                ``cutoff`` of gets the box lower bound (above ``cutoff``) instead of the exact
+                distance, or, when a parity ray finds it inside a solid, minus that bound less
+                its radius: sound for certificates that only ask whether clearance > cutoff,
+                and cheaper where many capsules are far from the surface.
 
         Returns:
             (K,) signed distances: exact outside; negative for any overlap (see the module
@@ -198,7 +200,7 @@ class MeshGeometry:
         todo = np.arange(K)
         if cutoff is not None:
             limit = float(cutoff) + r
-            bound = self._tree.far_bounds(a, b, limit, anchors=self.vertices[self.faces[:, 0]])
+            bound = self._tree.far_bounds(a, b, limit, anchors=self._anchors)
             far = bound > limit
             out[far] = (bound - r)[far]
             if self.solid and far.any():
