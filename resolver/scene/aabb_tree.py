@@ -4,10 +4,11 @@
 each node, level by level, so the tree is a complete binary tree stored as arrays: node i of a
 level has children 2i and 2i + 1 on the next one, and every node covers a contiguous range of
 the item permutation. A query for K segments walks the levels for all segments at once
-(branch and bound, vectorised): a (segment, node) pair survives while the closed-form distance
-from the segment to the node's box is no more than the best exact distance found so far, and
-the survivors at the leaves get the exact distance of every item they hold. The result is the
-exact minimum, since a pruned box holds no item closer than that bound.
+(branch and bound, vectorised, testing every ``LEVEL_STRIDE``-th level): a (segment, node) pair
+survives while the closed-form distance from the segment to the node's box is no more than the
+best exact distance found so far (the exact distances of each node's middle item keep that
+bound tight), and the survivors at the leaves get the exact distance of every item they hold.
+The result is the exact minimum, since a pruned box holds no item closer than that bound.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ class AABBTree:
     """The tree over N items whose boxes are ``lo``, ``hi`` (N, 3) in m.
 
     Args:
-        lo, hi: (N, 3) corners of each item's box (equal for points).
+        lo, hi: (N, 3) corners of each item's box; pass the same array twice for points.
         leaf_size: items per leaf at most.
     """
 

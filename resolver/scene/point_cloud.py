@@ -9,7 +9,7 @@ The minimum is found exactly without visiting every point, by branch and bound i
 queried for the points near samples of the segment (scipy's ``cKDTree``) was tried first: to
 stay exact its balls must reach the best distance plus half the sample spacing, which gathered
 thousands of candidates per capsule near a dense scan (0.25–0.45 s for 100 capsules against
-10⁵ points, against milliseconds here).
+10⁵ points, against tens of milliseconds here on the same loaded machine).
 """
 
 from __future__ import annotations
