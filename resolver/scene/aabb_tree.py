@@ -17,7 +17,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from resolver.distance import segment_box_distance, segment_point_distance
+from resolver.scene.distance import segment_box_distance, segment_point_distance
 
 LEAF_SIZE = 16
 """Items per leaf, at most; leaves hold between LEAF_SIZE / 2 and LEAF_SIZE."""

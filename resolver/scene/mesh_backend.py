@@ -37,11 +37,13 @@ import math
 import coal
 import numpy as np
 import trimesh
+from scipy.spatial import ConvexHull, QhullError
 
 from resolver.errors import InvalidInput
-from resolver.pose import pose_rows
+from resolver.model.pose import pose_rows
 from resolver.scene.aabb_tree import AABBTree
 from resolver.scene.capsule_input import check_capsules
+from resolver.scene.results import CollisionQueryError
 
 FEATURE_TOL = 1e-9
 """Barycentric coordinate below which the closest point counts as on an edge or a vertex."""
@@ -317,8 +319,6 @@ class MeshGeometry:
                     result,
                 )
             except RuntimeError as exc:
-                from resolver import CollisionQueryError  # the public error type, loaded late
-
                 raise CollisionQueryError(
                     f"coal failed on the segment from {a[k].tolist()} to {b[k].tolist()} "
                     f"(mesh frame) against {self.name!r}: {exc}"
@@ -512,8 +512,6 @@ def _coal_geometry(vertices: np.ndarray, faces: np.ndarray, convex: bool):
 
 
 def _hull(vertices: np.ndarray, name: str) -> trimesh.Trimesh:
-    from scipy.spatial import ConvexHull, QhullError
-
     try:
         hull = ConvexHull(vertices)
     except QhullError:

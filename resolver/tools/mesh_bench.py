@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from resolver.distance import segment_box, segment_box_distance
+from resolver.scene.distance import segment_box, segment_box_distance
 from resolver.scene.mesh_backend import MeshGeometry
 from resolver.scene.point_cloud import PointCloudGeometry
 

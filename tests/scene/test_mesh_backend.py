@@ -14,7 +14,7 @@ import trimesh
 from scipy.spatial.transform import Rotation
 
 import resolver as rs
-from resolver.distance import segment_box, segment_box_distance
+from resolver.scene.distance import segment_box, segment_box_distance
 from resolver.scene.mesh_backend import MeshGeometry, winding_number
 
 TOL = 1e-9

@@ -7,7 +7,7 @@ import pytest
 import trimesh
 
 import resolver as rs
-from resolver.distance import segment_box
+from resolver.scene.distance import segment_box
 from resolver.scene.mesh_file import load_mesh, read_mesh
 
 HALF = np.array([0.2, 0.1, 0.3])

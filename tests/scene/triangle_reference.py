@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from resolver.distance import segment_segment_distance
+from resolver.scene.distance import segment_segment_distance
 
 
 def _dot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
