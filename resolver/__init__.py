@@ -35,7 +35,16 @@ if TYPE_CHECKING:
     from .path.result import Resolution, Status
     from .path.tracker import Tracker, TrackerStatus, TrackerStep
     from .problem.load import Problem, ProblemError, load_problem, parse_problem
-    from .scene.obstacles import Box, Capsule, Cylinder, Mesh, Obstacle, Plane, Sphere
+    from .scene.obstacles import (
+        Box,
+        Capsule,
+        Cylinder,
+        Mesh,
+        Obstacle,
+        Plane,
+        PointCloud,
+        Sphere,
+    )
     from .scene.results import Clearance, CollisionQueryError, ObstacleArcs, Witness
     from .scene.scene import Scene
 
@@ -59,6 +68,7 @@ _LAZY = {
     "Mesh": "scene.obstacles",
     "Obstacle": "scene.obstacles",
     "Plane": "scene.obstacles",
+    "PointCloud": "scene.obstacles",
     "Sphere": "scene.obstacles",
     "Clearance": "scene.results",
     "CollisionQueryError": "scene.results",
@@ -108,6 +118,7 @@ __all__ = [
     "Obstacle",
     "ObstacleArcs",
     "Plane",
+    "PointCloud",
     "Problem",
     "ProblemError",
     "Resolution",

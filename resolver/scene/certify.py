@@ -46,8 +46,10 @@ def certify(
     merged into sorted disjoint lists within [−π, π].
 
     All functions are refined together, so each round costs one vectorised evaluation.
-    Values are lower bounds of the clearance (FCL ones less ``FCL_ALLOWANCE``, which pads
-    those obstacles), so "clear" is proven and "too close" holds for the padded obstacle.
+    Values are exact clearances, or lower bounds above the round's cutoff
+    ``margin + R·w/2`` (w the widest interval a new sample bounds): such a sample certifies its
+    intervals exactly as the exact value would, so "clear" is proven and "too close" holds for
+    the obstacle itself. Every kind has an exact distance; nothing is padded.
     """
     count = len(evaluator.names)
     if count == 0:
@@ -61,7 +63,8 @@ def certify(
     sizes = np.array([k.size for k in knots])
     fids = np.repeat(np.arange(count), sizes)
     angles = np.concatenate(knots)
-    values = evaluator.lower_bounds(fids, angles)
+    top = float(lipschitz.max())
+    values = evaluator.lower_bounds(fids, angles, _cutoff(margin, top, knots))
     # Intervals as parallel arrays: function id, ends, and the values at both ends.
     inner = np.ones(angles.size, dtype=bool)
     inner[np.cumsum(sizes) - 1] = False  # no interval from one function's π to the next
@@ -99,9 +102,11 @@ def certify(
                 else:
                     inner = _graded_points(aa, bb, vaa - inner_of, vbb - inner_of)
                 groups.append((fa, aa, bb, vaa, vbb, inner))
+        widest = [np.column_stack([g[1], g[5], g[2]]) for g in groups]
         news = evaluator.lower_bounds(
             np.concatenate([np.repeat(g[0], g[5].shape[1]) for g in groups]),
             np.concatenate([g[5].ravel() for g in groups]),
+            _cutoff(margin, top, widest),
         )
         parts, start = [], 0
         for fa, aa, bb, vaa, vbb, inner in groups:
@@ -123,6 +128,15 @@ def certify(
             )
         fid, a, b, va, vb = (np.concatenate(column) for column in zip(*parts, strict=True))
     return _merge_per_function(count, found)
+
+
+def _cutoff(margin: float, lipschitz: float, knots: Sequence[np.ndarray]) -> float:
+    """The clearance (m) above which a sample needs no exact value: one above
+    ``margin + R·w/2`` proves clear every interval of width ≤ w it bounds whose other end is
+    as clear, and, as the clearance is R-Lipschitz, the other end of a narrower interval can
+    then never be far enough below the margin for "too close" to be decided on a bound."""
+    widest = max((float(np.diff(k, axis=-1).max()) for k in knots if k.shape[-1] > 1), default=0)
+    return margin + 0.5 * lipschitz * widest
 
 
 def hint_angles(names: Sequence[str], hint: ObstacleArcs | None) -> list[np.ndarray] | None:

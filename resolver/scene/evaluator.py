@@ -9,7 +9,6 @@ import numpy as np
 
 from ..model.collision import MOVING_LINKS
 from . import distance as dist
-from .fcl_backend import FCL_ALLOWANCE
 from .obstacles import Capsule, Cylinder, Sphere
 from .stacked import stacked_distances
 from .table import SceneView
@@ -46,7 +45,9 @@ class BatchEvaluator:
     A function is one obstacle (or moving self-collision pair) at one pose. Every function
     that is a distance to a segment (capsules, cylinders through their enveloping capsule, the
     fixed links of the self pairs) shares one vectorised segment-segment call per evaluation;
-    spheres, boxes and planes get one call per kind, and only meshes go through FCL.
+    spheres, boxes and planes get one call per kind, and meshes and point clouds one backend
+    call per (obstacle, moving link) for all their rows. Every value is exact, or (above the
+    caller's ``cutoff``) a lower bound that is itself above the cutoff: no padding anywhere.
 
     Attributes:
         names: per function, the obstacle's (or self pair's) name.
@@ -89,7 +90,7 @@ class BatchEvaluator:
                 ends[f] = (o.center, o.center)
                 reach[f] = o.radius
             else:
-                kinds.append(o.kind if o.exact else "fcl")
+                kinds.append(o.kind if o.closed_form else "backend")
         pose = list(np.asarray(pose, dtype=np.int64))
         for name, moving, (q0, q1, rq) in self_pairs:
             self.names.append(name)
@@ -99,7 +100,6 @@ class BatchEvaluator:
             links = np.concatenate([links, np.array([[link == moving for link in MOVING_LINKS]])])
             pose.append(0)
         self.pose = np.array(pose, dtype=np.int64)
-        self.allowance = np.array([FCL_ALLOWANCE if k == "fcl" else 0.0 for k in kinds])
         self.kind_names = sorted(set(kinds))
         self.kind_of = np.array([self.kind_names.index(k) for k in kinds], dtype=np.int64)
         self.ends, self.reach, self.links = ends, reach, links
@@ -111,9 +111,12 @@ class BatchEvaluator:
         self.poses = len(circles.radius)
         self.queries = np.zeros(self.poses, dtype=np.int64)
 
-    def lower_bounds(self, fid: np.ndarray, alphas: np.ndarray) -> np.ndarray:
-        """Lower bounds (m) of the clearance of rows (function id, α): exact values, and FCL
-        values less their allowance."""
+    def lower_bounds(
+        self, fid: np.ndarray, alphas: np.ndarray, cutoff: float | None = None
+    ) -> np.ndarray:
+        """Lower bounds (m) of the clearance of rows (function id, α, rad): exact values at or
+        below ``cutoff`` (m; None: everywhere), and above it possibly a cheaper bound that is
+        itself above ``cutoff`` (closed forms are always exact; meshes and clouds use it)."""
         K = fid.size
         if self.poses == 1:
             pose = None
@@ -141,32 +144,35 @@ class BatchEvaluator:
         kinds = self.kind_of[fid2]
         for code, kind in enumerate(self.kind_names):
             if len(self.kind_names) == 1:
-                out = self._kind_distances(kind, fid2, p0, p1, link)
+                out = self._kind_distances(kind, fid2, p0, p1, link, cutoff)
                 break
             rows = np.flatnonzero(kinds == code)
             if rows.size:
-                out[rows] = self._kind_distances(kind, fid2[rows], p0[rows], p1[rows], link[rows])
+                out[rows] = self._kind_distances(
+                    kind, fid2[rows], p0[rows], p1[rows], link[rows], cutoff
+                )
         out -= self.radii[link]
-        return np.minimum(out[:K], out[K:]) - self.allowance[fid]
+        return np.minimum(out[:K], out[K:])
 
-    def _kind_distances(self, kind, fid, p0, p1, link):
+    def _kind_distances(self, kind, fid, p0, p1, link, cutoff=None):
         """Distances from the link axes (not yet less the link radius) to each row's function."""
         if kind == "segment":
             ends = self.ends[fid]
             d = dist.segment_segment_distance(p0, p1, ends[:, 0], ends[:, 1]) - self.reach[fid]
             return np.where(self.links[fid, link], d, np.inf)
-        if kind == "fcl":
+        if kind == "backend":
             d = np.empty(fid.size)
-            for f in np.unique(fid):
-                index = self.indices[f]
-                for li, name in enumerate(MOVING_LINKS):
-                    pick = np.flatnonzero((fid == f) & (link == li))
+            index = self.global_index[fid]
+            # One backend call per obstacle and link for the rows of every pose at once: the
+            # calls, not the rows, cost when many poses share a mesh.
+            for i in np.unique(index):
+                obstacle = self.scene.obstacles[int(i)]
+                for li in range(len(MOVING_LINKS)):
+                    pick = np.flatnonzero((index == i) & (link == li))
                     if pick.size:
-                        # The FCL capsule carries the link radius; add it back here.
-                        r = self.radii[li]
-                        d[pick] = (
-                            self.scene.fcl_distances(index, p0[pick], p1[pick], r, name)[0] + r
-                        )
+                        # The capsule carries the link radius; add it back here.
+                        r = float(self.radii[li])
+                        d[pick] = obstacle.capsule_distances(p0[pick], p1[pick], r, cutoff) + r
             return d
         # Inside a box only "≤ 0" matters for the certificates, so the depth is skipped.
         rows = self.global_index[fid]

@@ -1,4 +1,9 @@
-"""python-fcl for the obstacles without a closed form (meshes): objects and capsule distances."""
+"""python-fcl objects and capsule distances, kept only as a comparison backend for
+``resolver bench obstacles``.
+
+Its GJK over-estimated capsule–mesh distances by up to 0.12 m (NOTES-mesh.md, table 1) and a
+fixed padding does not bound that, so nothing that certifies or checks uses it: meshes go
+through coal (:mod:`resolver.scene.mesh_backend`), point clouds through a box tree."""
 
 from __future__ import annotations
 
@@ -8,10 +13,9 @@ from .obstacles import Mesh
 from .results import CollisionQueryError
 from .stacked import cross_rows
 
-FCL_ALLOWANCE = 2e-3
-"""Error allowance (m) on python-fcl distances (meshes) in certificates. GJK was seen to
-over-estimate capsule–convex-mesh distances by more than this (tests/test_scene.py, a strict
-xfail); scenes with meshes are certified no better than their FCL distances."""
+FCL_BVH_CONTACT = 0.0
+"""What python-fcl reports for a capsule touching or inside a BVH (non-convex) mesh: it has no
+penetration depth for those, so ≤ 0 reads as collision."""
 
 
 def frames_along(axes: np.ndarray) -> np.ndarray:
@@ -72,7 +76,7 @@ def fcl_distances(obstacle, target, p0: np.ndarray, p1: np.ndarray, radius: floa
             ) from None
         on_link[k], on_obs[k] = result.nearest_points
         if isinstance(obstacle, Mesh) and not obstacle.convex and d[k] <= 0.0:
-            d[k] = -FCL_ALLOWANCE  # BVH meshes report 0 when penetrating
+            d[k] = FCL_BVH_CONTACT  # BVH meshes report 0 when penetrating
     return d, on_link, on_obs
 
 

@@ -1,7 +1,9 @@
 """Obstacle shapes in the arm's base frame: sphere, box, capsule, cylinder, mesh, half-space.
 
-Each exact kind gives its signed segment distance in closed form (:mod:`resolver.scene.distance`);
-meshes go through the mesh-distance backend (:mod:`resolver.scene.fcl_backend`).
+Every kind has an exact signed distance. Spheres, boxes, capsules, cylinders and half-spaces
+have closed forms (:mod:`resolver.scene.distance`); meshes go through coal
+(:mod:`resolver.scene.mesh_backend`) and point clouds through a box tree
+(:mod:`resolver.scene.point_cloud`), both exact to rounding, so certificates need no padding.
 """
 
 from __future__ import annotations
@@ -14,6 +16,9 @@ import numpy as np
 from ..errors import InvalidInput
 from ..model.pose import pose_rows
 from . import distance as dist
+from .mesh_backend import MeshGeometry
+from .mesh_file import DEFAULT_MAX_TRIANGLES, read_mesh
+from .point_cloud import DEFAULT_MAX_POINTS, PointCloudGeometry, read_point_cloud
 
 # ---------------------------------------------------------------- obstacles
 
@@ -50,6 +55,9 @@ class Obstacle:
 
     kind = "obstacle"
     exact = True
+    closed_form = True
+    """False for kinds measured by a geometry backend (meshes, point clouds): those answer
+    :meth:`capsule_distances` in batches instead of the stacked closed forms."""
 
     def bounding_sphere(self) -> tuple[np.ndarray, float]:
         """Centre (3,) and radius (m) of a sphere containing the obstacle."""
@@ -191,19 +199,49 @@ class Cylinder(_AxialSolid):
         return fcl.Cylinder(self.radius, self.length), self.pose
 
 
+class _BackendObstacle(Obstacle):
+    """An obstacle whose exact distances come from a geometry object (``self.geometry``) with
+    ``capsule_distances(p0, p1, radius, cutoff)`` and ``closest_points(p0, p1, radius)``."""
+
+    closed_form = False
+
+    def capsule_distances(
+        self, p0: np.ndarray, p1: np.ndarray, radius: np.ndarray | float, cutoff: float | None
+    ) -> np.ndarray:
+        """Signed clearances (K,) in m of capsules around K segments (base frame) of
+        ``radius`` (scalar or (K,), m): exact below ``cutoff`` (m), and above it possibly only
+        a lower bound that is itself above ``cutoff`` (None: exact everywhere)."""
+        return self.geometry.capsule_distances(p0, p1, radius, cutoff=cutoff)
+
+    def closest_points(
+        self, p0: np.ndarray, p1: np.ndarray, radius: np.ndarray | float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Exact signed clearances (K,) of capsules, with the witness on each capsule's surface
+        and on the obstacle, (K, 3) each, base frame, m."""
+        return self.geometry.closest_points(p0, p1, radius)
+
+    def segment_distance(self, p0, p1):
+        return self.closest_points(p0, p1, 0.0)
+
+
 @dataclass(frozen=True, eq=False)
-class Mesh(Obstacle):
+class Mesh(_BackendObstacle):
     """A triangle mesh: vertices (V, 3) in m and faces (F, 3) of vertex indices, placed by
-    ``pose``. With ``convex=True`` its convex hull is used (signed distance works); otherwise a
-    BVH triangle soup, whose penetration python-fcl cannot measure, so any contact counts as
-    a collision (clearance reported as −``FCL_ALLOWANCE``)."""
+    ``pose`` (4×4, base frame). Distances are exact (coal, :mod:`resolver.scene.mesh_backend`).
+
+    With ``convex=True`` the convex hull of the vertices is used. Otherwise the triangles
+    themselves: a watertight mesh is a solid by default (``solid=None``), so a link inside it or
+    cutting its surface gets a negative clearance (no deeper than the true depth); an open mesh,
+    or ``solid=False``, counts its surface only. ``solid=True`` on a mesh that is not
+    watertight raises :class:`InvalidInput`.
+    """
 
     vertices: np.ndarray
     faces: np.ndarray
     pose: np.ndarray | None = None
     convex: bool = True
+    solid: bool | None = None
     kind = "mesh"
-    exact = False
 
     def __post_init__(self) -> None:
         label = self._label()
@@ -212,9 +250,9 @@ class Mesh(Obstacle):
             f = np.asarray(self.faces)
         except (TypeError, ValueError):
             raise InvalidInput(f"{label}: vertices and faces must be numeric arrays") from None
-        if v.ndim != 2 or v.shape[1] != 3 or v.shape[0] < 4 or not np.isfinite(v).all():
+        if v.ndim != 2 or v.shape[1] != 3 or v.shape[0] < 3 or not np.isfinite(v).all():
             raise InvalidInput(
-                f"{label}.vertices: expected at least 4 finite points of shape (V, 3), got "
+                f"{label}.vertices: expected at least 3 finite points of shape (V, 3), got "
                 f"shape {v.shape}"
             )
         if (
@@ -228,19 +266,52 @@ class Mesh(Obstacle):
             )
         if f.min() < 0 or f.max() >= v.shape[0]:
             raise InvalidInput(f"{label}.faces: vertex index out of range 0..{v.shape[0] - 1}")
+        if not isinstance(self.convex, (bool, np.bool_)):
+            raise InvalidInput(f"{label}.convex: expected true or false, got {self.convex!r}")
+        if self.solid is not None and not isinstance(self.solid, (bool, np.bool_)):
+            raise InvalidInput(
+                f"{label}.solid: expected true, false or None (solid when watertight), got "
+                f"{self.solid!r}"
+            )
         object.__setattr__(self, "vertices", v)
         object.__setattr__(self, "faces", f.astype(np.int64))
         object.__setattr__(self, "pose", _pose(self.pose, f"{label}.pose"))
-        if self.convex:
-            from scipy.spatial import ConvexHull, QhullError
+        geometry = MeshGeometry(
+            v, f, convex=bool(self.convex), solid=self.solid, pose=self.pose, name=label
+        )
+        object.__setattr__(self, "geometry", geometry)
+        object.__setattr__(self, "solid", geometry.solid)
 
-            try:
-                ConvexHull(v)
-            except QhullError:
-                raise InvalidInput(
-                    f"{label}.vertices: a convex mesh needs vertices that span a volume, these "
-                    "are flat or degenerate (use convex=False for a surface)"
-                ) from None
+    @classmethod
+    def from_file(
+        cls,
+        path: str,
+        pose: np.ndarray | None = None,
+        scale: float = 1.0,
+        convex: bool = False,
+        solid: bool | None = None,
+        *,
+        max_triangles: int = DEFAULT_MAX_TRIANGLES,
+        name: str | None = None,
+    ) -> Mesh:
+        """A mesh read from an STL, OBJ or PLY file (trimesh), its coordinates multiplied by
+        ``scale`` (0.001 for a file in mm), placed by ``pose``.
+
+        Raises:
+            InvalidInput: naming the file: missing, not a mesh, empty, non-finite vertices,
+                more than ``max_triangles`` triangles, or ``solid=True`` on an open mesh.
+        """
+        vertices, faces = read_mesh(path, scale=scale, max_triangles=max_triangles)
+        label = name or str(path).replace("\\", "/").rsplit("/", 1)[-1]
+        try:
+            return cls(vertices, faces, pose, convex=convex, solid=solid, name=label)
+        except InvalidInput as exc:
+            raise InvalidInput(f"{path}: {exc}") from None
+
+    @property
+    def n_triangles(self) -> int:
+        """Triangles the distance queries use (those of the hull when convex)."""
+        return self.geometry.n_triangles
 
     def bounding_sphere(self):
         world = self.vertices @ self.pose[:3, :3].T + self.pose[:3, 3]
@@ -248,6 +319,7 @@ class Mesh(Obstacle):
         return center, float(np.linalg.norm(world - center, axis=1).max())
 
     def fcl_geometry(self):
+        """python-fcl's object (for the comparison in ``resolver bench obstacles`` only)."""
         import fcl
 
         if self.convex:
@@ -261,6 +333,58 @@ class Mesh(Obstacle):
         model.addSubModel(self.vertices, self.faces)
         model.endModel()
         return model, self.pose
+
+
+@dataclass(frozen=True, eq=False)
+class PointCloud(_BackendObstacle):
+    """A point cloud (a depth-camera or lidar scan): points (P, 3) in m, each a solid sphere
+    of ``radius`` (m, ≥ 0), placed by ``pose`` (4×4, base frame). Distances are exact (branch
+    and bound in a box tree, :mod:`resolver.scene.point_cloud`)."""
+
+    points: np.ndarray
+    radius: float
+    pose: np.ndarray | None = None
+    kind = "point_cloud"
+
+    def __post_init__(self) -> None:
+        label = self._label()
+        object.__setattr__(self, "pose", _pose(self.pose, f"{label}.pose"))
+        geometry = PointCloudGeometry(self.points, self.radius, pose=self.pose, name=label)
+        object.__setattr__(self, "geometry", geometry)
+        object.__setattr__(self, "points", geometry.points)  # base frame from here on
+        object.__setattr__(self, "pose", np.eye(4))
+        object.__setattr__(self, "radius", geometry.radius)
+
+    @classmethod
+    def from_file(
+        cls,
+        path: str,
+        radius: float,
+        pose: np.ndarray | None = None,
+        *,
+        max_points: int = DEFAULT_MAX_POINTS,
+        name: str | None = None,
+    ) -> PointCloud:
+        """A cloud read from ``.npy`` (a (P, 3) array, m) or ``.ply`` (its vertices).
+
+        Raises:
+            InvalidInput: naming the file: missing, unreadable, empty, not (P, 3), non-finite,
+                more than ``max_points`` points; or a bad radius.
+        """
+        points = read_point_cloud(path, max_points)
+        label = name or str(path).replace("\\", "/").rsplit("/", 1)[-1]
+        try:
+            return cls(points, radius, pose, name=label)
+        except InvalidInput as exc:
+            raise InvalidInput(f"{path}: {exc}") from None
+
+    def __len__(self) -> int:
+        return int(self.points.shape[0])
+
+    def bounding_sphere(self):
+        lo, hi = self.points.min(axis=0), self.points.max(axis=0)
+        center = 0.5 * (lo + hi)
+        return center, float(np.linalg.norm(self.points - center, axis=1).max()) + self.radius
 
 
 @dataclass(frozen=True, eq=False)

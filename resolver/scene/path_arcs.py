@@ -58,7 +58,9 @@ class PathArcs:
         scene, N = self.scene, len(self.poses)
         if not len(scene):
             return [ObstacleArcs(ArcSet.full(), {}, "", (), 0) for _ in range(N)]
-        single = self.model.self_collision or any(not o.exact for o in scene.obstacles)
+        # Meshes and clouds share the vectorised route: their backend answers all poses' rows
+        # of a round in one call per link.
+        single = self.model.self_collision
         alone = np.ones(N, dtype=bool) if single else self._fixed_links_close()
         pose, index = self._near(~alone)
         evaluator = BatchEvaluator(scene, self.model, self.circles, pose, index)
@@ -83,8 +85,8 @@ class PathArcs:
     def _fixed_links_close(self) -> np.ndarray:
         """Per pose, whether a link that does not move with α may be within the margin of an
         obstacle, from lower bounds (cylinders through their enveloping capsule): those poses
-        take the single-pose route, which finds the exact witness for the report. Meshes never
-        get here (their scenes take the single-pose route throughout)."""
+        take the single-pose route, which finds the exact witness for the report. Meshes and
+        clouds answer with the margin as their cutoff (exact below it, a bound above)."""
         scene, model, margin = self.scene, self.model, self.margin
         N, count = len(self.poses), len(scene)
         p, Rf = self.flange_position, self.flange_rotation
@@ -106,6 +108,14 @@ class PathArcs:
             kinds = scene.table.kinds[o]
             for kind in set(kinds):
                 pick = np.flatnonzero(kinds == kind)
+                if kind == "backend":
+                    for i in np.unique(o[pick]):
+                        rows = pick[o[pick] == i]
+                        obstacle = scene.obstacles[int(i)]
+                        # Distances of capsules, so add the radius back as for the closed forms.
+                        d[rows] = obstacle.capsule_distances(a[rows], b[rows], radius, margin)
+                        d[rows] += radius
+                    continue
                 d[pick] = stacked_distances(
                     kind, scene.table.params[kind], o[pick], a[pick], b[pick], signed=False
                 )

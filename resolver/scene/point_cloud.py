@@ -19,11 +19,11 @@ import os
 
 import numpy as np
 
-from resolver.distance import segment_point_distance
 from resolver.errors import InvalidInput
-from resolver.pose import pose_rows
+from resolver.model.pose import pose_rows
 from resolver.scene.aabb_tree import AABBTree
 from resolver.scene.capsule_input import check_capsules
+from resolver.scene.distance import segment_point_distance
 
 DEFAULT_MAX_POINTS = 5_000_000
 """Largest cloud :func:`load_point_cloud` accepts unless told otherwise."""
@@ -119,21 +119,15 @@ class PointCloudGeometry:
         return signed, on_capsule, on_cloud
 
 
-def load_point_cloud(
-    path: str | os.PathLike,
-    radius: float,
-    pose: np.ndarray | None = None,
-    max_points: int = DEFAULT_MAX_POINTS,
-    name: str | None = None,
-) -> PointCloudGeometry:
-    """Read a point cloud from ``.npy`` (a (P, 3) float array, m) or ``.ply`` (its vertices).
+def read_point_cloud(path: str | os.PathLike, max_points: int = DEFAULT_MAX_POINTS) -> np.ndarray:
+    """The points (P, 3), float, of a ``.npy`` (a (P, 3) numeric array, m) or ``.ply`` file
+    (its vertices), as stored (no pose applied).
 
     Raises:
-        InvalidInput: naming the file, when it is missing, of another type, unreadable, empty,
-            not (P, 3), non-finite, or holds more than ``max_points`` points.
+        InvalidInput: naming the file, when it is missing, not a regular file, of another type,
+            unreadable, empty, not (P, 3), or holds more than ``max_points`` points.
     """
     path = os.fspath(path)
-    label = name or os.path.basename(path)
     if not os.path.isfile(path):
         raise InvalidInput(f"{path}: point cloud file not found")
     ext = os.path.splitext(path)[1].lower()
@@ -158,10 +152,30 @@ def load_point_cloud(
             f"{path}: {points.shape[0]} points, more than the limit of {max_points} "
             "(downsample the scan, or raise max_points)"
         )
+    if not np.isfinite(points).all():
+        raise InvalidInput(f"{path}: the point cloud holds non-finite coordinates")
+    return points.astype(float)
+
+
+def load_point_cloud(
+    path: str | os.PathLike,
+    radius: float,
+    pose: np.ndarray | None = None,
+    max_points: int = DEFAULT_MAX_POINTS,
+    name: str | None = None,
+) -> PointCloudGeometry:
+    """A :class:`PointCloudGeometry` from a file read by :func:`read_point_cloud`.
+
+    Raises:
+        InvalidInput: as :func:`read_point_cloud`, and for a bad radius or pose (prefixed with
+            the file).
+    """
+    points = read_point_cloud(path, max_points)
+    label = name or os.path.basename(os.fspath(path))
     try:
-        return PointCloudGeometry(points.astype(float), radius, pose=pose, name=label)
+        return PointCloudGeometry(points, radius, pose=pose, name=label)
     except InvalidInput as exc:
-        raise InvalidInput(f"{path}: {exc}") from None
+        raise InvalidInput(f"{os.fspath(path)}: {exc}") from None
 
 
 def _read_ply_points(path: str) -> np.ndarray:

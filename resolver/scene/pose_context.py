@@ -15,7 +15,6 @@ from ..validate import finite_number
 from . import distance as dist
 from .certify import certify, hint_angles
 from .evaluator import BatchEvaluator, CircleBatch
-from .fcl_backend import FCL_ALLOWANCE
 from .obstacles import Plane, unit_vectors
 from .results import ObstacleArcs, Witness
 from .stacked import broadcast_points, segment_fraction, stacked_distances
@@ -106,16 +105,17 @@ class PoseContext:
         return {"upper_arm": (S, E), "forearm": (E, W)}
 
     def _link_obstacle(self, index: int, p0: np.ndarray, p1: np.ndarray, radius: float, link: str):
-        """Signed distance (K,), witness points and an error allowance for one link vs obstacle."""
+        """Exact signed distance (K,) and witness points for one link vs obstacle, and the error
+        allowance (0 m: every kind is exact, kept for the callers' bookkeeping)."""
         obstacle = self.scene.obstacles[index]
         self.queries += p0.shape[0]
-        if obstacle.exact:
+        if obstacle.closed_form:
             d, on_seg, on_obs = obstacle.segment_distance(p0, p1)
             direction = unit_vectors(on_obs - on_seg)
             # Inside, the witness direction points out of the obstacle, towards the link.
             direction = np.where((d < 0.0)[:, None], -direction, direction)
             return d - radius, on_seg + radius * direction, on_obs, 0.0
-        return (*self.scene.fcl_distances(index, p0, p1, radius, link), FCL_ALLOWANCE)
+        return (*obstacle.closest_points(p0, p1, radius), 0.0)
 
     def moving_clearance(self, alphas: np.ndarray, indices: Sequence[int]):
         """Per obstacle, the signed clearance of the moving links at each α.
@@ -185,12 +185,12 @@ class PoseContext:
             kinds = scene.table.kinds[obstacle[rows]]
             for kind in set(kinds):
                 pick = rows[kinds == kind]
-                if kind == "fcl":
+                if kind == "backend":
+                    # Exact below ``within``; above it a lower bound is all "< within" needs.
                     for row in pick:
-                        name = self.fixed[row // count][0]
-                        d[row] = self._link_obstacle(
-                            int(obstacle[row]), p0[row][None], p1[row][None], radius[row], name
-                        )[0][0]
+                        d[row] = scene.obstacles[int(obstacle[row])].capsule_distances(
+                            p0[row][None], p1[row][None], radius[row], within
+                        )[0]
                 else:
                     # Depths inside boxes only matter for the exact answer, not for "< within".
                     d[pick] = stacked_distances(

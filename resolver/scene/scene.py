@@ -13,7 +13,7 @@ from ..model.arcs import ArcSet
 from ..model.collision import SELF_PAIRS
 from ..model.pose import as_pose_array
 from . import distance as dist
-from .fcl_backend import fcl_distances, fcl_object
+from .fcl_backend import fcl_object
 from .obstacles import Obstacle
 from .path_arcs import PathArcs
 from .pose_context import PoseContext, clearance_margin, finite_angle
@@ -30,7 +30,7 @@ class Scene:
 
     Args:
         obstacles: :class:`Sphere`, :class:`Box`, :class:`Capsule`, :class:`Cylinder`,
-            :class:`Mesh` or :class:`Plane` instances; unnamed ones are named
+            :class:`Mesh`, :class:`PointCloud` or :class:`Plane` instances; unnamed ones are named
             ``<kind>_<index>``. Names must be unique.
     """
 
@@ -40,8 +40,8 @@ class Scene:
         for i, o in enumerate(obstacles):
             if not isinstance(o, Obstacle):
                 raise InvalidInput(
-                    f"obstacles[{i}]: expected a Sphere, Box, Capsule, Cylinder, Mesh or Plane, "
-                    f"got {type(o).__name__}"
+                    f"obstacles[{i}]: expected a Sphere, Box, Capsule, Cylinder, Mesh, "
+                    f"PointCloud or Plane, got {type(o).__name__}"
                 )
             if o.name is None:
                 object.__setattr__(o, "name", f"{o.kind}_{i}")
@@ -172,13 +172,10 @@ class Scene:
                 rows = np.flatnonzero(d < best[waypoint])
                 d[rows] = stacked_distances("cylinder", cylinders, fid[rows], p0[rows], p1[rows])
                 d[rows] -= radii[rows]
-            elif obstacle.exact:
+            elif obstacle.closed_form:
                 d = stacked_distances(obstacle.kind, params[obstacle.kind], fid, p0, p1) - radii
             else:
-                d = np.concatenate([
-                    self.fcl_distances(index, a, b, r, name)[0]
-                    for name, (a, b, r) in links.items()
-                ])  # fmt: skip
+                d = obstacle.capsule_distances(p0, p1, radii, None)  # exact: the check's values
             best = np.minimum(best, d.reshape(-1, N).min(axis=0))
         if model.self_collision:
             for a, b in SELF_PAIRS:
@@ -187,19 +184,12 @@ class Scene:
                 best = np.minimum(best, d)
         return best
 
-    # ------------------------------------------------------------ FCL plumbing
+    # ------------------------------------------------------------ python-fcl, for comparison
 
     def fcl_object(self, index: int):
-        """The python-fcl object of obstacle ``index``, built on first use."""
+        """The python-fcl object of obstacle ``index``, built on first use: only the
+        comparison in ``resolver bench obstacles`` uses it (its GJK errors break certificates)."""
         obj = self._fcl_objects.get(index)
         if obj is None:
             obj = self._fcl_objects[index] = fcl_object(self.obstacles[index])
         return obj
-
-    def fcl_distances(
-        self, index: int, p0: np.ndarray, p1: np.ndarray, radius: float, link: str
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """python-fcl signed distances (m) from capsules of ``radius`` around K segments
-        (base frame) to obstacle ``index``, with the nearest points on each side."""
-        obstacle = self.obstacles[index]
-        return fcl_distances(obstacle, self.fcl_object(index), p0, p1, radius, link)

@@ -21,7 +21,8 @@ class ObstacleTable:
     Attributes:
         centers: (n, 3) bounding-sphere centres, base frame, m.
         radii: (n,) bounding-sphere radii, m (infinite for half-spaces).
-        kinds: (n,) each obstacle's kind, ``"fcl"`` for those without a closed form.
+        kinds: (n,) each obstacle's kind, ``"backend"`` for those without a closed form (meshes
+            and point clouds, which answer ``capsule_distances`` themselves).
         params: per closed-form kind, the stacked parameters of :mod:`resolver.scene.stacked`.
     """
 
@@ -37,10 +38,12 @@ class ObstacleTable:
         return cls(
             centers=np.array([c for c, _ in spheres]).reshape(-1, 3),
             radii=np.array([r for _, r in spheres], dtype=float),
-            kinds=np.array([o.kind if o.exact else "fcl" for o in obstacles], dtype=object),
+            kinds=np.array(
+                [o.kind if o.closed_form else "backend" for o in obstacles], dtype=object
+            ),
             params={
                 kind: stacked_parameters(kind, [o if o.kind == kind else None for o in obstacles])
-                for kind in {o.kind for o in obstacles if o.exact}
+                for kind in {o.kind for o in obstacles if o.closed_form}
             },
         )
 
@@ -50,12 +53,6 @@ class SceneView(Protocol):
 
     obstacles: tuple[Obstacle, ...]
     table: ObstacleTable
-
-    def fcl_distances(
-        self, index: int, p0: np.ndarray, p1: np.ndarray, radius: float, link: str
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Mesh distances of capsules around K segments to obstacle ``index``."""
-        ...
 
     def obstacle_arcs(self, arm: object, T: np.ndarray, margin: float = 0.0) -> ObstacleArcs:
         """Certified obstacle arcs at one pose."""
