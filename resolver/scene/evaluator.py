@@ -172,7 +172,10 @@ class BatchEvaluator:
                     if pick.size:
                         # The capsule carries the link radius; add it back here.
                         r = float(self.radii[li])
-                        d[pick] = obstacle.capsule_distances(p0[pick], p1[pick], r, cutoff) + r
+                        d[pick] = obstacle.capsule_distances(
+                            p0[pick], p1[pick], r, cutoff, MOVING_LINKS[li]
+                        )
+                        d[pick] += r
             return d
         # Inside a box only "≤ 0" matters for the certificates, so the depth is skipped.
         rows = self.global_index[fid]

@@ -19,6 +19,7 @@ from . import distance as dist
 from .mesh_backend import MeshGeometry
 from .mesh_file import DEFAULT_MAX_TRIANGLES, read_mesh
 from .point_cloud import DEFAULT_MAX_POINTS, PointCloudGeometry, read_point_cloud
+from .results import CollisionQueryError
 
 # ---------------------------------------------------------------- obstacles
 
@@ -206,19 +207,31 @@ class _BackendObstacle(Obstacle):
     closed_form = False
 
     def capsule_distances(
-        self, p0: np.ndarray, p1: np.ndarray, radius: np.ndarray | float, cutoff: float | None
+        self,
+        p0: np.ndarray,
+        p1: np.ndarray,
+        radius: np.ndarray | float,
+        cutoff: float | None,
+        link: str = "link",
     ) -> np.ndarray:
         """Signed clearances (K,) in m of capsules around K segments (base frame) of
         ``radius`` (scalar or (K,), m): exact below ``cutoff`` (m), and above it possibly only
-        a lower bound that is itself above ``cutoff`` (None: exact everywhere)."""
-        return self.geometry.capsule_distances(p0, p1, radius, cutoff=cutoff)
+        a lower bound that is itself above ``cutoff`` (None: exact everywhere). ``link`` names
+        the capsules in a :class:`CollisionQueryError`."""
+        try:
+            return self.geometry.capsule_distances(p0, p1, radius, cutoff=cutoff)
+        except CollisionQueryError as exc:
+            raise CollisionQueryError(f"{link} vs {self._label()!r}: {exc}") from None
 
     def closest_points(
-        self, p0: np.ndarray, p1: np.ndarray, radius: np.ndarray | float
+        self, p0: np.ndarray, p1: np.ndarray, radius: np.ndarray | float, link: str = "link"
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Exact signed clearances (K,) of capsules, with the witness on each capsule's surface
         and on the obstacle, (K, 3) each, base frame, m."""
-        return self.geometry.closest_points(p0, p1, radius)
+        try:
+            return self.geometry.closest_points(p0, p1, radius)
+        except CollisionQueryError as exc:
+            raise CollisionQueryError(f"{link} vs {self._label()!r}: {exc}") from None
 
     def segment_distance(self, p0, p1):
         return self.closest_points(p0, p1, 0.0)

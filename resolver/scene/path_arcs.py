@@ -113,7 +113,9 @@ class PathArcs:
                         rows = pick[o[pick] == i]
                         obstacle = scene.obstacles[int(i)]
                         # Distances of capsules, so add the radius back as for the closed forms.
-                        d[rows] = obstacle.capsule_distances(a[rows], b[rows], radius, margin)
+                        d[rows] = obstacle.capsule_distances(
+                            a[rows], b[rows], radius, margin, "fixed links"
+                        )
                         d[rows] += radius
                     continue
                 d[pick] = stacked_distances(

@@ -115,7 +115,7 @@ class PoseContext:
             # Inside, the witness direction points out of the obstacle, towards the link.
             direction = np.where((d < 0.0)[:, None], -direction, direction)
             return d - radius, on_seg + radius * direction, on_obs, 0.0
-        return (*obstacle.closest_points(p0, p1, radius), 0.0)
+        return (*obstacle.closest_points(p0, p1, radius, link), 0.0)
 
     def moving_clearance(self, alphas: np.ndarray, indices: Sequence[int]):
         """Per obstacle, the signed clearance of the moving links at each α.
@@ -189,7 +189,11 @@ class PoseContext:
                     # Exact below ``within``; above it a lower bound is all "< within" needs.
                     for row in pick:
                         d[row] = scene.obstacles[int(obstacle[row])].capsule_distances(
-                            p0[row][None], p1[row][None], radius[row], within
+                            p0[row][None],
+                            p1[row][None],
+                            radius[row],
+                            within,
+                            self.fixed[row // count][0],
                         )[0]
                 else:
                     # Depths inside boxes only matter for the exact answer, not for "< within".

@@ -175,7 +175,9 @@ class Scene:
             elif obstacle.closed_form:
                 d = stacked_distances(obstacle.kind, params[obstacle.kind], fid, p0, p1) - radii
             else:
-                d = obstacle.capsule_distances(p0, p1, radii, None)  # exact: the check's values
+                d = obstacle.capsule_distances(
+                    p0, p1, radii, None, "/".join(links)
+                )  # exact: the check's values
             best = np.minimum(best, d.reshape(-1, N).min(axis=0))
         if model.self_collision:
             for a, b in SELF_PAIRS:

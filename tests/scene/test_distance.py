@@ -25,6 +25,7 @@ from scene_helpers import (
     ref_point_segment,
     ref_segment_box,
     ref_segment_segment,
+    rigid,
     sat_depth,
     segment_meets_box,
 )
@@ -32,7 +33,6 @@ from scipy.spatial.transform import Rotation
 
 import resolver as rs
 from resolver.scene import distance as dist
-from resolver.scene.fcl_backend import FCL_ALLOWANCE
 
 TOL = 1e-9
 
@@ -349,12 +349,9 @@ def _fcl_distance(a, b, signed=True):
     return fcl.distance(a, b, request, fcl.DistanceResult())
 
 
-def _separated_placements(rng, kind, count, max_radius=0.1):
-    """Random link capsules and obstacles 5 mm .. 0.3 m apart: (fcl distance, reference) rows.
-
-    Candidates are drawn and their reference distances computed in one batch; only the kept
-    ones are queried through python-fcl, one by one.
-    """
+def _placement_batch(rng, kind, count, max_radius=0.1):
+    """Random link capsules and obstacles 5 mm .. 0.3 m apart, with their reference distances
+    (line searches of the closed-form point distances): a dict of the kept rows."""
     N = 4 * count
     c = rng.normal(size=(N, 3)) * 0.1
     R = np.array([random_rotation(rng) for _ in range(N)])
@@ -388,8 +385,20 @@ def _separated_placements(rng, kind, count, max_radius=0.1):
     ref = ref - r_link
     keep = np.flatnonzero((ref >= 0.005) & (ref <= 0.3))[:count]
     assert len(keep) == count
+    rows = dict(c=c, R=R, p0=p0, p1=p1, r_link=r_link, r=r, length=length, size=size, l0=l0, l1=l1)
+    out = {key: value[keep] for key, value in rows.items()}
+    out["ref"] = ref[keep]
+    return out
+
+
+def _separated_placements(rng, kind, count, max_radius=0.1):
+    """Random link capsules and obstacles 5 mm .. 0.3 m apart: (fcl distance, reference) rows,
+    queried through python-fcl one by one."""
+    b = _placement_batch(rng, kind, count, max_radius)
+    c, R, p0, p1, r_link, r = b["c"], b["R"], b["p0"], b["p1"], b["r_link"], b["r"]
+    length, size, ref = b["length"], b["size"], b["ref"]
     out = []
-    for k in keep:
+    for k in range(count):
         if kind == "sphere":
             geometry = fcl.Sphere(r[k])
         elif kind == "capsule":
@@ -423,21 +432,29 @@ def test_fcl_agrees_with_closed_forms_on_separated_pairs(kind):
         assert err.max() <= TOL
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="python-fcl GJK (GST_INDEP, signed) now and then over-estimates capsule–cylinder "
-    "and capsule–convex-mesh distances by centimetres, more than FCL_ALLOWANCE (2e-3 m)",
-)
 @pytest.mark.parametrize("kind", ["cylinder", "mesh"])
-def test_fcl_error_within_the_allowance(kind):
+def test_exact_backends_where_python_fcl_erred_by_centimetres(kind):
+    """Formerly a strict xfail of python-fcl (capsule–cylinder and capsule–convex-mesh errors of
+    centimetres, beyond the old 2e-3 m allowance). The same placements now go through what the
+    scene uses: the closed-form cylinder distance, and coal for the box-shaped convex mesh,
+    checked against the closed-form segment–box distance (exact) and the line search."""
     rng = np.random.default_rng(51)
-    # Cylinders up to 0.3 m in radius (pillars, barrels): GJK's error grows with the radius.
-    pairs = _separated_placements(rng, kind, 2000, max_radius=0.3)
-    err = pairs[:, 0] - pairs[:, 1]
-    assert np.abs(err).max() <= FCL_ALLOWANCE, (
-        f"{kind}: max |fcl − closed form| = {np.abs(err).max():.3g} m "
-        f"({int((np.abs(err) > FCL_ALLOWANCE).sum())} of {len(err)} above the allowance)"
-    )
+    b = _placement_batch(rng, kind, 2000, max_radius=0.3)
+    if kind == "cylinder":
+        got = dist.segment_cylinder(b["l0"], b["l1"], b["r"], 0.5 * b["length"])[0] - b["r_link"]
+        exact = None
+    else:
+        got = np.empty(len(b["ref"]))
+        for k in range(len(got)):
+            vertices, faces = box_mesh(b["size"][k])
+            mesh = rs.Mesh(vertices, faces, rigid(b["R"][k], b["c"][k]), convex=True)
+            got[k] = mesh.capsule_distances(
+                b["p0"][k : k + 1], b["p1"][k : k + 1], b["r_link"][k], None
+            )[0]
+        exact = dist.segment_box_distance(b["l0"], b["l1"], 0.5 * b["size"]) - b["r_link"]
+        assert np.abs(got - exact).max() <= TOL
+    # The line search is a reference to about 1e-9 m; python-fcl was off by centimetres.
+    assert np.abs(got - b["ref"]).max() <= 1e-8, np.abs(got - b["ref"]).max()
 
 
 def test_segment_box_thin_plates_at_grazing_angles():

@@ -12,7 +12,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-import fcl
+import coal
 import numpy as np
 import pytest
 from conftest import flange_of, poe_fk, poe_points, pose_with_wrist
@@ -36,7 +36,6 @@ from scene_helpers import (
 )
 
 import resolver as rs
-from resolver.scene.fcl_backend import FCL_ALLOWANCE
 
 TOL = 1e-9
 MARGIN = 0.02
@@ -596,8 +595,8 @@ def test_forbidden_by_breaks_the_forbidden_set_down_per_obstacle(certified):
 
 def test_certified_arcs_with_cylinder_and_convex_mesh():
     """A cylinder (exact distances, certified through its enveloping capsule) and a convex
-    box-shaped mesh (python-fcl), checked against the reference distances (line searches to the
-    solid cylinder and box), allowing the mesh's documented FCL_ALLOWANCE in both directions."""
+    box-shaped mesh (coal), checked against the reference distances (line searches to the
+    solid cylinder and box): no allowance, since both backends are exact."""
     rng = np.random.default_rng(31)
     checked = partial = 0
     for _ in range(30):
@@ -617,22 +616,22 @@ def test_certified_arcs_with_cylinder_and_convex_mesh():
         alphas = _dense(rng)
         d = ref.clearance(specs, alphas, fixed=False)
         inside = arcs.free.contains(alphas)
-        assert (d[inside] >= MARGIN - FCL_ALLOWANCE - TOL).all()
+        assert (d[inside] >= MARGIN - TOL).all()
         # Every forbidden arc, of the whole and of each obstacle, holds an α too close to it.
         checks = [(~arcs.free, specs)]
         checks += [(arcs.forbidden_by[n], [specs[names.index(n)]]) for n in arcs.forbidden_by]
         for forbidden, which in checks:
             for lo, hi in forbidden.arcs:
                 got = ref.clearance(which, arc_samples(lo, hi, PER_ARC), fixed=False)
-                assert got.min() < MARGIN + FCL_ALLOWANCE
+                assert got.min() < MARGIN + TOL
         checked += 1
         partial += not (arcs.free.is_empty or arcs.free.is_full)
     assert checked >= 20, checked
     assert partial >= 10, partial
 
 
-# A pose and a convex box-shaped mesh found by random search: at this α python-fcl puts the
-# forearm 8.5e-3 m farther from the mesh than it is (true clearance 0.034 m).
+# A pose and a convex box-shaped mesh found by random search: at this α python-fcl put the
+# forearm 8.5e-3 m farther from the mesh than it is (true clearance 0.034 m); coal is exact.
 FCL_Q = np.array(
     [
         1.761933248422836,
@@ -656,19 +655,15 @@ FCL_MESH_POSE = np.array(
 )
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="FCL_ALLOWANCE (2e-3 m) does not bound python-fcl's GJK error: the mesh clearance "
-    "here is 8.5e-3 m too large",
-)
-def test_convex_mesh_clearance_within_the_fcl_allowance():
+def test_convex_mesh_clearance_exact_where_python_fcl_was_off_by_8_mm():
+    """Formerly a strict xfail (python-fcl 8.5e-3 m too far, beyond its 2e-3 m allowance)."""
     arm = rs.Arm.iiwa14()
     T = arm.fk(FCL_Q)
     spec = ("boxmesh", FCL_MESH_SIZE, FCL_MESH_POSE)
     expected = RefArm(arm, T).clearance([spec], [FCL_ALPHA])[0]
     assert 0.034 < expected < 0.0342
     got = float(rs.Scene([make_obstacle(spec, "mesh")]).clearance(arm, T, FCL_ALPHA))
-    assert abs(got - expected) <= FCL_ALLOWANCE, f"got {got:.6f} m, expected {expected:.6f} m"
+    assert abs(got - expected) <= TOL, f"got {got:.12f} m, expected {expected:.12f} m"
 
 
 # ---------------------------------------------------------------- 5. derivative
@@ -988,7 +983,7 @@ def test_bvh_mesh_penetrating_a_link_counts_as_collision():
     c_soup = rs.Scene([soup]).clearance(arm, T, 0.4)
     c_hull = rs.Scene([hull]).clearance(arm, T, 0.4)
     assert float(c_soup) <= 0.0
-    assert float(c_hull) < -arm.collision.forearm + FCL_ALLOWANCE  # signed: deeper than −r
+    assert float(c_hull) < -arm.collision.forearm  # signed: deeper than −r
     arcs = rs.Scene([soup]).obstacle_arcs(arm, T, MARGIN)
     assert 0.4 not in arcs.free
     assert "soup" in arcs.forbidden_by and 0.4 in arcs.forbidden_by["soup"]
@@ -998,19 +993,19 @@ def test_bvh_mesh_penetrating_a_link_counts_as_collision():
     away = rigid(pose[:3, :3], mid + 0.3 * normal)
     c_far = rs.Scene([rs.Mesh(vertices, faces, away, convex=False)]).clearance(arm, T, 0.4)
     expected = ref.clearance([("boxmesh", np.array([0.1, 0.1, 0.1]), away)], [0.4])[0]
-    assert abs(float(c_far) - expected) <= 1e-3
+    assert abs(float(c_far) - expected) <= TOL
 
 
-def test_fcl_runtime_error_becomes_collision_query_error(monkeypatch):
+def test_coal_runtime_error_becomes_collision_query_error(monkeypatch):
     arm, T, _, E, W = _forearm_pose()
-    vertices, faces = box_mesh([0.1, 0.1, 0.2])  # meshes are the one kind FCL measures
+    vertices, faces = box_mesh([0.1, 0.1, 0.2])  # meshes are the kind coal measures
     pillar = rs.Mesh(vertices, faces, rigid(np.eye(3), 0.5 * (E + W)), name="pillar")
     scene = rs.Scene([pillar])
 
     def boom(*args, **kwargs):
         raise RuntimeError("GJK did not converge")
 
-    monkeypatch.setattr(fcl, "distance", boom)
+    monkeypatch.setattr(coal, "distance", boom)
     calls = [
         lambda: scene.clearance(arm, T, 0.4),
         lambda: scene.clearances(arm, T, np.array([0.1, 0.4])),
