@@ -148,7 +148,11 @@ def parse_problem(data: dict, base_dir: str | Path = ".", *, source: Path | None
     arm = attempt("arm", spec.arm.build)
     scene = None
     if spec.scene is not None:
-        obstacles = [attempt(f"scene[{k}]", o.build) for k, o in enumerate(spec.scene)]
+        # File-based obstacles (meshes, clouds) read relative to the problem file's folder.
+        obstacles = [
+            attempt(f"scene[{k}]", lambda o=o: o.build(Path(base_dir)))
+            for k, o in enumerate(spec.scene)
+        ]
         if None not in obstacles:
             scene = attempt("scene", lambda: Scene(obstacles))
     kind = next(k for k in TASK_KINDS if getattr(spec.task, k) is not None)
