@@ -20,7 +20,7 @@ from ..model.arm import Arm
 from ..path.feasibility import FeasibilityMap
 from ..path.options import ResolveOptions
 from ..path.result import Resolution
-from ..scene.obstacles import Box, Capsule, Cylinder, Mesh, Obstacle, Plane, Sphere
+from ..scene.obstacles import Box, Capsule, Cylinder, Mesh, Obstacle, Plane, PointCloud, Sphere
 from ..scene.scene import Scene
 
 if TYPE_CHECKING:
@@ -47,6 +47,13 @@ PLANE_PATCH = 0.6
 """Half the side of the square drawn for a plane, m, centred where the plane is nearest the base."""
 
 OBSTACLE_COLOUR = "dimgray"
+
+MAX_MESH_OUTLINES = 200
+"""Faces of a mesh outlined in the 3-D snapshot (an even sample when it has more)."""
+MAX_MESH_FACES = 4000
+"""Faces of a mesh filled in the 3-D snapshot."""
+MAX_CLOUD_POINTS = 5000
+"""Points of a cloud drawn in the 3-D snapshot."""
 
 
 # ---------------------------------------------------------------- feasibility map
@@ -341,6 +348,12 @@ def _draw_scene(ax: Axes3D, scene: Scene) -> np.ndarray:
     """Draw every obstacle's outline and name; return the points drawn (m)."""
     drawn = [np.zeros((1, 3))]  # the base, so that a scene alone still frames the robot
     for obstacle in scene.obstacles:
+        if isinstance(obstacle, PointCloud):
+            points = _subsample(obstacle.points, MAX_CLOUD_POINTS)
+            ax.scatter(*points.T, s=1.0, color=OBSTACLE_COLOUR, alpha=0.4, depthshade=False)
+            ax.text(*points.mean(axis=0), obstacle.name, fontsize=7, color=OBSTACLE_COLOUR)
+            drawn.append(points)
+            continue
         outline = _outline(obstacle)
         for line in outline:
             ax.plot(*line.T, color=OBSTACLE_COLOUR, linewidth=0.7)
@@ -380,12 +393,22 @@ def _outline(obstacle: Obstacle) -> list[np.ndarray]:
         square = [(-1, -1), (1, -1), (1, 1), (-1, 1), (-1, -1)]
         return [np.array([centre + PLANE_PATCH * (a * u + b * v) for a, b in square])]
     if isinstance(obstacle, Mesh):
+        # Outlines of a sample of the faces: thousands of line artists would stall matplotlib,
+        # and the translucent faces (_fill) show the shape.
         world = _apply(obstacle.pose, obstacle.vertices)
-        return [world[[*face, face[0]]] for face in obstacle.faces]
+        faces = _subsample(obstacle.faces, MAX_MESH_OUTLINES)
+        return [world[[*face, face[0]]] for face in faces]
     raise InvalidInput(
         f"scene: cannot draw {obstacle.name!r} of type {type(obstacle).__name__}; expected a "
-        "Sphere, Box, Capsule, Cylinder, Plane or Mesh"
+        "Sphere, Box, Capsule, Cylinder, Plane, Mesh or PointCloud"
     )
+
+
+def _subsample(rows: np.ndarray, limit: int) -> np.ndarray:
+    """At most ``limit`` rows, evenly spread over the array (all of them when fewer)."""
+    if len(rows) <= limit:
+        return rows
+    return rows[np.linspace(0, len(rows) - 1, limit).astype(np.int64)]
 
 
 def _fill(ax: Axes3D, obstacle: Plane | Mesh, points: np.ndarray) -> None:
@@ -396,7 +419,7 @@ def _fill(ax: Axes3D, obstacle: Plane | Mesh, points: np.ndarray) -> None:
         faces = [points[:4]]
     else:
         world = _apply(obstacle.pose, obstacle.vertices)
-        faces = list(world[obstacle.faces])
+        faces = list(world[_subsample(obstacle.faces, MAX_MESH_FACES)])
     ax.add_collection3d(Poly3DCollection(faces, facecolor=OBSTACLE_COLOUR, alpha=0.15))
 
 

@@ -235,6 +235,7 @@ def every_kind_of_obstacle() -> rs.Scene:
             rs.Cylinder(0.05, 0.2, np.eye(4)),
             rs.Plane([0.0, 0.0, 1.0], -0.2),
             rs.Mesh(tetra, np.array([[0, 1, 2], [0, 1, 3], [0, 2, 3], [1, 2, 3]]), pose),
+            rs.PointCloud(np.random.default_rng(0).uniform(-0.1, 0.1, (20_000, 3)), 0.005, pose),
         ]
     )
 
@@ -259,6 +260,10 @@ def test_arm_3d(solved, arm):
     assert np.linalg.norm(ring - elbow, axis=1).min() < 0.02
     names = {t.get_text() for t in ax.texts}
     assert {"sphere_0", "box_1", "capsule_2", "cylinder_3", "plane_4", "mesh_5"} <= names
+    assert "point_cloud_6" in names
+    # The cloud is drawn as one scatter of at most MAX_CLOUD_POINTS of its 20,000 points.
+    sizes = [len(c.get_offsets()) for c in ax.collections if type(c).__name__ == "Path3DCollection"]
+    assert [n for n in sizes if n > 100] == [5000]
     fig.savefig(_null())
 
 
