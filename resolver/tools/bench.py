@@ -18,6 +18,7 @@ from ..path.tracker import Tracker
 from ..scene.fcl_backend import fcl_capsule
 from ..scene.obstacles import Box, Capsule, Cylinder, Plane, Sphere
 from ..scene.scene import Scene
+from .bench_obstacles import mesh_rows, resolve_row
 from .bench_robustness import suite_robustness
 from .bench_table import Row, format_rows, median_per_call
 
@@ -285,6 +286,8 @@ def suite_obstacles(quick: bool = False) -> list[Row]:
             2.0 * t_cert * 1e3,
             note=f"{t_crowded / t_cert:.2f}x the 10-obstacle cell (target ≤ 2x)",
         ),
+        *mesh_rows(arm, np.array([T for T, _ in cases]), t_cert, quick),
+        resolve_row(arm, *line_path(arm, 200 if quick else 1000, 10.0), quick),
     ]
 
 

@@ -22,6 +22,7 @@ import time
 
 import numpy as np
 
+from resolver.model.arm import Arm
 from resolver.scene.distance import segment_box, segment_box_distance
 from resolver.scene.mesh_backend import MeshGeometry
 from resolver.scene.point_cloud import PointCloudGeometry
@@ -229,9 +230,7 @@ def arm_table(rng, n_alpha: int, repeats: int) -> str:
     """Median ms for the link capsules of the iiwa 14 at ``n_alpha`` α of one pose."""
     import trimesh
 
-    import resolver as rs
-
-    arm = rs.Arm.iiwa14()
+    arm = Arm.iiwa14()
     q = np.radians([10, 40, -20, -70, 30, 60, 0])
     T, cfg = arm.fk(q), arm.config_of(q)
     caps = [arm.collision_capsules(arm.ik(T, a, cfg)) for a in np.linspace(-np.pi, np.pi, n_alpha)]
