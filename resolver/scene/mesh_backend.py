@@ -110,7 +110,7 @@ class MeshGeometry:
                     f"{self.name}.solid: a convex hull is a solid, got solid=False with "
                     "convex=True (use convex=False, solid=False for a surface)"
                 )
-            mesh = _hull(mesh.vertices, self.name)
+            mesh = _hull(v, self.name)  # of every vertex given, as documented
             self.solid = True
         elif solid is None:
             self.solid = self.watertight

@@ -532,7 +532,7 @@ MALFORMED = {
     "bad obstacle type": (
         set_key("scene.0.type", "cone"),
         "scene[0].type: expected one of 'sphere', 'box', 'capsule', 'cylinder', 'plane', 'mesh', "
-        "got 'cone'",
+        "'point_cloud', got 'cone'",
     ),
     "obstacle without type": (drop_key("scene.0.type"), "scene[0].type: required key is missing"),
     "repeated obstacle name": (
