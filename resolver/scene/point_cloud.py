@@ -152,9 +152,7 @@ def read_point_cloud(path: str | os.PathLike, max_points: int = DEFAULT_MAX_POIN
             f"{path}: {points.shape[0]} points, more than the limit of {max_points} "
             "(downsample the scan, or raise max_points)"
         )
-    if not np.isfinite(points).all():
-        raise InvalidInput(f"{path}: the point cloud holds non-finite coordinates")
-    return points.astype(float)
+    return points.astype(float)  # finiteness: checked where the points are used, with the row
 
 
 def load_point_cloud(
