@@ -152,3 +152,13 @@ def test_clearance_along_uses_exact_mesh_and_cloud_distances():
     got = scene.clearance_along(arm, Q)
     expected = np.array([float(scene.clearance(arm, T, a)) for a in alphas])
     assert np.abs(got - expected).max() <= TOL
+
+
+def test_scenes_with_meshes_and_clouds_pickle_for_process_pools():
+    import pickle
+
+    arm, T, _ = _arm_pose()
+    scene = rs.Scene([_ring(arm, T), _wall(arm, T, 500)])
+    before = float(scene.clearance(arm, T, 0.2))
+    again = pickle.loads(pickle.dumps(scene))
+    assert float(again.clearance(arm, T, 0.2)) == before
