@@ -205,6 +205,9 @@ class _BackendObstacle(Obstacle):
     ``capsule_distances(p0, p1, radius, cutoff)`` and ``closest_points(p0, p1, radius)``."""
 
     closed_form = False
+    cutoff_pays = True
+    """Whether the backend's cutoff prefilter (box bounds for far capsules) is passed on; where
+    it was measured to cost more than it saves, the exact value is computed instead."""
 
     def capsule_distances(
         self,
@@ -219,7 +222,8 @@ class _BackendObstacle(Obstacle):
         a lower bound that is itself above ``cutoff`` (None: exact everywhere). ``link`` names
         the capsules in a :class:`CollisionQueryError`."""
         try:
-            return self.geometry.capsule_distances(p0, p1, radius, cutoff=cutoff)
+            cut = cutoff if self.cutoff_pays else None
+            return self.geometry.capsule_distances(p0, p1, radius, cutoff=cut)
         except CollisionQueryError as exc:
             raise CollisionQueryError(f"{link} vs {self._label()!r}: {exc}") from None
 
@@ -255,6 +259,9 @@ class Mesh(_BackendObstacle):
     convex: bool = True
     solid: bool | None = None
     kind = "mesh"
+    # Certified arcs beside a 5,000-triangle torus: 72 ms a pose exact, 156 ms with the
+    # prefilter, whose leaf-box bounds cost more than the coal queries they save.
+    cutoff_pays = False
 
     def __post_init__(self) -> None:
         label = self._label()
