@@ -53,6 +53,9 @@ class Scene:
         self.obstacles: tuple[Obstacle, ...] = tuple(named)
         self.table = ObstacleTable.of(named)
         self._fcl_objects: dict[int, object] = {}
+        # The last obstacle_arcs_along answer: the arcs do not depend on the configuration, and
+        # resolve(config="auto") asks the same question for each of the 8.
+        self._along: tuple | None = None
 
     def __len__(self) -> int:
         return len(self.obstacles)
@@ -130,7 +133,14 @@ class Scene:
             Unreachable: a pose is out of reach (naming its index).
         """
         margin = clearance_margin(margin)
-        return PathArcs(self, arm, as_pose_array(poses, "poses"), margin).run()
+        poses = as_pose_array(poses, "poses")
+        key = (arm.collision, poses.shape, poses.tobytes(), margin)
+        last = self._along
+        if last is not None and last[0] is arm and last[1] == key:
+            return list(last[2])
+        found = PathArcs(self, arm, poses, margin).run()
+        self._along = (arm, key, tuple(found))
+        return found
 
     def clearance_along(self, arm: Arm, q: np.ndarray) -> np.ndarray:
         """Signed minimum clearance (m) of all the arm's capsules at each of N joint vectors

@@ -162,3 +162,19 @@ def test_scenes_with_meshes_and_clouds_pickle_for_process_pools():
     before = float(scene.clearance(arm, T, 0.2))
     again = pickle.loads(pickle.dumps(scene))
     assert float(again.clearance(arm, T, 0.2)) == before
+
+
+def test_repeated_path_queries_reuse_the_answer_and_a_new_margin_does_not():
+    arm = rs.Arm.iiwa14()
+    q0 = np.radians([10, 40, -20, -70, 30, 60, 0])
+    poses = arm.fk(q0 + np.linspace(0, 0.2, 4)[:, None] * np.array([1, 0.5, 0, 0.3, 0, 0, 0]))
+    scene = rs.Scene([_ring(arm, poses[0])])
+    first = scene.obstacle_arcs_along(arm, poses, MARGIN)
+    again = scene.obstacle_arcs_along(arm, poses.copy(), MARGIN)
+    assert all(a is b for a, b in zip(first, again, strict=True))
+    wider = scene.obstacle_arcs_along(arm, poses, 0.08)
+    fresh = rs.Scene([_ring(arm, poses[0])]).obstacle_arcs_along(arm, poses, 0.08)
+    for w, f, a in zip(wider, fresh, first, strict=True):
+        assert w.free.isclose(f.free, 1e-9)
+        assert (w.free - a.free).measure <= 1e-9  # a wider margin frees nothing new
+    assert sum(a.free.measure - w.free.measure for a, w in zip(first, wider, strict=True)) > 0.01
