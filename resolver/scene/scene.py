@@ -25,6 +25,10 @@ if TYPE_CHECKING:
     from ..model.arm import Arm
 
 
+ALONG_CACHE = 64
+"""Answers of :meth:`Scene.obstacle_arcs_along` kept (one per chunk of a path's waypoints)."""
+
+
 class Scene:
     """A set of named obstacles in the arm's base frame.
 
@@ -53,9 +57,9 @@ class Scene:
         self.obstacles: tuple[Obstacle, ...] = tuple(named)
         self.table = ObstacleTable.of(named)
         self._fcl_objects: dict[int, object] = {}
-        # The last obstacle_arcs_along answer: the arcs do not depend on the configuration, and
-        # resolve(config="auto") asks the same question for each of the 8.
-        self._along: tuple | None = None
+        # Recent obstacle_arcs_along answers (per chunk of a path): the arcs do not depend on
+        # the configuration, and resolve(config="auto") asks the same questions for each of 8.
+        self._along: dict[tuple, tuple] = {}
 
     def __len__(self) -> int:
         return len(self.obstacles)
@@ -134,12 +138,14 @@ class Scene:
         """
         margin = clearance_margin(margin)
         poses = as_pose_array(poses, "poses")
-        key = (arm.collision, poses.shape, poses.tobytes(), margin)
-        last = self._along
-        if last is not None and last[0] is arm and last[1] == key:
-            return list(last[2])
+        key = (id(arm), arm.collision, poses.shape, poses.tobytes(), margin)
+        known = self._along.get(key)
+        if known is not None and known[0] is arm:
+            return list(known[1])
         found = PathArcs(self, arm, poses, margin).run()
-        self._along = (arm, key, tuple(found))
+        if len(self._along) >= ALONG_CACHE:
+            self._along.clear()
+        self._along[key] = (arm, tuple(found))
         return found
 
     def clearance_along(self, arm: Arm, q: np.ndarray) -> np.ndarray:
