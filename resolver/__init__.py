@@ -38,7 +38,16 @@ if TYPE_CHECKING:
     from .path.tracker import Tracker, TrackerStatus, TrackerStep
     from .problem.limits import Limits
     from .problem.load import Problem, ProblemError, load_problem, parse_problem
-    from .scene.obstacles import Box, Capsule, Cylinder, Mesh, Obstacle, Plane, Sphere
+    from .scene.obstacles import (
+        Box,
+        Capsule,
+        Cylinder,
+        Mesh,
+        Obstacle,
+        Plane,
+        PointCloud,
+        Sphere,
+    )
     from .scene.results import Clearance, CollisionQueryError, ObstacleArcs, Witness
     from .scene.scene import Scene
     from .tools.batch.engine import resolve_many
@@ -68,6 +77,7 @@ _LAZY = {
     "Mesh": "scene.obstacles",
     "Obstacle": "scene.obstacles",
     "Plane": "scene.obstacles",
+    "PointCloud": "scene.obstacles",
     "Sphere": "scene.obstacles",
     "Clearance": "scene.results",
     "CollisionQueryError": "scene.results",
@@ -122,6 +132,7 @@ __all__ = [
     "PathSet",
     "PathSetError",
     "Plane",
+    "PointCloud",
     "Problem",
     "ProblemError",
     "Resolution",
