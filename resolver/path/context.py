@@ -33,6 +33,8 @@ from .feasibility import FeasibilityMap, build_feasibility, check_path_inputs
 from .options import Progress, ResolveOptions
 
 TWO_PI = 2.0 * math.pi
+LIMIT_TOL = 1e-9
+"""rad: how far past a limit a start state may lie (rounding) and still count as inside."""
 
 
 @dataclass(frozen=True)
@@ -110,7 +112,8 @@ def start_joints(arm: Arm, q_start: object, first_pose: np.ndarray) -> np.ndarra
             first pose.
     """
     q0 = np.array(joint_floats(q_start, "q_start"))
-    outside = np.flatnonzero((q0 < arm.lower) | (q0 > arm.upper))
+    # A state on a limit, up to the rounding of IK, is inside.
+    outside = np.flatnonzero((q0 < arm.lower - LIMIT_TOL) | (q0 > arm.upper + LIMIT_TOL))
     if outside.size:
         j = int(outside[0])
         raise InvalidInput(
