@@ -19,7 +19,13 @@ pytest.importorskip("uvicorn")
 from resolver.client import Client, ServiceError
 
 TOKEN = "e2e-token"
-CURATED = sorted(PROBLEMS.glob("*.yaml"))
+# The client sends CSV tasks inline; arms from URDF files and mesh or point-cloud files are not
+# inlined yet, and the service refuses any file a request names, so those problems stay local.
+CURATED = [
+    p
+    for p in sorted(PROBLEMS.glob("*.yaml"))
+    if not any(key in p.read_text() for key in ("urdf:", "type: mesh", "type: point_cloud"))
+]
 
 
 @pytest.fixture(scope="module")
