@@ -153,16 +153,30 @@ def model_circle(arm: ArmModel, T: np.ndarray) -> Circle:
     )
 
 
-def circle_axes(arm: ArmModel, Ts: object) -> np.ndarray:
-    """Unit shoulder-wrist axes n (N, 3) of N TCP poses (no reach check), in the model frame.
+def check_reach_along(arm: ArmModel, geometry: tuple) -> None:
+    """:func:`check_reach` for N poses at once, from their vectorised circle geometry; the
+    message names the first pose out of reach."""
+    _, L, _, _, (far, near) = geometry
+    bad = (far < -REACH_TOL) | (near < -REACH_TOL) | (L < MIN_WRIST_DISTANCE)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        point = (None, float(L[i]), None, None, (float(far[i]), float(near[i])))
+        check_reach(arm, point, f"poses[{i}]")
+
+
+def circle_axes(arm: ArmModel, Ts: object, check: bool = False) -> np.ndarray:
+    """Unit shoulder-wrist axes n (N, 3) of N TCP poses, in the model frame; with ``check``,
+    :class:`Unreachable` naming the first pose out of reach.
 
     The path layer measures α along a path from these; it does not map a base transform or
     joint offsets yet, so such an arm is refused here, where every path starts.
     """
     require_plain(arm, "resolving a path (resolve, check, Tracker)")
     rows = flange_arrays(arm, Ts)
-    n, *_ = circle_geometry(ARRAY_OPS, arm.geometry.lengths, rows)
-    return np.stack(n, axis=-1)
+    geometry = circle_geometry(ARRAY_OPS, arm.geometry.lengths, rows)
+    if check:
+        check_reach_along(arm, geometry)
+    return np.stack(geometry[0], axis=-1)
 
 
 def transport_reference(axes: np.ndarray, e1_start: np.ndarray) -> np.ndarray:

@@ -25,7 +25,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .circle import check_reach, flange_arrays, flange_rows
+from .circle import check_reach, check_reach_along, flange_arrays, flange_rows
 from .config import Config, as_config
 from .geometry import ArmModel
 from .kinematics import ARRAY_OPS, FLOAT_OPS, circle_geometry, reference_basis
@@ -219,12 +219,7 @@ def path_functions(
     config = as_config(cfg)
     rows = flange_arrays(arm, poses)
     geometry = circle_geometry(ARRAY_OPS, arm.geometry.lengths, rows)
-    _, L, _, _, (far, near) = geometry
-    bad = (far < -1e-12) | (near < -1e-12) | (L < 1e-9)
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
-        point = (None, float(L[i]), None, None, (float(far[i]), float(near[i])))
-        check_reach(arm, point, f"poses[{i}]")
+    check_reach_along(arm, geometry)
     reference = arm.geometry.reference if e1 is None else tuple(np.asarray(e1, dtype=float).T)
     e1v, e2v = reference_basis(ARRAY_OPS, geometry[0], reference, arm.geometry.fallback)
     coef = branch_coefficients(arm, rows, geometry, e1v, e2v, arm.geometry.signs[3] * config.elbow)

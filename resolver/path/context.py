@@ -92,8 +92,7 @@ def path_frame(
         raise InvalidInput(f"scene: expected a Scene or None, got {type(scene).__name__}")
     P, t = check_path_inputs(arm, poses, times)
     q0 = None if q_start is None else start_joints(arm, q_start, P[0])
-    path_functions(arm, P, 0)  # raises Unreachable naming the first pose out of reach
-    axes = circle_axes(arm, P)
+    axes = circle_axes(arm, P, check=True)  # Unreachable names the first pose out of reach
     e1 = transport_reference(axes, arm.circle(P[0]).e1)
     offsets = reference_offsets(arm, P, e1)
     alpha_start = None
