@@ -18,7 +18,6 @@ So the feasible set is an intersection of arcs whose ends are the roots of
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -28,6 +27,15 @@ from .arcs import ArcSet
 from .circle import flange_rows, model_circle
 from .config import Config, as_config
 from .geometry import ArmModel
+from .interval_rows import (
+    Rows,
+    full_rows,
+    intersect_rows,
+    mask_rows,
+    nonnegative_rows,
+    row_lists,
+    union_rows,
+)
 from .joint_functions import (
     JointFunctions,
     branch_coefficients,
@@ -44,19 +52,48 @@ TANGENT_JOINTS = (0, 2, 4, 6)
 """Joints of the form atan2(N(α), D(α)); the cosine joints are σ acos(C(α)), joint 4 is fixed."""
 
 
-@dataclass(frozen=True)
 class JointArcs:
     """The α that joint limits allow for one pose and configuration, joint by joint.
 
     Attributes:
         arcs: α (rad) keeping every joint within its limits (less the margin).
-        per_joint: seven sets, the α allowed by each joint alone.
+        per_joint: seven sets, the α allowed by each joint alone (built on first access when
+            they come from :func:`joint_arcs_along`, where most are never asked for).
         reason: '' when ``arcs`` is not empty, else which joint or joints leave nothing.
     """
 
-    arcs: ArcSet
-    per_joint: tuple[ArcSet, ...]
-    reason: str
+    __slots__ = ("_per_joint", "arcs", "reason")
+
+    def __init__(self, arcs: ArcSet, per_joint: tuple[ArcSet, ...] | _RowSets, reason: str):
+        self.arcs = arcs
+        self.reason = reason
+        self._per_joint = per_joint
+
+    @property
+    def per_joint(self) -> tuple[ArcSet, ...]:
+        if isinstance(self._per_joint, _RowSets):
+            self._per_joint = self._per_joint.arc_sets()
+        return self._per_joint
+
+    def __repr__(self) -> str:
+        return (
+            f"JointArcs(arcs={self.arcs!r}, per_joint={self.per_joint!r}, reason={self.reason!r})"
+        )
+
+
+class _RowSets:
+    """Pose k's seven per-joint sets inside the interval rows of a whole path."""
+
+    __slots__ = ("k", "sets")
+
+    def __init__(self, sets: list[Rows], k: int) -> None:
+        self.sets = sets
+        self.k = k
+
+    def arc_sets(self) -> tuple[ArcSet, ...]:
+        k = self.k
+        return tuple(ArcSet.from_normalized(row_lists((lo[k : k + 1], hi[k : k + 1]))[0])
+                     for lo, hi in self.sets)  # fmt: skip
 
 
 def _limit_window(arm: ArmModel, margin: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -94,30 +131,6 @@ def _nonnegative(a: float, b: float, c: float) -> list[tuple[float, float]]:
     if ratio >= 1.0:
         return []
     return _centred(math.atan2(a, b), math.acos(ratio))
-
-
-def _nonnegative_rows(abc: np.ndarray) -> list[list[tuple[float, float]]]:
-    """:func:`_nonnegative` for N coefficient rows (N, 3) at once: the interval list of each."""
-    a, b, c = abc[:, 0], abc[:, 1], abc[:, 2]
-    r = np.hypot(a, b)
-    flat = r <= 1e-15 + 1e-12 * np.abs(c)
-    ratio = -c / np.where(flat, 1.0, r)
-    full = np.where(flat, c >= 0.0, ratio <= -1.0)
-    empty = np.where(flat, c < 0.0, ratio >= 1.0)
-    half = np.arccos(np.clip(ratio, -1.0, 1.0))
-    lo = (np.arctan2(a, b) - half + math.pi) % TWO_PI - math.pi
-    hi = lo + 2.0 * half
-    out: list[list[tuple[float, float]]] = []
-    for f, e, x, y in zip(full.tolist(), empty.tolist(), lo.tolist(), hi.tolist(), strict=True):
-        if f:
-            out.append(_FULL)
-        elif e:
-            out.append([])
-        elif y <= math.pi:
-            out.append([(x, y)])
-        else:
-            out.append([(-math.pi, y - TWO_PI), (x, math.pi)])
-    return out
 
 
 def intersect_intervals(sets: list[list[tuple[float, float]]]) -> list[tuple[float, float]]:
@@ -311,8 +324,9 @@ def joint_arcs_along(
     e1: np.ndarray | None = None,
 ) -> list[JointArcs]:
     """:func:`joint_arcs` at each of N TCP poses (N, 4, 4), α measured from ``e1`` (N, 3) or
-    the arm's reference: the sinusoids and the half-circle tests are computed for all poses at
-    once, and only the interval bookkeeping runs pose by pose.
+    the arm's reference: the sinusoids, their arcs and the intersections are computed for all
+    poses at once (:mod:`resolver.model.interval_rows`); each pose's per-joint sets are made
+    into ArcSets only when asked for.
 
     Raises:
         Unreachable: naming the first pose out of reach.
@@ -323,55 +337,47 @@ def joint_arcs_along(
     windows = arm.limit_windows(margin)
     functions = path_functions(arm, poses, config, e1)
     N = functions.q4.size
-    sets: list[list] = []  # per joint, the N interval lists
+    sets: list[Rows] = []  # per joint, the interval rows of the N poses
     for j in range(7):
         if windows.empty[j] or windows.full[j]:
-            sets.append([[] if windows.empty[j] else _FULL] * N)
+            sets.append(mask_rows(np.full(N, not windows.empty[j])))
         elif j == 3:
-            inside = (functions.q4 - windows.lo[3]) % TWO_PI <= windows.width[3]
-            sets.append([_FULL if x else [] for x in inside.tolist()])
+            sets.append(mask_rows((functions.q4 - windows.lo[3]) % TWO_PI <= windows.width[3]))
         elif j in TANGENT_JOINTS:
             i = TANGENT_JOINTS.index(j)
             num, den = functions.tangent[:, 2 * i], functions.tangent[:, 2 * i + 1]
             lo, width = windows.lo[j], windows.width[j]
             hi = lo + width
             # As _tangent_set: atan2(N, D) is past lo and short of hi.
-            left = _nonnegative_rows(num * math.cos(lo) - den * math.sin(lo))
-            right = _nonnegative_rows(den * math.sin(hi) - num * math.cos(hi))
-            if width <= math.pi:
-                sets.append([intersect_intervals([x, y]) for x, y in zip(left, right, strict=True)])
-            else:
-                sets.append([_union(x, y) for x, y in zip(left, right, strict=True)])
+            left = nonnegative_rows(num * math.cos(lo) - den * math.sin(lo))
+            right = nonnegative_rows(den * math.sin(hi) - num * math.cos(hi))
+            sets.append(
+                intersect_rows(left, right) if width <= math.pi else union_rows(left, right)
+            )
         else:
             # As _cosine_set: acos(C) in one of the joint's bands.
             arg = functions.cosine[:, COSINE_JOINTS.index(j)]
             sigma = config.shoulder if j == 1 else config.wrist
-            joint: list | None = None
+            joint: Rows | None = None
             for theta_lo, theta_hi in windows.bands[j][sigma]:
-                parts = []
+                band = full_rows(N)
                 if theta_hi < math.pi:
-                    parts.append(_nonnegative_rows(arg - np.array([0.0, 0.0, math.cos(theta_hi)])))
+                    band = nonnegative_rows(arg - np.array([0.0, 0.0, math.cos(theta_hi)]))
                 if theta_lo > 0.0:
-                    parts.append(_nonnegative_rows(np.array([0.0, 0.0, math.cos(theta_lo)]) - arg))
-                if not parts:
-                    band = [_FULL] * N
-                elif len(parts) == 1:
-                    band = parts[0]
-                else:
-                    band = [intersect_intervals([x, y]) for x, y in zip(*parts, strict=True)]
-                joint = band if joint is None else [
-                    _union(x, y) if x else y for x, y in zip(joint, band, strict=True)
-                ]  # fmt: skip
+                    below = nonnegative_rows(np.array([0.0, 0.0, math.cos(theta_lo)]) - arg)
+                    band = below if theta_hi >= math.pi else intersect_rows(band, below)
+                joint = band if joint is None else union_rows(joint, band)
             sets.append(joint)
-    out = []
-    for k in range(N):
-        own = [per_pose[k] for per_pose in sets]
-        arcs = ArcSet.from_normalized(intersect_intervals(own))
-        if arcs.is_empty:  # rare: the single-pose routine words the reason
+    feasible = sets[0]
+    for joint_rows in sets[1:]:
+        feasible = intersect_rows(feasible, joint_rows)
+    out: list[JointArcs] = []
+    for k, arcs in enumerate(row_lists(feasible)):
+        if not arcs:  # rare: the single-pose routine words the reason
             reference = None if e1 is None else e1[k]
             out.append(joint_arcs(arm, poses[k], config, margin, e1=reference))
             continue
-        out.append(JointArcs(arcs, tuple(ArcSet.from_normalized(x) for x in own), ""))
+        out.append(JointArcs(ArcSet.from_normalized(arcs), _RowSets(sets, k), ""))
     return out
 
 

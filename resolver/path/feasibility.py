@@ -11,7 +11,7 @@ from ..errors import InvalidInput
 from ..model.arcs import ArcSet
 from ..model.arm import Arm
 from ..model.config import Config
-from ..model.joint_arcs import joint_arcs_along
+from ..model.joint_arcs import JointArcs, joint_arcs_along
 from ..model.pose import as_pose_array
 from ..scene.results import ObstacleArcs
 from ..scene.scene import Scene
@@ -28,14 +28,15 @@ class ForbiddenCauses(Mapping):
     """The forbidden arcs of one waypoint by cause, the joints' complements taken on first
     use: most maps are built for the corridor and never read cause by cause."""
 
-    def __init__(self, per_joint: tuple[ArcSet, ...], obstacles: dict[str, ArcSet]) -> None:
-        self._per_joint = per_joint
+    def __init__(self, joints: JointArcs, obstacles: dict[str, ArcSet]) -> None:
+        self._joints = joints
         self._obstacles = obstacles
         self._all: dict[str, ArcSet] | None = None
 
     def _items(self) -> dict[str, ArcSet]:
         if self._all is None:
-            joints = {f"joint {j + 1}": ~s for j, s in enumerate(self._per_joint) if not s.is_full}
+            per_joint = self._joints.per_joint
+            joints = {f"joint {j + 1}": ~s for j, s in enumerate(per_joint) if not s.is_full}
             self._all = {**joints, **self._obstacles}
         return self._all
 
@@ -197,9 +198,7 @@ def build_feasibility(
                 reason = obstacle.fixed_collision or (
                     f"obstacles {names} forbid the arcs the joint limits leave"
                 )
-        waypoints.append(
-            Waypoint(arcs, breakdown.arcs, ForbiddenCauses(breakdown.per_joint, causes), reason)
-        )
+        waypoints.append(Waypoint(arcs, breakdown.arcs, ForbiddenCauses(breakdown, causes), reason))
     if progress is not None:
         progress(stage, total, total)
     return FeasibilityMap(config, tuple(waypoints), e1)
