@@ -48,6 +48,16 @@ limits' inside."""
 STALL = 1e-9
 """An accepted step that lowers the merit by less than this fraction ends the iteration."""
 
+TAIL = 1e-5
+TAIL_WINDOW = 3
+"""Within the limits, the iteration also ends once its merit converges linearly with so short
+a tail that what is left is below 1e-5 of the merit. With D1 and D2 the relative merit drops
+summed over the two last windows of 3 accepted steps and ρ = D2 / D1 < 1 their ratio, the
+windows to come can lower the merit by at most about D2 ρ / (1 − ρ). (Steps alternate in
+kind, so single drops are too noisy for a rate.) The smoothness cost is nearly flat along
+some profiles, where the SQP converges linearly at ρ ≈ 0.9 per step and would otherwise spend
+most of its iterations on the last 0.1 %."""
+
 MAX_SLOPE = 1e2
 """|dq/dα| is clipped here: the linearisation is meaningless past it (near q2 or q6 = 0)."""
 
@@ -204,7 +214,7 @@ class SmoothingQP:
         if c.lam:
             diag += 2.0 * c.lam
             lin += 2.0 * c.lam * (alpha - c.targets)
-        diag += 1e-12 * max(1.0, float(diag.max()))  # P stays definite where q is flat in α
+        diag += 1e-15 * max(1.0, float(diag.max()))  # P stays definite where q is flat in α
 
         dq0 = np.diff(q, axis=0)
         vlim = self.vmax[None, :] * c.dt[:, None] - tighten[: self._m_vel].reshape(N - 1, 7)
@@ -399,6 +409,7 @@ def _iterate(
     qp_status = ""
     iterations = 0
     history: list[float] = []  # the largest excess over the limits, per iteration
+    drops: list[float] = []  # relative merit decrease of each accepted step
     while iterations < max_iterations:
         iterations += 1
         history.append(float(excess.max()))
@@ -446,9 +457,10 @@ def _iterate(
                     alpha, current, q, excess = far, value, far_q, far_excess
             # Steps that no longer lower the merit measurably are the QP solver's noise.
             stalled = before - current <= STALL * abs(before)
+            drops.append((before - current) / max(abs(before), 1e-300))
         else:
             radius *= 0.25
-        if stalled and not small and excess.max() <= 1e-10:
+        if (stalled or _short_tail(drops)) and not small and excess.max() <= 1e-10:
             status = "converged"
             break
         if small or radius < 1e-9:
@@ -459,6 +471,19 @@ def _iterate(
             tighten += np.where(excess > 0.0, 1.1 * excess + 1e-10, 0.0)
             radius = max(radius, 1e-3)
     return SQPResult(alpha, iterations, status, cost.value(q, alpha), qp_status, qp.capped)
+
+
+def _short_tail(drops: list[float]) -> bool:
+    """Whether the merit's relative drops shrink geometrically with a tail below
+    :data:`TAIL` (see there)."""
+    if len(drops) < 2 * TAIL_WINDOW:
+        return False
+    earlier = sum(drops[-2 * TAIL_WINDOW : -TAIL_WINDOW])
+    latest = sum(drops[-TAIL_WINDOW:])
+    if earlier <= 0.0 or latest >= earlier:
+        return False
+    rate = latest / earlier
+    return latest * rate / (1.0 - rate) <= TAIL
 
 
 def _excess(cost: PathCost, q: np.ndarray, velocity, acceleration) -> np.ndarray:
