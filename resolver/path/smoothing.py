@@ -83,19 +83,15 @@ def smooth_context(
     ctx: PathContext,
     solver: str = "osqp",
     timings: dict[str, float] | None = None,
-    bound: float | None = None,
-) -> Smoothed | None:
+) -> Smoothed:
     """Stages 1 to 4 of the module docstring; ``ctx.corridor`` must exist. IPOPT's time goes
     into ``timings["nlp"]`` (s) when given.
-
-    With ``bound``, None when stage 1 already costs at least that much: adding the limits
-    can only raise the cost, so this configuration cannot beat one that costs ``bound``.
     """
     corridor = ctx.corridor
     arm, options = ctx.frame.arm, ctx.options
     alpha_start = ctx.frame.alpha_start
     lo, hi = _bounds(corridor, alpha_start)
-    alpha0 = initial_alpha(corridor, ctx.targets, lo[0] if alpha_start is not None else None)
+    alpha0 = initial_alpha(corridor, ctx.targets, lo[0] if alpha_start is not None else None, True)
     backends: list[BackendReport] = []
     notes: list[str] = []
 
@@ -109,8 +105,6 @@ def smooth_context(
         return result
 
     free = run(alpha0, lo, hi, UNLIMITED, None)
-    if bound is not None and free.cost >= bound:
-        return None
     best, within = free, _within(ctx, free.alpha)
     if not within:
         # The limits bind. The SQP is local: from the smoothest path and from the held start
