@@ -84,7 +84,19 @@ def find_corridor(
                 0, f"the start α = {math.degrees(alpha_start):.2f}° is not feasible"
             )
     back: list[list[int]] = [[-1] * len(nodes[0])]
-    for k in range(1, len(nodes)):
+    single = np.array([len(n) == 1 for n in nodes])
+    k = 1
+    while k < len(nodes):
+        if single[k] and single[k - 1]:
+            # A run of waypoints with one arc each: every transition is forced, so the run
+            # adds its hops and narrows the bottleneck at once.
+            end = k
+            while end + 1 < len(nodes) and single[end + 1]:
+                end += 1
+            score = [_run_score(nodes, steps, k, end, score[0])]
+            back += [[0]] * (end - k + 1)
+            k = end + 1
+            continue
         new_score, new_back = [], []
         for c, h in nodes[k]:
             best, arg = unreachable, -1
@@ -103,6 +115,7 @@ def find_corridor(
         if not nodes[k] or all(s == unreachable for s in new_score):
             raise CorridorBreak(k, f"no feasible arc at waypoint {k} connects to waypoint {k - 1}")
         score, back = new_score, [*back, new_back]
+        k += 1
     # Backtrack from the best final arc, then unwrap the intervals along the channel.
     j = min(range(len(score)), key=lambda i: (score[i][0], -score[i][1]))
     bottleneck = score[j][1]
@@ -120,6 +133,33 @@ def find_corridor(
         lo[k], hi[k] = c - h, c + h
         previous = c
     return Corridor(lo, hi, float(bottleneck))
+
+
+def _run_score(
+    nodes: list[list[tuple[float, float]]],
+    steps: np.ndarray,
+    first: int,
+    last: int,
+    score: tuple[float, float],
+) -> tuple[float, float]:
+    """The (hops, bottleneck) score at waypoint ``last`` after the forced transitions of
+    waypoints ``first``..``last``, each with one arc, as the loop of :func:`find_corridor`
+    would find it one waypoint at a time.
+
+    Raises:
+        CorridorBreak: at the first waypoint of the run that its predecessor cannot reach.
+    """
+    arcs = np.array([nodes[k][0] for k in range(first - 1, last + 1)])
+    centre, half = arcs[:, 0], arcs[:, 1]
+    turn = np.abs((np.diff(centre) + math.pi) % TWO_PI - math.pi)
+    gap = turn - half[1:] - half[:-1]
+    broken = np.flatnonzero(gap > steps[first - 1 : last])
+    if broken.size:
+        k = first + int(broken[0])
+        raise CorridorBreak(k, f"no feasible arc at waypoint {k} connects to waypoint {k - 1}")
+    hops, width = score
+    narrowest = float(np.minimum(2.0 * half[1:], TWO_PI).min())
+    return hops + int((gap > 0.0).sum()), min(width, narrowest)
 
 
 def path_geometry(arm: Arm, P: np.ndarray):
