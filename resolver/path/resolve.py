@@ -21,12 +21,15 @@ move; too fast means that neither the SQP nor the grid DP found a path within th
 comes with a stretch of the times under which the smoothest path keeps them. Anything else is a
 solver failure and says so, with the backend's own status.
 
-With ``config="auto"`` the configurations are ranked by how much α their joint limits leave
-along the path (those with a sampled waypoint without any are last and need no map), then
-solved in that order, keeping the cheapest. Once one has solved, another is taken further only
-if its smoothest path without the speed limits (the first smoothing stage, cheap) costs less:
-the limits can only raise a cost. After a speed failure, the grid DP over every configuration
-at once (a relaxation) decides whether any other configuration is worth trying.
+With ``config="auto"`` the configurations are ranked by the room their joint limits leave for
+α at sampled waypoints (the total feasible measure; those with a sampled waypoint without any
+go last and need no map), and the first one in that order
+that solves is returned. The rule rests on one fact: for the same α, the 8 configurations'
+joint values differ only by constant half turns and signs (the two solutions of each spherical
+joint, and the elbow's sign), so an α path costs the same smoothness in every configuration
+that admits it, and what tells them apart is how much room their limits leave. After a speed
+failure, the grid DP over every configuration at once (a relaxation) decides whether any other
+configuration is worth trying.
 """
 
 from __future__ import annotations
@@ -73,8 +76,9 @@ def resolve(
         poses: (N, 4, 4) TCP poses in the base frame (m).
         times: (N,) strictly increasing times, s.
         scene: obstacles, or None.
-        config: a :class:`Config`, its index, or ``"auto"`` to try the configurations and keep
-            the best feasible one (see the module docstring for the order and when it stops).
+        config: a :class:`Config`, its index, or ``"auto"`` to try the configurations in
+            ranked order and return the first that solves (see the module docstring for the
+            order and why).
         q_start: optional (7,) start joint values within the limits; they fix the
             configuration and the first α, the first pose must equal ``fk(q_start)`` within
             1e-6, and the result starts exactly at them.
@@ -126,12 +130,9 @@ def resolve(
             # A sampled waypoint has no feasible α (exact): no map needed to say so.
             attempts.append(_blocked(frame, cfg, blocked, timings))
             continue
-        bound = min((a.cost for a in attempts if a.ok), default=None)
-        attempt, ctx = _resolve_config(frame, cfg, solver, timings, progress, bound)
-        if attempt is None:
-            continue  # its smoothest path already costs more than the best found
+        attempt, ctx = _resolve_config(frame, cfg, solver, timings, progress)
         attempts.append(attempt)
-        if attempt.ok and not auto:
+        if attempt.ok:
             break
         if auto and attempt.status in (Status.SOLVER_FAILED, Status.TOO_FAST):
             rest = [c for c, b in configs[index + 1 :] if b is None]
@@ -142,9 +143,8 @@ def resolve(
                     "(a relaxation) finds no path within the speed limits either",
                 )
                 break
-    solved = [a for a in attempts if a.ok]
-    if solved:
-        best = min(solved, key=lambda a: a.cost)
+    if attempts[-1].ok:
+        best = attempts[-1]
     else:
         best = attempts[0] if len(attempts) == 1 else _most_informative(attempts)
     best.timings["total"] = time.perf_counter() - started
@@ -196,10 +196,8 @@ def _resolve_config(
     solver: str,
     timings: dict,
     progress: Progress | None,
-    bound: float | None = None,
-) -> tuple[Resolution | None, PathContext]:
-    """One configuration's resolution (None when ``bound`` prunes it, see
-    :func:`resolver.path.smoothing.smooth_context`) and its context."""
+) -> tuple[Resolution, PathContext]:
+    """One configuration's resolution and its context."""
     arm, P, t = frame.arm, frame.poses, frame.times
     stage = time.perf_counter()
     ctx = build_context(frame, cfg, progress)
@@ -234,10 +232,8 @@ def _resolve_config(
     if progress is not None:
         progress(f"smoothing, {cfg}", 0, 1)
     nlp_before = timings.get("nlp", 0.0)
-    smoothed = smooth_context(ctx, solver, timings, bound)
+    smoothed = smooth_context(ctx, solver, timings)
     _add(timings, "smoothing", stage + timings.get("nlp", 0.0) - nlp_before)
-    if smoothed is None:
-        return None, ctx
 
     stage = time.perf_counter()
     if progress is not None:

@@ -34,10 +34,13 @@ from trajectory_helpers import (
 )
 
 import resolver as rs
+from resolver.model.circle import circle_axes, transport_reference
 from resolver.model.joint_functions import path_functions
 from resolver.path import corridor as corridors
 from resolver.path import feasibility
+from resolver.path.context import path_frame
 from resolver.path.cost import CostWeights, PathCost
+from resolver.path.resolve import _rank_configs
 from resolver.tools.bench import line_path
 
 TAU = 2.0 * math.pi
@@ -117,20 +120,42 @@ def test_the_exact_check_itself_catches_broken_trajectories():
         check_trajectory(limits, res, poses, t)
 
 
-def test_auto_keeps_the_cheapest_solved_configuration():
-    poses, t = line_path(IIWA, 30, 3.0)
-    auto = rs.resolve(IIWA, poses, t)
-    check_trajectory(IIWA, auto, poses, t)
-    costs = {}
+def test_auto_returns_the_first_ranked_configuration_that_solves():
+    """config="auto" against each configuration solved on its own: the one returned is the
+    first in the ranking that solves, every one ranked before it fails, and it is the same
+    trajectory as asking for that configuration."""
+    limits = iiwa_with_limits("narrow", IIWA.lower, np.radians([170, 120, 170, 120, 170, 40, 175]))
+    for arm in (IIWA, limits):
+        poses, t = line_path(arm, 30, 3.0)
+        auto = rs.resolve(arm, poses, t)
+        check_trajectory(arm, auto, poses, t)
+        ranked = [cfg for cfg, _ in _rank_configs(path_frame(arm, poses, t, None, None, None))]
+        position = ranked.index(auto.config)
+        for cfg in ranked[:position]:
+            assert not rs.resolve(arm, poses, t, config=cfg).ok
+        alone = rs.resolve(arm, poses, t, config=auto.config)
+        assert alone.cost == pytest.approx(auto.cost, rel=1e-12)
+        np.testing.assert_allclose(alone.q, auto.q, atol=1e-12)
+
+
+def test_an_alpha_path_costs_the_same_in_every_configuration():
+    """What auto's rule rests on: for the same α, the 8 configurations' joints differ by
+    constant half turns and signs, so the smoothness cost of an α path is the same in each."""
+    poses, t = line_path(IIWA, 40, 2.0)
+    e1 = transport_reference(circle_axes(IIWA, poses), IIWA.circle(poses[0]).e1)
+    alpha = np.linspace(-0.4, 0.9, len(t)) + 0.2 * np.sin(np.linspace(0, 6, len(t)))
+    cost = PathCost(t, CostWeights(np.ones(7), 1e-4, 0.0), None)
+    values, Qs = [], []
     for i in range(8):
-        res = rs.resolve(IIWA, poses, t, config=i)
-        if res.ok:
-            check_trajectory(IIWA, res, poses, t)
-            costs[i] = res.cost
-    assert costs, "no configuration solved"
-    best = min(costs, key=costs.get)
-    assert auto.cost == pytest.approx(costs[best], rel=1e-9)
-    assert auto.cost <= min(costs.values()) * (1 + 1e-9)
+        q = np.unwrap(path_functions(IIWA, poses, rs.Config.from_index(i), e1).q(alpha), axis=0)
+        Qs.append(q)
+        values.append(cost.value(q, alpha))
+    for q in Qs[1:]:
+        delta = q - Qs[0]
+        same = np.abs(delta - delta[0]).max(axis=0) < 1e-9
+        negated = np.abs(q + Qs[0] - (q + Qs[0])[0]).max(axis=0) < 1e-9
+        assert (same | negated).all()  # each joint: a constant shift, or a reflection
+    assert max(values) - min(values) <= 1e-9 * max(values)
 
 
 def test_raise_for_status_returns_the_solved_resolution():
