@@ -45,6 +45,10 @@ STALL_EXCESS = 1e-6
 by 1 % in 15 iterations stops with status 'infeasible': from there it does not find the
 limits' inside."""
 
+TIGHTEN_ROUNDS = 3
+"""Tightenings in a row that leave the largest excess as it was (within 1 %) end the iteration
+with status 'infeasible': the steps no longer move α, so further ones change nothing."""
+
 STALL = 1e-9
 """An accepted step that lowers the merit by less than this fraction ends the iteration."""
 
@@ -410,6 +414,7 @@ def _iterate(
     iterations = 0
     history: list[float] = []  # the largest excess over the limits, per iteration
     drops: list[float] = []  # relative merit decrease of each accepted step
+    tightened: list[float] = []  # the largest excess at each tightening since the last progress
     while iterations < max_iterations:
         iterations += 1
         history.append(float(excess.max()))
@@ -466,6 +471,13 @@ def _iterate(
         if small or radius < 1e-9:
             if excess.max() <= 1e-10:
                 status = "converged"
+                break
+            tightened.append(float(excess.max()))
+            if (
+                len(tightened) >= TIGHTEN_ROUNDS
+                and tightened[-1] >= 0.99 * tightened[-TIGHTEN_ROUNDS]
+            ):
+                status = "infeasible"
                 break
             # The linearisation let an exact limit slip: tighten those rows and go on.
             tighten += np.where(excess > 0.0, 1.1 * excess + 1e-10, 0.0)
