@@ -107,13 +107,13 @@ def smooth_context(
     free = run(alpha0, lo, hi, UNLIMITED, None)
     best, within = free, _within(ctx, free.alpha)
     if not within:
-        # The limits bind. The SQP is local: from the smoothest path and from the held start
-        # it may settle in different channels, so both run and the cheaper valid one is kept.
-        held = alpha0 if alpha_start is None else initial_alpha(corridor, ctx.targets, lo[0], True)
-        for start in (free.alpha, held):
+        # The limits bind: from the smoothest path first, which is nearest the optimum, and
+        # only if that fails from stage 1's own start, which may lie in another channel.
+        for start in (free.alpha, alpha0):
             limited = run(start, lo, hi, arm.velocity, arm.acceleration)
-            if _within(ctx, limited.alpha) and (not within or limited.cost < best.cost):
+            if _within(ctx, limited.alpha):
                 best, within = limited, True
+                break
     grid_failed = None
     if not within:
         best, within, grid_failed = _grid_fallback(ctx, run, alpha_start, best, notes)

@@ -161,6 +161,40 @@ def test_box_qp_matches_scipy_bounded_least_squares(seed, active):
     assert (grad[(x >= upper - 1e-12) & box] <= 1e-8).all()
 
 
+def test_box_qp_leaves_a_long_pressed_stretch_at_once():
+    """A smoothness-like P (squared second differences, nearly singular) with x = 0 on the
+    upper bound over a long stretch, most of which the gradient pushes against while the
+    optimum leaves nearly all of it: against scipy's bounded least squares. The primal-dual
+    sets may cycle on such a P (it is no M-matrix); then _box_qp says None and the SQP hands
+    the step to its QP backend, so most, not all, must settle here."""
+    N = 160
+    D = np.zeros((N - 2, N))
+    for k in range(N - 2):
+        D[k, k : k + 3] = [1.0, -2.0, 1.0]
+    A = np.vstack([D, 1e-4 * np.eye(N)])
+    P = A.T @ A
+    lower = np.full(N, -5.0)
+    upper = np.full(N, 5.0)
+    upper[20:140] = 0.0
+    settled = 0
+    for seed in range(12):
+        rng = np.random.default_rng(seed)
+        s = np.linspace(0.0, 1.0, N - 2)
+        curve = 1e-3 * np.sin(2 * np.pi * (rng.uniform(0.5, 2.0) * s + rng.uniform()))
+        b = np.concatenate([curve, 1e-4 * np.linspace(1.0, 3.0, N)])
+        lin = -A.T @ b
+        assert (lin[20:140] < 0.0).sum() >= 40  # the gradient at 0 presses on the bound
+        x = qp._box_qp(np.diag(P).copy(), np.diag(P, 1).copy(), np.diag(P, 2).copy(), lin,
+                       lower, upper)  # fmt: skip
+        if x is None:
+            continue
+        settled += 1
+        reference = lsq_linear(A, b, bounds=(lower, upper), method="bvls", tol=1e-15).x
+        np.testing.assert_allclose(x, reference, atol=1e-8)
+        assert (np.abs(x[20:140]) < 1e-12).sum() <= 5  # it left the stretch
+    assert settled >= 8
+
+
 def test_box_qp_unconstrained_is_the_banded_newton_step():
     rng = np.random.default_rng(7)
     _, _, P, lin, _, _ = _pentadiagonal_problem(rng, 25, "none")
