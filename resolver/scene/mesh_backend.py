@@ -159,6 +159,15 @@ class MeshGeometry:
         self.__init__(**state)
         self.watertight = watertight  # of the original input, before hull or repair
 
+    def moved(self, transform: np.ndarray) -> MeshGeometry:
+        """The same mesh placed by ``transform · pose`` (transform a rigid 4×4): queries run
+        in the mesh frame, so the trees, the coal object and the caches are shared."""
+        # Not copy.copy: that goes through __getstate__/__setstate__, which rebuild everything.
+        out = object.__new__(MeshGeometry)
+        out.__dict__.update(self.__dict__)
+        out.pose = np.asarray(transform, dtype=float) @ self.pose
+        return out
+
     @property
     def n_triangles(self) -> int:
         """Number of triangles used (the hull's when convex)."""

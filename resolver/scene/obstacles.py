@@ -8,8 +8,9 @@ have closed forms (:mod:`resolver.scene.distance`); meshes go through coal
 
 from __future__ import annotations
 
+import copy
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -74,6 +75,11 @@ class Obstacle:
     def fcl_geometry(self):
         raise NotImplementedError
 
+    def moved(self, transform: np.ndarray) -> Obstacle:
+        """The same obstacle, same name, moved by the rigid ``transform`` (4×4): a point x of
+        it goes to ``transform · x``. Maps a scene from one base frame into another."""
+        raise NotImplementedError
+
     def _label(self) -> str:
         return self.name or self.kind
 
@@ -102,6 +108,10 @@ class Sphere(Obstacle):
         import fcl
 
         return fcl.Sphere(self.radius), _translation(self.center)
+
+    def moved(self, transform: np.ndarray) -> Sphere:
+        M = _pose(transform, "transform")
+        return replace(self, center=M[:3, :3] @ self.center + M[:3, 3])
 
 
 @dataclass(frozen=True, eq=False)
@@ -134,6 +144,9 @@ class Box(Obstacle):
 
         return fcl.Box(*self.size), self.pose
 
+    def moved(self, transform: np.ndarray) -> Box:
+        return replace(self, pose=_pose(transform, "transform") @ self.pose)
+
 
 @dataclass(frozen=True, eq=False)
 class _AxialSolid(Obstacle):
@@ -153,6 +166,9 @@ class _AxialSolid(Obstacle):
         """Ends (3,) of the axis segment in the base frame, m."""
         half = 0.5 * self.length * self.pose[:3, 2]
         return self.pose[:3, 3] - half, self.pose[:3, 3] + half
+
+    def moved(self, transform: np.ndarray) -> _AxialSolid:
+        return replace(self, pose=_pose(transform, "transform") @ self.pose)
 
 
 @dataclass(frozen=True, eq=False)
@@ -331,6 +347,15 @@ class Mesh(_BackendObstacle):
         except InvalidInput as exc:
             raise InvalidInput(f"{path}: {exc}") from None
 
+    def moved(self, transform: np.ndarray) -> Mesh:
+        out = copy.copy(self)
+        # The triangle tree and the coal object live in the mesh's own frame: only the pose
+        # changes, so nothing is rebuilt (a large mesh takes seconds to prepare).
+        geometry = self.geometry.moved(_pose(transform, "transform"))
+        object.__setattr__(out, "pose", geometry.pose)
+        object.__setattr__(out, "geometry", geometry)
+        return out
+
     @property
     def n_triangles(self) -> int:
         """Triangles the distance queries use (those of the hull when convex)."""
@@ -404,6 +429,10 @@ class PointCloud(_BackendObstacle):
     def __len__(self) -> int:
         return int(self.points.shape[0])
 
+    def moved(self, transform: np.ndarray) -> PointCloud:
+        # The box tree is built on the points in the base frame, so it is built again.
+        return PointCloud(self.points, self.radius, transform, name=self.name)
+
     def bounding_sphere(self):
         lo, hi = self.points.min(axis=0), self.points.max(axis=0)
         center = 0.5 * (lo + hi)
@@ -443,6 +472,12 @@ class Plane(Obstacle):
         import fcl
 
         return fcl.Halfspace(self.normal, self.offset), np.eye(4)
+
+    def moved(self, transform: np.ndarray) -> Plane:
+        # normal·x ≤ offset with x = Rᵀ(x' − t) becomes (R normal)·x' ≤ offset + (R normal)·t.
+        M = _pose(transform, "transform")
+        normal = M[:3, :3] @ self.normal
+        return replace(self, normal=normal, offset=self.offset + float(normal @ M[:3, 3]))
 
 
 def unit_vectors(v: np.ndarray) -> np.ndarray:

@@ -75,6 +75,12 @@ class Scene:
     def __repr__(self) -> str:
         return f"Scene({', '.join(f'{o.kind} {o.name!r}' for o in self.obstacles)})"
 
+    def moved(self, transform: np.ndarray) -> Scene:
+        """The same obstacles, same names, moved by the rigid ``transform`` (4×4): the scene as
+        seen from another frame when ``transform`` maps this frame's points into it (for an
+        arm's model frame, ``arm.base⁻¹``)."""
+        return Scene([o.moved(transform) for o in self.obstacles])
+
     def obstacle(self, name: str) -> Obstacle:
         for o in self.obstacles:
             if o.name == name:

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 import urdf_helpers as uh
+from scene_helpers import box_mesh
 
 import resolver as rs
 
@@ -120,3 +121,46 @@ def test_capsules_follow_the_base():
         assert name == name2 and r == r2
         assert np.allclose(p0, B[:3, :3] @ t0 + B[:3, 3], atol=1e-12)
         assert np.allclose(p1, B[:3, :3] @ t1 + B[:3, 3], atol=1e-12)
+
+
+def _every_kind(M: np.ndarray) -> list:
+    """One obstacle of each kind near the arm, placed by M (4, 4); the meshes non-convex (a
+    solid) and convex, so both coal routes are moved."""
+    vertices, faces = box_mesh([0.2, 0.1, 0.3])
+    crate = _pose(uh.rot((0, 0, 1), 0.5), [-0.3, -0.3, 0.7])
+    cloud = np.random.default_rng(2).uniform([-0.1, 0.3, 0.9], [0.1, 0.5, 1.0], (200, 3))
+    floor = M @ [0.0, 0.0, -0.3, 1.0]
+    return [
+        *_obstacles(M),
+        rs.Mesh(vertices, faces, M @ crate, convex=False, name="crate"),
+        rs.Mesh(vertices, faces, M @ _pose(np.eye(3), [0.3, -0.2, 1.0]), name="hull"),
+        rs.PointCloud(cloud @ M[:3, :3].T + M[:3, 3], 0.01, name="scan"),
+        rs.Plane(M[:3, 2], float(M[:3, 2] @ floor[:3]), name="floor"),
+    ]
+
+
+def test_a_scene_moved_into_the_model_frame_measures_as_the_user_scene():
+    arm, twin, B, off = _pair()
+    user = rs.Scene(_every_kind(B))
+    moved = user.moved(np.linalg.inv(B))
+    built = rs.Scene(_every_kind(np.eye(4)))  # the same obstacles placed in the model frame
+    assert [o.name for o in moved.obstacles] == [o.name for o in user.obstacles]
+    assert [o.kind for o in moved.obstacles] == [o.kind for o in user.obstacles]
+    rng = np.random.default_rng(8)
+    Q = rng.uniform(0.7 * arm.lower, 0.7 * arm.upper, (40, 7))
+    nearest = np.inf
+    for original, mine, theirs in zip(
+        user.obstacles, moved.obstacles, built.obstacles, strict=True
+    ):
+        d_user = rs.Scene([original]).clearance_along(arm, Q)
+        d_moved = rs.Scene([mine]).clearance_along(twin, Q + off)
+        d_built = rs.Scene([theirs]).clearance_along(twin, Q + off)
+        assert np.abs(d_moved - d_user).max() <= 1e-9, original.name
+        assert np.abs(d_moved - d_built).max() <= 1e-9, original.name
+        nearest = min(nearest, float(d_user.min()))
+    assert nearest < 0.05  # close enough to the arm to matter
+    # The user's scene is left as it was, and a moved mesh shares its prepared geometry.
+    mesh, moved_mesh = user.obstacle("crate"), moved.obstacle("crate")
+    assert np.allclose(mesh.pose, B @ _pose(uh.rot((0, 0, 1), 0.5), [-0.3, -0.3, 0.7]))
+    assert moved_mesh.geometry.faces is mesh.geometry.faces
+    assert np.allclose(moved_mesh.pose, np.linalg.inv(B) @ mesh.pose, atol=1e-12)
