@@ -308,7 +308,11 @@ def arm_angle(arm: ArmModel, q: object) -> float | np.ndarray:
     if is_single(q):
         values = model_values(arm.geometry, joint_floats(q))
         th = [s[i] * values[i] for i in range(7)]
-        q4 = values[3] if arm.geometry.offsets is None else (values[3] + PI) % TWO_PI - PI
+        q4 = values[3]
+        if arm.geometry.offsets is not None or not -PI <= q4 <= PI:
+            # The elbow's sign is that of the angle: an offset or a limit moved past ±π (the
+            # model twin of a URDF arm) may put the value there.
+            q4 = (q4 + PI) % TWO_PI - PI
         t4 = s[3] * (-1.0 if q4 < 0.0 else 1.0)
         return _angle(FLOAT_OPS, arm, th, t4)
     Q = model_array(arm.geometry, joint_array(q))
@@ -317,6 +321,8 @@ def arm_angle(arm: ArmModel, q: object) -> float | np.ndarray:
     if arm.geometry.offsets is not None:
         # The elbow's sign is that of the model value, wrapped: an offset may move it past ±π.
         q4 = np.remainder(q4 + PI, TWO_PI) - PI
+    elif (np.abs(q4) > PI).any():  # limits moved past ±π (the model twin of a URDF arm)
+        q4 = np.where(np.abs(q4) > PI, np.remainder(q4 + PI, TWO_PI) - PI, q4)
     t4 = s[3] * np.where(q4 < 0.0, -1.0, 1.0)
     return _angle(ARRAY_OPS, arm, th, t4)
 
@@ -339,4 +345,6 @@ def config_of(q: object) -> Config:
     """The configuration of joint values q (7,): signs of q2, q4, q6, where 0 counts as +."""
 
     values = joint_floats(q)
-    return Config.from_index((values[1] < 0.0) + 2 * (values[3] < 0.0) + 4 * (values[5] < 0.0))
+    # A value past ±π (a joint whose limits are moved by a zero offset) counts by its angle.
+    b2, b4, b6 = (v if -PI <= v <= PI else (v + PI) % TWO_PI - PI for v in values[1:6:2])
+    return Config.from_index((b2 < 0.0) + 2 * (b4 < 0.0) + 4 * (b6 < 0.0))

@@ -291,6 +291,21 @@ def test_tracker_refuses_an_arm_it_cannot_map_yet():
         rs.Tracker(arm, q_start=np.zeros(7))
 
 
+def test_unmounted_twin_reads_model_values_past_pi_as_angles():
+    # Zero offsets move the twin's limits past ±π (joint 4's to [−1.7, 3.9] rad): a model value
+    # of 3.5 rad is the elbow at −2.78 rad, and α and the configuration must say so.
+    _, arm, _ = _case("offset_rotated")
+    twin = arm.unmounted()
+    rng = np.random.default_rng(3)
+    Q = rng.uniform(0.95 * arm.lower, 0.95 * arm.upper, (300, 7))
+    model = Q + arm.offsets
+    assert (np.abs(model[:, [1, 3, 5]]) > math.pi).any(axis=1).sum() > 50
+    assert np.abs(twin.arm_angle(model) - arm.arm_angle(Q)).max() <= 1e-9
+    for q, m in zip(Q, model, strict=True):
+        assert twin.config_of(m) == arm.config_of(q)
+        assert math.isclose(twin.arm_angle(m), arm.arm_angle(q), abs_tol=1e-9)
+
+
 def test_unmounted_twin_resolves_a_path_that_maps_back_through_the_urdf_fk():
     _, arm, fk = _case("offset_rotated")
     twin = arm.unmounted()
