@@ -266,9 +266,9 @@ class Arm:
 
         Its poses are ``base⁻¹ · T`` of this arm's (``self.base``), its joint values
         ``q + self.offsets`` and its limits moved likewise; α is the same (its reference is
-        this arm's turned into the model frame). Routines that refuse an arm with a base or
-        offsets (resolve, Tracker) take this one; subtract ``self.offsets`` from the joint
-        values they return.
+        this arm's turned into the model frame). The path layer (resolve, Tracker) solves on
+        this one and maps its joint values back as ``q − self.offsets``
+        (:mod:`resolver.path.mount`).
         """
         return Arm(
             d_bs=self.d_bs,

@@ -21,7 +21,7 @@ import numpy as np
 from ..errors import InvalidInput, Unreachable
 from .geometry import ArmModel
 from .kinematics import ARRAY_OPS, FLOAT_OPS, circle_geometry, reference_basis
-from .mounting import points_to_user, poses_to_model, require_plain, rows_to_model, vectors_to_user
+from .mounting import points_to_user, poses_to_model, rows_to_model, vectors_to_user
 from .pose import as_pose_array, compose_rows, pose_rows
 
 REACH_TOL = 1e-12
@@ -165,13 +165,12 @@ def check_reach_along(arm: ArmModel, geometry: tuple) -> None:
 
 
 def circle_axes(arm: ArmModel, Ts: object, check: bool = False) -> np.ndarray:
-    """Unit shoulder-wrist axes n (N, 3) of N TCP poses, in the model frame; with ``check``,
-    :class:`Unreachable` naming the first pose out of reach.
+    """Unit shoulder-wrist axes n (N, 3) of N TCP poses (user's base frame), in the model
+    frame; with ``check``, :class:`Unreachable` naming the first pose out of reach.
 
-    The path layer measures α along a path from these; it does not map a base transform or
-    joint offsets yet, so such an arm is refused here, where every path starts.
+    The path layer measures α along a path from these, on the arm in its model frame (see
+    :mod:`resolver.path.mount`), where the model frame is the base frame.
     """
-    require_plain(arm, "resolving a path (resolve, check, Tracker)")
     rows = flange_arrays(arm, Ts)
     geometry = circle_geometry(ARRAY_OPS, arm.geometry.lengths, rows)
     if check:

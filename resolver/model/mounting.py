@@ -20,7 +20,6 @@ import math
 
 import numpy as np
 
-from ..errors import InvalidInput
 from .geometry import ArmGeometry
 from .pose import compose_rows
 
@@ -125,24 +124,3 @@ def is_plain(geometry: ArmGeometry) -> bool:
 def _wrap(angle: float) -> float:
     r = (angle + PI) % TWO_PI - PI
     return PI if r <= -PI else r
-
-
-def require_plain(arm: object, what: str) -> None:
-    """Raise :class:`InvalidInput` when ``arm`` has a base transform or joint zero offsets and
-    ``what`` (a routine of the path layer) does not map them yet."""
-    geometry: ArmGeometry = arm.geometry  # type: ignore[attr-defined]
-    if is_plain(geometry):
-        return
-    parts = []
-    if geometry.base_rows is not None:
-        parts.append("a base transform other than the identity")
-    if geometry.offsets is not None:
-        offsets = ", ".join(f"{math.degrees(v):.3g}°" for v in geometry.offsets)
-        parts.append(f"joint zero offsets ({offsets})")
-    raise InvalidInput(
-        f"arm {getattr(arm, 'name', '?')!r}: {what} does not support {' and '.join(parts)} yet; "
-        "the arm's own queries (fk, ik, ik_all, ik_batch, arm_angle, circle, feasible_arcs, "
-        "joint_functions, collision_capsules) and the Scene's do. To resolve a path, use "
-        "arm.unmounted() with poses arm.base⁻¹·T (and obstacles likewise), then subtract "
-        "arm.offsets from the joint values"
-    )

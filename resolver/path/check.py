@@ -10,18 +10,20 @@ of :class:`resolver.qp.PathCost`.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
 from ..errors import InvalidInput
 from ..model.arm import Arm
-from ..model.circle import circle_axes, transport_reference
+from ..model.circle import circle_axes, model_circle, transport_reference
 from ..model.config import Config, as_config
 from ..model.ik import ik_batch
 from ..scene.scene import Scene
 from ..validate import brief
 from .cost import CostWeights, PathCost, unwrap_q
 from .feasibility import FeasibilityMap, check_path_inputs
+from .mount import Mount
 from .options import ResolveOptions
 from .result import (
     CHECK_TOL,
@@ -37,13 +39,15 @@ TWO_PI = 2.0 * math.pi
 
 def transported_reference(arm: Arm, poses: np.ndarray) -> np.ndarray:
     """The reference e1 (N, 3) that :func:`resolver.resolve` measures α from: the arm's
-    reference at the first pose, carried along the path by parallel transport (base frame)."""
-    return transport_reference(circle_axes(arm, poses), arm.circle(poses[0]).e1)
+    reference at the first pose, carried along the path by parallel transport (model frame,
+    the base frame unless the arm has a base transform)."""
+    return transport_reference(circle_axes(arm, poses), model_circle(arm, poses[0]).e1)
 
 
 def arm_angles(arm: Arm, poses: np.ndarray, q: np.ndarray, e1: np.ndarray) -> np.ndarray:
     """Unwrapped α (N,) of joint values q (N, 7), rad, measured from e1 (N, 3) about each
-    pose's shoulder-wrist axis.
+    pose's shoulder-wrist axis; for an arm in its model frame (as the path layer holds it,
+    see :mod:`resolver.path.mount`).
 
     The elbow of q is projected on the plane of the pose's circle, so joint values whose FK
     drifted off the poses still get the α their elbow is nearest to.
@@ -85,7 +89,8 @@ def check_trajectory(
     """The exact check of any joint trajectory, as a :class:`Resolution`.
 
     Args:
-        arm: the arm.
+        arm: the arm (with a base transform or joint offsets, everything below is in the
+            user's base frame and joint coordinates).
         poses: (N, 4, 4) TCP poses the trajectory must follow, base frame (m).
         times: (N,) strictly increasing times, s.
         q: (N, 7) joint values in rad, as commanded: they are not wrapped or shifted, so a 2π
@@ -126,6 +131,16 @@ def check_trajectory(
     if scene is not None and not isinstance(scene, Scene):
         raise InvalidInput(f"scene: expected a Scene or None, got {type(scene).__name__}")
     cfg = arm.config_of(Q[0]) if config is None else as_config(config, "config")
+    mount = Mount.of(arm)
+    if not mount.plain:
+        # Measured in the model frame, as resolve measures its own results, then mapped back.
+        res = check_trajectory(
+            mount.model, mount.poses(P), t, mount.joints(Q), config=cfg,
+            scene=mount.scene(scene), options=options, alpha=alpha,
+            e1=None if e1 is None else mount.vectors(e1), cost=cost, iterations=iterations,
+            timings=timings,
+        )  # fmt: skip
+        return replace(mount.resolution(res), feasibility=feasibility)
     if e1 is None:
         e1 = transported_reference(arm, P)
     if alpha is None:
@@ -206,9 +221,15 @@ def measure(
     clear_violation = (
         float(np.maximum(options.obstacle_margin - clearance, 0.0).max()) if scene else 0.0
     )
-    signs = np.sign(q[:, [1, 3, 5]])
+    # The configuration is the geometric branch: the signs of q2, q4, q6 taken in (−π, π]
+    # (a model arm's limits, moved by a URDF's zero offsets, may pass ±π).
+    branch = q[:, [1, 3, 5]]
+    branch = np.where(
+        np.abs(branch) > math.pi, np.remainder(branch + math.pi, TWO_PI) - math.pi, branch
+    )
+    signs = np.sign(branch)
     own = np.array([cfg.shoulder, cfg.elbow, cfg.wrist])
-    flips = int(((signs != own) & (np.abs(q[:, [1, 3, 5]]) > 1e-9)).any(axis=1).sum())
+    flips = int(((signs != own) & (np.abs(branch) > 1e-9)).any(axis=1).sum())
     violations = Violations(
         fk=fk_error,
         position=position,

@@ -30,6 +30,7 @@ from .corridor import (
 )
 from .cost import PathCost
 from .feasibility import FeasibilityMap, build_feasibility, check_path_inputs
+from .mount import Mount
 from .options import Progress, ResolveOptions
 
 TWO_PI = 2.0 * math.pi
@@ -41,16 +42,21 @@ LIMIT_TOL = 1e-9
 class PathFrame:
     """One path, shared by all configurations.
 
+    Everything here is in the model frame of ``mount.model`` (see :mod:`resolver.path.mount`):
+    for an arm with a base transform or joint offsets, the poses, obstacles and start state the
+    caller gave are mapped in, and results go back through ``mount.resolution``.
+
     Attributes:
-        arm: the arm.
-        poses: (N, 4, 4) TCP poses, base frame, m.
+        arm: the arm the path is solved with: ``mount.model``.
+        poses: (N, 4, 4) TCP poses, model frame, m.
         times: (N,) strictly increasing times, s.
-        scene: obstacles or None.
+        scene: obstacles (model frame) or None.
         options: the margins, weights and solver settings.
         e1: (N, 3) the transported reference that measures α.
         offsets: (N,) the angle of e1 in the arm's fixed reference basis, rad.
         steps: (N − 1,) an upper bound on the α step the joint speed limits allow, rad.
-        q_start: (7,) the start joint state, or None.
+        mount: the map between the caller's frame and joint coordinates and the model's.
+        q_start: (7,) the start joint state (model values), or None.
         alpha_start: the start state's α in the transported reference, rad, or None.
         obstacle_arcs: per waypoint, the certified obstacle arcs found so far (they do not
             depend on the configuration, so every configuration reuses them).
@@ -64,6 +70,7 @@ class PathFrame:
     e1: np.ndarray
     offsets: np.ndarray
     steps: np.ndarray
+    mount: Mount
     q_start: np.ndarray | None = None
     alpha_start: float | None = None
     obstacle_arcs: dict[int, ObstacleArcs] = field(default_factory=dict, repr=False)
@@ -79,6 +86,9 @@ def path_frame(
 ) -> PathFrame:
     """Validate a path and build its :class:`PathFrame`.
 
+    ``arm``, ``poses``, ``scene`` and ``q_start`` are the caller's (user's base frame and joint
+    coordinates); the frame holds them mapped into the model frame.
+
     Raises:
         InvalidInput: malformed poses, times, scene, options or q_start (named).
         Unreachable: a pose out of reach, naming the first.
@@ -91,7 +101,11 @@ def path_frame(
     if scene is not None and not isinstance(scene, Scene):
         raise InvalidInput(f"scene: expected a Scene or None, got {type(scene).__name__}")
     P, t = check_path_inputs(arm, poses, times)
+    # q_start is checked in the caller's coordinates, so a message names the caller's values.
     q0 = None if q_start is None else start_joints(arm, q_start, P[0])
+    mount = Mount.of(arm)
+    arm, P, scene = mount.model, mount.poses(P), mount.scene(scene)
+    q0 = None if q0 is None else mount.joints(q0)
     axes = circle_axes(arm, P, check=True)  # Unreachable names the first pose out of reach
     e1 = transport_reference(axes, arm.circle(P[0]).e1)
     offsets = reference_offsets(arm, P, e1)
@@ -99,7 +113,7 @@ def path_frame(
     if q0 is not None:
         alpha_start = _wrap(float(arm.arm_angle(q0)) - float(offsets[0]))
     steps = max_alpha_steps(arm, P, t)
-    return PathFrame(arm, P, t, scene, options, e1, offsets, steps, q0, alpha_start)
+    return PathFrame(arm, P, t, scene, options, e1, offsets, steps, mount, q0, alpha_start)
 
 
 def start_joints(arm: Arm, q_start: object, first_pose: np.ndarray) -> np.ndarray:

@@ -152,10 +152,12 @@ def preference_targets(arm, P, e1, corridor, options):
     if pref == "smooth":
         return 0.5 * (corridor.lo + corridor.hi)
     if pref == "elbow_up":
-        # α of the highest elbow: the reference vector's direction in the transported basis.
+        # α of the highest elbow: the reference vector's direction in the transported basis,
+        # both in the model frame (where path_geometry measures n).
         n = path_geometry(arm, P)[0]
         e2 = np.cross(n, e1)
-        raw = np.arctan2(e2 @ arm.reference, e1 @ arm.reference)
+        v = np.array(arm.geometry.reference)
+        raw = np.arctan2(e2 @ v, e1 @ v)
     else:
         raw = np.full(len(P), float(pref))
     # Unwrap next to the corridor and clip into it.

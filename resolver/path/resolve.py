@@ -69,15 +69,16 @@ def resolve(
     the joint position and velocity limits and clear of the scene's obstacles.
 
     Args:
-        arm: the arm.
-        poses: (N, 4, 4) TCP poses in the base frame (m).
+        arm: the arm; one with a base transform or joint offsets (from a URDF) is solved in its
+            model frame and its result mapped back (:mod:`resolver.path.mount`).
+        poses: (N, 4, 4) TCP poses in the (user's) base frame (m).
         times: (N,) strictly increasing times, s.
         scene: obstacles, or None.
         config: a :class:`Config`, its index, or ``"auto"`` to try the configurations and keep
             the best feasible one (see the module docstring for the order and when it stops).
-        q_start: optional (7,) start joint values within the limits; they fix the
-            configuration and the first α, the first pose must equal ``fk(q_start)`` within
-            1e-6, and the result starts exactly at them.
+        q_start: optional (7,) start joint values within the limits, in the arm's own
+            coordinates (as ``r.q`` is); they fix the configuration and the first α, the first
+            pose must equal ``fk(q_start)`` within 1e-6, and the result starts exactly at them.
         solver: ``"osqp"`` (sequential QP) or ``"casadi"`` (the SQP result refined by IPOPT
             on the exact closed form; the SQP α is kept if IPOPT fails).
         options: :class:`ResolveOptions`.
@@ -148,7 +149,7 @@ def resolve(
     else:
         best = attempts[0] if len(attempts) == 1 else _most_informative(attempts)
     best.timings["total"] = time.perf_counter() - started
-    return best
+    return frame.mount.resolution(best)  # solved in the model frame, returned in the user's
 
 
 def _candidate_configs(

@@ -24,9 +24,10 @@ from ..model.joint_arcs import check_margin, intersect_intervals, joint_sets
 from ..model.joint_functions import branch_coefficients, pose_frame
 from ..model.joint_values import joint_floats
 from ..model.kinematics import FLOAT_OPS, solve
-from ..model.mounting import require_plain
+from ..model.pose import pose_rows
 from ..scene.scene import Scene
 from ..validate import brief, finite_number
+from .mount import Mount
 
 TWO_PI = 2.0 * math.pi
 PLACE_TOL = 1e-9
@@ -69,7 +70,9 @@ class Tracker:
     """Follows TCP poses one tick at a time in a fixed configuration.
 
     Args:
-        arm: the arm.
+        arm: the arm; with a base transform or joint offsets, poses, obstacles, ``q_start``
+            and the commanded q are in the user's base frame and joint coordinates (ticks are
+            solved in the model frame, see :mod:`resolver.path.mount`).
         scene: obstacles, or None (joint limits only).
         config: the configuration; taken from ``q_start`` when that is given.
         q_start: (7,) joint values at the first pose; without it the first tick takes the
@@ -89,7 +92,6 @@ class Tracker:
     ) -> None:
         if not isinstance(arm, Arm):
             raise InvalidInput(f"arm: expected an rs.Arm, got {type(arm).__name__}")
-        require_plain(arm, "Tracker")
         if scene is not None and not isinstance(scene, Scene):
             raise InvalidInput(
                 f"scene: expected an rs.Scene or None, got {type(scene).__name__} "
@@ -97,6 +99,11 @@ class Tracker:
             )
         self.arm = arm
         self.scene = scene
+        # Ticks are solved in the arm's model frame (resolver.path.mount): poses and obstacles
+        # mapped in, joint values mapped out.
+        self._mount = Mount.of(arm)
+        self._model = model = self._mount.model
+        self._scene = self._mount.scene(scene)
         self.joint_margin = check_margin(joint_margin)
         self.obstacle_margin = finite_number(
             obstacle_margin, "obstacle_margin", "a finite clearance ≥ 0 m", minimum=0.0
@@ -104,7 +111,7 @@ class Tracker:
         self._e1: tuple[float, float, float] | None = None
         self._axis: tuple[float, float, float] | None = None
         self.alpha: float | None = None
-        self.q: np.ndarray | None = None
+        self._q: np.ndarray | None = None  # model values (q + offsets)
         if q_start is not None:
             q0 = np.array(joint_floats(q_start, "q_start"))
             self.config = arm.config_of(q0)
@@ -112,31 +119,39 @@ class Tracker:
                 raise InvalidInput(
                     f"config: {as_config(config)} contradicts q_start's {self.config}"
                 )
-            circle = arm.circle(arm.fk(q0))
+            q0 = self._mount.joints(q0)
+            circle = model.circle(model.fk(q0))
             self._axis = tuple(circle.axis.tolist())
             self._e1 = tuple(circle.e1.tolist())
-            self.alpha = float(arm.arm_angle(q0))
-            self.q = q0
+            self.alpha = float(model.arm_angle(q0))
+            self._q = q0
         elif config is None:
             raise InvalidInput("config: give a configuration or q_start")
         else:
             self.config = as_config(config)
-        self._windows = arm.limit_windows(self.joint_margin)
-        self._velocity = arm.velocity.tolist()
+        self._windows = model.limit_windows(self.joint_margin)
+        self._velocity = model.velocity.tolist()
         # A joint whose range is under a full turn has one value within its limits for each
         # angle: that value is the one commanded (see _place), never a wound one past a limit.
-        self._lower = (arm.lower - PLACE_TOL).tolist()
-        self._multi_turn = (arm.upper - arm.lower >= TWO_PI).tolist()
+        self._lower = (model.lower - PLACE_TOL).tolist()
+        self._multi_turn = (model.upper - model.lower >= TWO_PI).tolist()
+
+    @property
+    def q(self) -> np.ndarray | None:
+        """The joint values last commanded (7,), rad, in the arm's coordinates; None before the
+        first tick without ``q_start``."""
+        return None if self._q is None else self._mount.user_joints(self._q)
 
     def step(self, T: np.ndarray, dt: float) -> TrackerStep:
         """The joint values for the next pose T (4, 4), dt seconds after the previous one."""
         what = "a positive time step in s"
         if not isinstance(dt, (int, float)) or finite_number(dt, "dt", what) <= 0.0:
             raise InvalidInput(f"dt: expected {what}, got {brief(dt)}")
+        T = self._model_pose(T)
         try:
             rows, geometry, e1, e2 = self._prepare(T)
         except Unreachable as exc:
-            if self.q is None:
+            if self._q is None:
                 raise
             return self._hold(TrackerStatus.UNREACHABLE, str(exc))
         if self.alpha is not None:
@@ -145,7 +160,7 @@ class Tracker:
             q = self._place(q)
             if self._inside(q, T, e1) and self._speed_excess(q, dt) <= 1.0:
                 self._axis, self._e1 = tuple(geometry[0]), e1
-                self.q = q
+                self._q = q
                 return TrackerStep(self.q.copy(), self.alpha, TrackerStatus.OK, "", None)
         arcs = self._arcs(T, rows, geometry, e1, e2)
         if arcs.is_empty:
@@ -159,7 +174,7 @@ class Tracker:
             target = arcs.nearest(previous)
         q = self._place(self._solve(rows, geometry, e1, e2, target))
         status, message = TrackerStatus.OK, ""
-        if self.q is not None:
+        if self._q is not None:
             excess = self._speed_excess(q, dt)
             if excess > 1.0:
                 # Move α only part of the way, as far as the joint speeds allow.
@@ -194,24 +209,33 @@ class Tracker:
                     )
         self._axis, self._e1 = tuple(geometry[0]), e1
         self.alpha = _wrap(target)
-        self.q = q
+        self._q = q
         return TrackerStep(self.q.copy(), self.alpha, status, message, arcs)
 
     def feasible_arcs(self, T: np.ndarray) -> ArcSet:
         """The feasible α at pose T, measured from the reference the next step would use."""
+        T = self._model_pose(T)
         rows, geometry, e1, e2 = self._prepare(T)
         return self._arcs(T, rows, geometry, e1, e2)
 
     # ------------------------------------------------------------ helpers
 
+    def _model_pose(self, T: object) -> object:
+        """Pose T (user's base frame) in the model frame; a plain arm's as given (the hot
+        path), where the pose is validated on first use."""
+        if self._mount.plain:
+            return T
+        rows = pose_rows(T, "T")
+        return self._mount.poses(np.array([*rows, 0.0, 0.0, 0.0, 1.0]).reshape(4, 4))
+
     def _arcs(self, T, rows, geometry, e1, e2) -> ArcSet:
-        arm, config = self.arm, self.config
+        arm, config = self._model, self.config
         coef = branch_coefficients(
             arm, rows, geometry, e1, e2, arm.geometry.signs[3] * config.elbow
         )
         sets = joint_sets(arm, coef, config, self._windows)
         arcs = ArcSet.from_normalized(intersect_intervals(sets))
-        if self.scene is not None and len(self.scene) and not arcs.is_empty:
+        if self._scene is not None and len(self._scene) and not arcs.is_empty:
             arcs = arcs & self._obstacle_arcs(T, e1)
         return arcs
 
@@ -222,13 +246,14 @@ class Tracker:
         for j, v in enumerate(q.tolist()):
             if not w.full[j] and not w.lo[j] <= v <= w.lo[j] + w.width[j]:
                 return False
-        if self.scene is not None and len(self.scene):
-            return float(self.scene.clearance_along(self.arm, q[None])[0]) >= self.obstacle_margin
+        if self._scene is not None and len(self._scene):
+            clearance = self._scene.clearance_along(self._model, q[None])[0]
+            return float(clearance) >= self.obstacle_margin
         return True
 
     def _prepare(self, T):
         """Pose data with the reference transported from the previous axis."""
-        rows, geometry, e1, e2 = pose_frame(self.arm, T)
+        rows, geometry, e1, e2 = pose_frame(self._model, T)
         if self._e1 is None:
             return rows, geometry, e1, e2
         n = geometry[0]
@@ -237,24 +262,24 @@ class Tracker:
     def _solve(self, rows, geometry, e1, e2, alpha) -> np.ndarray:
         th = solve(
             FLOAT_OPS,
-            self.arm.geometry.lengths,
+            self._model.geometry.lengths,
             rows,
             geometry,
             e1,
             e2,
             math.cos(alpha),
             math.sin(alpha),
-            self.arm.geometry.branches[self.config],
-            0.0 if self.q is None else self.arm.geometry.signs[0] * float(self.q[0]),
-            0.0 if self.q is None else self.arm.geometry.signs[4] * float(self.q[4]),
+            self._model.geometry.branches[self.config],
+            0.0 if self._q is None else self._model.geometry.signs[0] * float(self._q[0]),
+            0.0 if self._q is None else self._model.geometry.signs[4] * float(self._q[4]),
         )
-        return np.array(to_joint_values(self.arm.geometry.signs, th))
+        return np.array(to_joint_values(self._model.geometry.signs, th))
 
     def _speed_excess(self, q: np.ndarray, dt: float) -> float:
         """The largest |Δq| / (q̇max·dt) over the joints for q placed by :meth:`_place`, in
         plain floats (a hot path): the motion the robot makes, not the shortest turn."""
         worst = 0.0
-        for a, b, v in zip(q.tolist(), self.q.tolist(), self._velocity, strict=True):
+        for a, b, v in zip(q.tolist(), self._q.tolist(), self._velocity, strict=True):
             step = abs(a - b) / (v * dt)
             worst = step if step > worst else worst
         return worst
@@ -265,7 +290,7 @@ class Tracker:
         can lie within its limits (so a limit is never passed by winding, and its speed is
         measured along the way it really turns); a multi-turn joint stays continuous with the
         previous tick."""
-        previous = None if self.q is None else self.q.tolist()
+        previous = None if self._q is None else self._q.tolist()
         out = []
         for j, v in enumerate(q.tolist()):
             if not self._multi_turn[j]:
@@ -278,15 +303,15 @@ class Tracker:
         return np.array(out)
 
     def _obstacle_arcs(self, T, e1) -> ArcSet:
-        circle = self.arm.circle(T)
+        circle = self._model.circle(T)
         offset = math.atan2(float(np.dot(e1, circle.e2)), float(np.dot(e1, circle.e1)))
-        free = self.scene.obstacle_arcs(self.arm, T, self.obstacle_margin).free
+        free = self._scene.obstacle_arcs(self._model, T, self.obstacle_margin).free
         if free.is_full or free.is_empty:
             return free
         return ArcSet([(lo - offset, hi - offset) for lo, hi in free.arcs])
 
     def _hold(self, status: TrackerStatus, message: str, arcs: ArcSet | None = None) -> TrackerStep:
-        q = self.q.copy() if self.q is not None else np.full(7, np.nan)
+        q = self.q.copy() if self._q is not None else np.full(7, np.nan)
         return TrackerStep(
             q,
             math.nan if self.alpha is None else self.alpha,

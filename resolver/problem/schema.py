@@ -21,7 +21,6 @@ from pydantic import (
 from ..model.arm import Arm
 from ..model.collision import CollisionModel
 from ..model.config import Config
-from ..model.mounting import require_plain
 from ..path.options import ResolveOptions
 from ..path.result import Status
 from .fields import (
@@ -174,8 +173,6 @@ class ArmSpec(Spec):
                 name=self.name,
                 velocity=speeds,
             )
-            # Refused here, with the field path, rather than when the problem is solved.
-            require_plain(arm, "a problem file's arm (resolve)")
             if self.collision is None:
                 return arm
             return dataclasses.replace(arm, collision=self.collision.build(arm.collision))

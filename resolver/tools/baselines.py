@@ -71,6 +71,7 @@ def _use_setup(
     if not isinstance(setup, ProblemSetup):
         raise InvalidInput(f"setup: expected a ProblemSetup or None, got {type(setup).__name__}")
     P, _ = check_path_inputs(arm, poses, times)
+    P = setup.frame.mount.poses(P)  # a setup holds them in the arm's model frame
     if P.shape != setup.poses.shape or not np.array_equal(P, setup.poses):
         raise InvalidInput("setup: built for other poses than the ones given")
     if as_config(config, "config") != setup.config:
@@ -96,12 +97,13 @@ def _near_targets(alpha: np.ndarray, setup: ProblemSetup) -> np.ndarray:
 
 
 def _labelled(method: str, arm: Arm, setup: ProblemSetup, res: Resolution) -> Resolution:
-    """The result with a report that starts with the method and what went wrong."""
+    """The result with a report that starts with the method and what went wrong, mapped
+    from the setup's model frame (``arm`` is ``setup.frame.arm``) into the caller's."""
     found = diagnosis(arm, setup.poses, res)
     lines = res.report.split("\n")
     first = lines[0].replace("resolve:", f"{method}:", 1)
     head = [first] + ([f"  {method}: {found}"] if found else [])
-    return replace(res, report="\n".join(head + lines[1:]))
+    return setup.frame.mount.resolution(replace(res, report="\n".join(head + lines[1:])))
 
 
 def _from_alpha(
@@ -152,6 +154,10 @@ def _commanded(arm: Arm, q: np.ndarray) -> np.ndarray:
     """
     out = q.copy()
     outside = (q < arm.lower) | (q > arm.upper)
+    # A first value outside may have a turn inside: limits moved past ±π by zero offsets.
+    first = arm.lower + np.remainder(q[0] - arm.lower, TWO_PI)
+    turned = outside[0] & (first <= arm.upper)
+    out[0, turned] = first[turned]
     for k in np.flatnonzero(outside[1:].any(axis=1)) + 1:
         j = outside[k]
         out[k, j] = out[k - 1, j] + (q[k, j] - out[k - 1, j] + math.pi) % TWO_PI - math.pi
@@ -194,7 +200,7 @@ def fixed_alpha(
     value = _finite(alpha, "alpha")
     setup = _use_setup(arm, poses, times, config, scene, options, setup)
     label = f"fixed α = {math.degrees(value):g}°"
-    return _from_alpha(label, arm, setup, np.full(len(setup.times), value), {})
+    return _from_alpha(label, setup.frame.arm, setup, np.full(len(setup.times), value), {})
 
 
 def greedy(
@@ -234,7 +240,7 @@ def greedy(
         if waypoint.arcs.is_empty:
             report = f"no feasible α at waypoint {k}: {waypoint.reason}"
             res = failure_resolution(
-                arm,
+                setup.frame.arm,
                 setup.poses,
                 setup.times,
                 Status.NO_FEASIBLE_ALPHA,
@@ -243,10 +249,10 @@ def greedy(
                 setup.config,
                 setup.feasibility,
             )
-            return _labelled("greedy", arm, setup, res)
+            return _labelled("greedy", setup.frame.arm, setup, res)
         step = waypoint.arcs.nearest(previous) - previous
         alpha[k] = previous = previous + (step + math.pi) % TWO_PI - math.pi
-    return _from_alpha("greedy", arm, setup, alpha, timings)
+    return _from_alpha("greedy", setup.frame.arm, setup, alpha, timings)
 
 
 # ---------------------------------------------------------------- seed eq. 6
@@ -327,8 +333,10 @@ def pseudo_inverse(
     timings = {"integration": time.perf_counter() - started}
     setup = _use_setup(arm, P, t, cfg, scene, options, setup)
     stage = time.perf_counter()
-    alpha = _near_targets(arm_angles(arm, P, Q, setup.e1), setup)
-    return _checked("pseudo-inverse", arm, setup, Q, alpha, timings, stage)
+    # Integrated in the caller's frame and coordinates; measured in the setup's model frame.
+    model, Q = setup.frame.arm, setup.frame.mount.joints(Q)
+    alpha = _near_targets(arm_angles(model, setup.poses, Q, setup.e1), setup)
+    return _checked("pseudo-inverse", model, setup, Q, alpha, timings, stage)
 
 
 # ---------------------------------------------------------------- grid dynamic programming
@@ -390,8 +398,8 @@ def grid_dp(
             why = f"no feasible grid α there is reachable from waypoint {k - 1} within the limits"
         report = f"grid of {bins} α: waypoint {k}: {why}"
         res = failure_resolution(
-            arm, setup.poses, setup.times, status, report, timings, setup.config,
+            setup.frame.arm, setup.poses, setup.times, status, report, timings, setup.config,
             setup.feasibility,
         )  # fmt: skip
-        return _labelled(f"grid DP-{bins}", arm, setup, res)
-    return _from_alpha(f"grid DP-{bins}", arm, setup, path.alpha, timings)
+        return _labelled(f"grid DP-{bins}", setup.frame.arm, setup, res)
+    return _from_alpha(f"grid DP-{bins}", setup.frame.arm, setup, path.alpha, timings)

@@ -277,20 +277,6 @@ def test_describe_reports_what_was_found():
         assert part in report
 
 
-def test_resolve_refuses_an_arm_it_cannot_map_yet():
-    _, arm, fk = _case("offset_rotated")
-    q = np.array([0.3, -0.4, 0.9, 1.0, -0.6, 0.7, 0.2])
-    poses = np.repeat(fk(q)[None], 5, axis=0)
-    with pytest.raises(rs.InvalidInput, match="does not support"):
-        rs.resolve(arm, poses, np.linspace(0.0, 1.0, 5))
-
-
-def test_tracker_refuses_an_arm_it_cannot_map_yet():
-    _, arm, _ = _case("offset_rotated")
-    with pytest.raises(rs.InvalidInput, match="Tracker does not support a base transform"):
-        rs.Tracker(arm, q_start=np.zeros(7))
-
-
 def test_unmounted_twin_reads_model_values_past_pi_as_angles():
     # Zero offsets move the twin's limits past ±π (joint 4's to [−1.7, 3.9] rad): a model value
     # of 3.5 rad is the elbow at −2.78 rad, and α and the configuration must say so.

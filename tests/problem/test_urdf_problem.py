@@ -55,7 +55,6 @@ def test_urdf_path_is_relative_to_the_problem_file(tmp_path):
 def test_urdf_arm_fields_are_checked(tmp_path):
     uh.write(tmp_path, "arm.urdf", uh.sia10f_like())
     uh.write(tmp_path, "panda.urdf", uh.panda_like())
-    uh.write(tmp_path, "offsets.urdf", uh.offset_rotated())
     cases = [
         ({"urdf": "arm.urdf", "preset": "iiwa14"}, "arm.preset"),
         ({"urdf": "arm.urdf", "d_se": 0.4}, "arm.d_se"),
@@ -63,7 +62,6 @@ def test_urdf_arm_fields_are_checked(tmp_path):
         ({"preset": "iiwa14", "tip_link": "flange"}, "arm.tip_link"),
         ({"urdf": "panda.urdf"}, "misses the upper arm"),
         ({"urdf": "arm.urdf", "tip_link": "nowhere"}, "no link 'nowhere'"),
-        ({"urdf": "offsets.urdf"}, "does not support"),
     ]
     for arm, message in cases:
         with pytest.raises(ProblemError) as err:
@@ -79,3 +77,23 @@ def test_velocity_override_needs_all_joints(tmp_path):
     with pytest.raises(ProblemError, match="velocity_deg_s"):
         parse_problem(_problem({"urdf": "arm.urdf", "velocity_deg_s": {1: 90.0}}), tmp_path)
     assert isinstance(problem.arm, rs.Arm)
+
+
+def test_a_problem_file_with_a_mounted_urdf_arm_resolves(tmp_path):
+    uh.write(tmp_path, "offsets.urdf", uh.offset_rotated())
+    arm = rs.Arm.from_urdf(uh.offset_rotated())
+    start = arm.fk(np.array([0.3, -0.4, 0.9, 1.0, -0.6, 0.7, 0.2]))
+    goal = start.copy()
+    goal[:3, 3] += [0.05, 0.05, 0.0]
+    task = {
+        "via": {
+            "points": [{"matrix": start.tolist()}, {"matrix": goal.tolist()}],
+            "speed": 0.1,
+            "dt": 0.05,
+        }
+    }
+    spec = {**_problem({"urdf": "offsets.urdf"}), "task": task}
+    problem = parse_problem(spec, tmp_path)
+    res = problem.solve()
+    assert res.ok, res.report
+    assert np.abs(arm.fk(res.q) - problem.poses).max() <= 1e-9

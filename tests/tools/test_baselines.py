@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 import pytest
+import urdf_helpers as uh
 from conftest import poe_fk, poe_points, reference_circle, wrap
 from scipy.spatial.transform import Rotation
 from trajectory_helpers import Solid, nearest_in_arcs
@@ -351,3 +352,40 @@ def test_verdicts_split_off_the_shared_map_when_the_time_target_is_missed():
     assert "MISSES (time ratio 0.500, first call 1.250)" in casadi
     rows[0] = row("resolve osqp", 0.1, 0.05)
     assert len(compare._verdicts(rows)) == 2  # target met: no split
+
+
+# ---------------------------------------------------------------- an arm with base and offsets
+
+
+def test_baselines_on_a_mounted_arm_match_its_twin_in_the_model_frame():
+    # The URDF test arm with a turned base and joint zero offsets: each baseline takes and
+    # returns the user's frame and joint values, and equals the same method run by hand on
+    # arm.unmounted() with the poses moved into the model frame (less the offsets).
+    text = uh.offset_rotated()
+    arm = rs.Arm.from_urdf(text)
+    twin, inv = arm.unmounted(), np.linalg.inv(arm.base)
+    fk = uh.UrdfFK(text, "world", "tool0")
+    q0 = np.array([0.4, -1.2, 0.5, 2.4, 0.6, 1.0, 0.3])  # joint 4 past π in the model
+    times = np.linspace(0.0, 1.0, 21)
+    poses = np.repeat(fk(q0)[None], times.size, axis=0)
+    poses[:, :3, 3] += np.outer(times, [0.05, -0.03, 0.02])
+    cfg = arm.config_of(q0)
+    runs = {
+        "grid": lambda a, P, q: bl.grid_dp(a, P, times, config=cfg, bins=90),
+        "greedy": lambda a, P, q: bl.greedy(a, P, times, config=cfg),
+        "fixed": lambda a, P, q: bl.fixed_alpha(a, P, times, config=cfg, alpha=0.3),
+        "pinv": lambda a, P, q: bl.pseudo_inverse(a, P, times, q, feedback=5.0),
+    }
+    for name, run in runs.items():
+        mine = run(arm, poses, q0)
+        theirs = run(twin, inv @ poses, q0 + arm.offsets)
+        assert mine.ok == theirs.ok and mine.status == theirs.status, name
+        assert np.abs(mine.q - (theirs.q - arm.offsets)).max() <= 1e-9, name
+        assert np.abs(mine.alpha - theirs.alpha).max() <= 1e-9, name
+        if mine.ok:
+            closure = max(
+                float(np.abs(fk(x) - P).max()) for x, P in zip(mine.q, poses, strict=True)
+            )
+            assert closure <= 1e-9, name
+            assert arm.within_limits(mine.q, -1e-12).all(), name
+    assert bl.grid_dp(arm, poses, times, config=cfg, bins=90).ok
