@@ -79,6 +79,47 @@ def test_velocity_override_needs_all_joints(tmp_path):
     assert isinstance(problem.arm, rs.Arm)
 
 
+def _sphere_gap(arm: rs.Arm, q: np.ndarray, center: np.ndarray, radius: float) -> float:
+    """Closed-form clearance (m) of a sphere to the capsules of ``arm.collision_capsules(q)``
+    (user's base frame)."""
+    best = np.inf
+    for _, p0, p1, r in arm.collision_capsules(q):
+        u = p1 - p0
+        s = float(np.clip((center - p0) @ u / (u @ u), 0.0, 1.0)) if u @ u else 0.0
+        best = min(best, float(np.linalg.norm(center - (p0 + s * u))) - r - radius)
+    return best
+
+
+def test_the_curated_mounted_urdf_problem_resolves_in_the_user_frame():
+    # problems/tilted_mount_urdf_offsets.yaml: the test URDF with a turned base and joint zero
+    # offsets. Its trajectory is checked through the URDF's own FK and limits, and against the
+    # same problem solved by hand on arm.unmounted() in the model frame.
+    text = (PROBLEMS / "data" / "offset_rotated.urdf").read_text()
+    assert text == uh.offset_rotated()
+    problem = load_problem(PROBLEMS / "tilted_mount_urdf_offsets.yaml")
+    arm = problem.arm
+    assert not np.allclose(arm.base, np.eye(4)) and np.abs(arm.offsets).max() > 1.0
+    res = problem.solve()
+    assert res.ok, res.report
+    fk = uh.UrdfFK(text, "world", "tool0")
+    closure = max(float(np.abs(fk(q) - P).max()) for q, P in zip(res.q, problem.poses, strict=True))
+    assert closure <= 1e-9
+    lower, upper = uh.urdf_limits(text)
+    assert (res.q >= lower - 1e-12).all() and (res.q <= upper + 1e-12).all()
+    assert np.abs(res.q[0] - problem.q_start).max() <= 1e-9
+    lamp = problem.scene.obstacle("lamp")
+    gaps = [_sphere_gap(arm, q, lamp.center, lamp.radius) for q in res.q]
+    assert min(gaps) >= problem.options.obstacle_margin - 1e-9
+    inv = np.linalg.inv(arm.base)
+    ball = rs.Sphere(lamp.radius, inv[:3, :3] @ lamp.center + inv[:3, 3], name="lamp")
+    by_hand = rs.resolve(
+        arm.unmounted(), inv @ problem.poses, problem.times, scene=rs.Scene([ball]),
+        q_start=problem.q_start + arm.offsets, options=problem.options,
+    )  # fmt: skip
+    assert by_hand.ok, by_hand.report
+    assert np.abs(by_hand.q - arm.offsets - res.q).max() <= 1e-7
+
+
 def test_a_problem_file_with_a_mounted_urdf_arm_resolves(tmp_path):
     uh.write(tmp_path, "offsets.urdf", uh.offset_rotated())
     arm = rs.Arm.from_urdf(uh.offset_rotated())
