@@ -206,9 +206,10 @@ def build_context(
     """The feasibility map, corridor and cost of one configuration (see :class:`PathContext`)."""
     cfg = as_config(config, "config")
     arm, options = frame.arm, frame.options
+    reword = None if frame.mount.plain else frame.mount.joint_reason
     feasibility = build_feasibility(
         arm, frame.poses, cfg, frame.e1, frame.scene, options, frame.offsets, progress,
-        frame.obstacle_arcs,
+        frame.obstacle_arcs, reword,
     )  # fmt: skip
     functions = path_functions(arm, frame.poses, cfg, frame.e1)
     corridor = None

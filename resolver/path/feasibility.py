@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -147,11 +147,16 @@ def build_feasibility(
     offsets: np.ndarray,
     progress: Progress | None = None,
     obstacle_cache: dict[int, ObstacleArcs] | None = None,
+    reword: Callable[[np.ndarray, Config, float], str] | None = None,
 ) -> FeasibilityMap:
     """Joint-limit arcs ∩ certified obstacle arcs at every waypoint, in transported α.
 
     ``obstacle_cache`` holds the certified obstacle arcs per waypoint across calls: they do not
     depend on the configuration, so the other configurations of a path reuse them.
+
+    ``reword(pose, config, margin)``, when given, words the reason of a waypoint whose joint
+    limits leave no α (for an arm solved in its model frame: in the caller's joint values, see
+    :meth:`resolver.path.mount.Mount.joint_reason`).
 
     Progress counts waypoints twice when there are obstacles: once for the joint arcs, found
     in chunks of ``JOINT_CHUNK`` waypoints, and once for the obstacle arcs, certified in chunks
@@ -186,6 +191,8 @@ def build_feasibility(
     for k, breakdown in enumerate(joints):
         causes: dict[str, ArcSet] = {}  # the obstacles'; ForbiddenCauses adds the joints' on demand
         reason = breakdown.reason
+        if reason and reword is not None:
+            reason = reword(poses[k], config, options.joint_margin)
         arcs = breakdown.arcs
         obstacle = obstacle_arcs.get(k)
         if obstacle is not None:

@@ -25,7 +25,14 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..model.arm import Arm
-from ..model.mounting import is_plain, points_to_user, poses_to_model, vectors_to_user
+from ..model.config import Config
+from ..model.mounting import (
+    is_plain,
+    points_to_user,
+    poses_to_model,
+    poses_to_user,
+    vectors_to_user,
+)
 from ..scene.scene import Scene
 from .result import Resolution
 
@@ -56,6 +63,16 @@ class Mount:
     def poses(self, P: np.ndarray) -> np.ndarray:
         """TCP poses (..., 4, 4), user's base frame → model frame."""
         return P if self.plain else poses_to_model(self.arm.geometry, P)
+
+    def user_poses(self, P: np.ndarray) -> np.ndarray:
+        """TCP poses (..., 4, 4), model frame → user's base frame."""
+        return P if self.plain else poses_to_user(self.arm.geometry, P)
+
+    def joint_reason(self, P: np.ndarray, config: Config, margin: float) -> str:
+        """Why no α keeps the joints of ``config`` within their limits (less ``margin``, rad)
+        at model-frame pose P (4, 4), in the caller's joint values and limits: a report should
+        not quote the model's, which the offsets shift ('' when some α is feasible)."""
+        return self.arm.joint_arcs(self.user_poses(P), config, margin).reason
 
     def joints(self, q: np.ndarray) -> np.ndarray:
         """Joint values (..., 7), rad: user's → model's (``q + offsets``)."""

@@ -184,8 +184,8 @@ def _rank_configs(frame: PathFrame) -> list[tuple[Config, int | None]]:
 
 
 def _blocked(frame: PathFrame, cfg: Config, k: int, timings: dict) -> Resolution:
-    breakdown = frame.arm.joint_arcs(frame.poses[k], cfg, frame.options.joint_margin)
-    report = f"no feasible α for {cfg} at waypoint {k} (of the sampled ones): {breakdown.reason}"
+    reason = frame.mount.joint_reason(frame.poses[k], cfg, frame.options.joint_margin)
+    report = f"no feasible α for {cfg} at waypoint {k} (of the sampled ones): {reason}"
     return failure_resolution(
         frame.arm, frame.poses, frame.times, Status.NO_FEASIBLE_ALPHA, report, timings, cfg
     )

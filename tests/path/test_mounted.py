@@ -255,3 +255,16 @@ def test_tracker_keeps_obstacles_in_the_user_frame_clear(free):
     assert _sphere_clearance(q, center, radius).min() >= MARGIN - 1e-9
     # The ball was in the way: holding the start α would have hit it.
     assert _sphere_clearance(free.q, center, radius).min() < 0.0
+
+
+def test_a_joint_limit_verdict_quotes_the_user_joint_values():
+    # Joint 4 at 0.9 rad is 2.0 rad in the model; with the elbow flipped it would be −2.0 rad
+    # there, −3.1 rad (−177.6°) in the URDF's values: past the URDF's ±2.8 rad for every α.
+    q = Q0.copy()
+    q[3] = 0.9
+    poses = _poses(q, q)
+    flipped = rs.Config(ARM.config_of(q).shoulder, -ARM.config_of(q).elbow, ARM.config_of(q).wrist)
+    res = rs.resolve(ARM, poses, TIMES, config=flipped)
+    assert res.status is rs.Status.NO_FEASIBLE_ALPHA
+    assert "joint 4 needs -177.6°, limits [-160.4°, 160.4°]" in res.report, res.report
+    assert all("160.4°" in w.reason for w in res.feasibility.waypoints)
