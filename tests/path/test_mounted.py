@@ -195,6 +195,9 @@ def test_check_trajectory_measures_in_the_user_frame(free):
     assert np.array_equal(res.q, free.q)
     assert np.abs(res.alpha - free.alpha).max() <= 1e-9
     assert np.abs(res.elbow - free.elbow).max() <= 1e-12
+    # α measured from a reference the caller gives in the user frame (resolve's own).
+    given = check_trajectory(ARM, POSES, TIMES, free.q, e1=free.feasibility.e1)
+    assert np.abs(given.alpha - free.alpha).max() <= 1e-9
     # A joint pushed past the URDF's limit (not the twin's) is a position violation.
     bad = free.q.copy()
     bad[:, 3] += UPPER[3] - bad[:, 3].max() + 0.01
