@@ -32,7 +32,8 @@ from . import batch_forms as _bf
 from . import seed_distance as _sd
 from .config import Config, as_config
 from .joint_arcs import check_margin
-from .nearest import bracketed, ik_nearest
+from .nearest import ik_nearest
+from .seed_minimum import bracketed
 
 if TYPE_CHECKING:
     from resolver.arm import Arm
