@@ -17,6 +17,7 @@ So the feasible set is an intersection of arcs whose ends are the roots of
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 
@@ -215,6 +216,29 @@ class LimitWindows:
                 1: (ArcSet([(self.lo[j], hi)]) & half_turn).intervals,
                 -1: (ArcSet([(-hi, -self.lo[j])]) & half_turn).intervals,
             }
+
+    def within(self, centre: list[float], radius: list[float], joints) -> LimitWindows:
+        """These windows cut, for each joint j in ``joints``, to [centre_j − radius_j,
+        centre_j + radius_j] (rad): the seed ball of a distance bound. Only for joints whose
+        windows lie within [−π, π] (no winding), so the cut window is one plain interval; the
+        other joints keep their windows. The per-joint sets of the result are the α where the
+        joint is both within its limits and within radius_j of centre_j."""
+        out = copy.copy(self)
+        out.lo, out.width, out.full = list(self.lo), list(self.width), list(self.full)
+        out.empty = list(self.empty)
+        out.bands = dict(self.bands)
+        for j in joints:
+            lo = max(self.lo[j], centre[j] - radius[j])
+            hi = min(self.lo[j] + self.width[j], centre[j] + radius[j])
+            out.lo[j], out.width[j], out.full[j], out.empty[j] = lo, hi - lo, False, hi < lo
+            if j in COSINE_JOINTS:
+                # acos(C) within [lo, hi] for σ = +1, within [−hi, −lo] for σ = −1, cut to [0, π].
+                plus, minus = (max(lo, 0.0), hi), (max(-hi, 0.0), -lo)
+                out.bands[j] = {
+                    1: [plus] if plus[0] <= plus[1] else [],
+                    -1: [minus] if minus[0] <= minus[1] else [],
+                }
+        return out
 
 
 def joint_sets(arm: ArmModel, coef, config: Config, windows: LimitWindows) -> list:

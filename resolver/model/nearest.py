@@ -182,35 +182,70 @@ class _Pose:
             branches.append(_Branch(cfg, bound, const))
         branches.sort(key=lambda b: b.bound)
         self.branches = branches
+        # The joints measured by a plain difference that move with α (joint 4 is constant).
+        self.plain = [j for j in (0, 1, 2, 4, 5, 6) if j not in m.wide]
 
     def _coefficients(self, elbow: int) -> tuple:
         t4 = self.arm.geometry.signs[3] * elbow
         return branch_coefficients(self.arm, self.rows, self.geometry, self.e1, self.e2, t4)
 
-    def _prepare(self, branch: _Branch) -> None:
-        """Sinusoids and exact limit arcs, as resolver.limits.feasible_arcs builds them."""
+    def _functions(self, branch: _Branch) -> tuple:
+        """Set the branch's sinusoids; return its elbow branch's coefficients."""
         elbow = branch.config.elbow
         if elbow not in self.coef:
             self.coef[elbow] = self._coefficients(elbow)
         coef = self.coef[elbow]
-        tangent, cosine, q4 = sinusoids(self.arm, coef, branch.config)
-        branch.fn = _sd.sinusoids_of(tangent, cosine, q4)
+        if branch.fn is None:
+            tangent, cosine, q4 = sinusoids(self.arm, coef, branch.config)
+            branch.fn = _sd.sinusoids_of(tangent, cosine, q4)
+        return coef
+
+    def _prepare(self, branch: _Branch) -> None:
+        """Sinusoids and exact limit arcs, as resolver.limits.feasible_arcs builds them."""
+        coef = self._functions(branch)
         windows = self.arm.limit_windows(self.margin)
         sets = joint_sets(self.arm, coef, branch.config, windows)
         branch.arcs = ArcSet.from_normalized(intersect_intervals(sets))
 
+    def _nearer(self, branch: _Branch, value: float, free: ArcSet | None) -> list:
+        """The α (intervals) of the branch where every joint is within its limits and, for
+        each joint measured by a plain difference, within value / w_j (rad) of the seed (∩
+        free): the only α where the L∞ distance can be below ``value``, a closed-form level
+        set like the limit arcs themselves. L2 ≥ L∞, so it also holds every α where the L2
+        distance is below ``value``."""
+        coef = self._functions(branch)
+        m = self.m
+        # A hair wider than the level set, so that round-off never drops an α that ties.
+        radius = [value / w * (1.0 + 1e-12) + 1e-12 for w in m.weights]
+        windows = self.arm.limit_windows(self.margin).within(m.seed, radius, self.plain)
+        intervals = intersect_intervals(joint_sets(self.arm, coef, branch.config, windows))
+        if free is not None and intervals:
+            intervals = intersect_intervals([intervals, free.intervals])
+        return intervals
+
     def search(self, free: ArcSet | None):
-        """The best (branch, α, distance) over the arcs (∩ free), or None if all are empty."""
+        """The best (branch, α, distance) over the arcs (∩ free), or None if all are empty.
+
+        Once a distance is found, a later configuration is searched only within its level set
+        at that distance (:meth:`_nearer`), and skipped when that is empty."""
         best = None
         for branch in self.branches:
             if best is not None and branch.bound >= best[2]:
                 break  # sorted by bound: no later configuration can do better
-            if branch.arcs is None:
-                self._prepare(branch)
-            arcs = branch.arcs if free is None else branch.arcs & free
-            if arcs.is_empty:
+            if best is None:
+                if branch.arcs is None:
+                    self._prepare(branch)
+                intervals = (branch.arcs if free is None else branch.arcs & free).intervals
+            else:
+                intervals = self._nearer(branch, best[2], free)
+                if intervals and self.m.kind == "l2":
+                    # The L2 minimiser samples the whole arcs, as without the level set.
+                    if branch.arcs is None:
+                        self._prepare(branch)
+                    intervals = (branch.arcs if free is None else branch.arcs & free).intervals
+            if not intervals:
                 continue
-            found = _minimise_on(self.m, branch, arcs.intervals)
+            found = _minimise_on(self.m, branch, intervals)
             if found is not None and (best is None or found[1] < best[2]):
                 best = (branch, found[0], found[1])
         return best

@@ -246,6 +246,30 @@ def test_configuration_lower_bounds_hold_against_dense_sampling(arm):
             assert branch.bound <= best + TOL
 
 
+@pytest.mark.parametrize("kind", ["linf", "l2"])
+def test_level_sets_hold_every_nearer_dense_sample(arm, kind):
+    """White-box: a configuration searched after a first distance d is found is searched only
+    on its level set at d (nearest._Pose._nearer); no dense sample within the limits and
+    nearer than d (less 1e-9) lies outside it, for any configuration, margin or weights."""
+    from resolver.model import nearest, seed_distance
+
+    alphas = np.linspace(-math.pi, math.pi, DENSE, endpoint=False)
+    rng = np.random.default_rng(11)
+    for k, (T, seed) in enumerate(_pairs(arm, 8, seed=11)):
+        margin, weights = (0.1, rng.uniform(0.5, 2.0, 7)) if k % 2 else (0.0, None)
+        m = seed_distance.make_metric(arm, seed, kind, weights, margin)
+        pose = nearest._Pose(arm, T, m, rs.Config.all(), margin)
+        poses = np.broadcast_to(T, (DENSE, 4, 4))
+        for branch in pose.branches:
+            q = arm.ik_batch(poses, alphas, branch.config).q
+            ok = ((q >= arm.lower + margin) & (q <= arm.upper - margin)).all(axis=1)
+            dense = _metric(q - seed, kind, weights)
+            for value in np.quantile(dense[ok], [0.02, 0.2, 0.6]) if ok.any() else [1.0]:
+                level = rs.ArcSet.from_normalized(pose._nearer(branch, float(value), None))
+                nearer = ok & (dense < value - TOL)
+                assert level.contains(alphas[nearer]).all()
+
+
 def test_batch_bad_input_names_the_field(arm):
     Ts = arm.fk(np.zeros((3, 7)))
     with pytest.raises(rs.InvalidInput, match="q_seeds"):
