@@ -332,7 +332,7 @@ class _Block:
     def _cells(self, p, c, X, Q, cell, const, rows, q4, sigma, seeds) -> None:
         """L∞: refine every feasible cell whose lower bound is below its pose's best. The
         points include every joint's stationary α, so each cell's envelope is quasiconvex
-        and bounded below by the joints' ranges at its ends (seed_distance.cell_bounds)."""
+        and bounded below by the joints' ranges at its ends (seed_distance.linf_samples)."""
         a, b = Q[..., :-1], Q[..., 1:]
         s = seeds[..., None]
         gap = np.maximum(np.maximum(np.minimum(a, b) - s, s - np.maximum(a, b)), 0.0)

@@ -314,9 +314,45 @@ def sinusoids_of(tangent: dict, cosine: dict, q4: float) -> Sinusoids:
     )
 
 
-def grid_values(m: Metric, fn: Sinusoids, alphas: np.ndarray, joints: bool = False):
+def grid_values(m: Metric, fn: Sinusoids, alphas: np.ndarray) -> np.ndarray:
     """The objective at M angles (M,) with numpy: the seed metric of q(α) over the joints that
     move with α (``"l2"`` squared), as :func:`components` sees it, for bracketing minima."""
+    Q = _sampled_joints(m, fn, alphas)
+    D = np.subtract(Q, m.columns[0], out=Q)
+    for j in m.wide:
+        D[j] = _wide_offsets(m, j, Q[j] + m.seed[j])
+    if m.columns[1] is not None:
+        D *= m.columns[1]
+    if m.kind == "linf":
+        return np.abs(D, out=D).max(axis=0)
+    D *= D
+    return D.sum(axis=0)
+
+
+def linf_samples(m: Metric, fn: Sinusoids, alphas: np.ndarray) -> tuple[list, list]:
+    """The L∞ objective at M sorted angles (rad, as :func:`grid_values`) and lower bounds on
+    it over the M − 1 cells between consecutive angles, as two lists.
+
+    A cell's bound holds where every joint is monotone on it: each joint's move is then
+    smallest at an end, or zero where the seed lies between the ends (the moves at the ends
+    differ in sign). Joint 4 (constant) and joints whose limits exceed ±π count 0 (a valid
+    bound).
+    """
+    Q = _sampled_joints(m, fn, alphas)
+    D = np.subtract(Q, m.columns[0], out=Q)  # row 3 (joint 4) is 0
+    A = np.abs(D)
+    if m.columns[1] is not None:
+        A *= m.columns[1]
+    a, b = A[:, :-1], A[:, 1:]
+    gap = np.where(D[:, :-1] * D[:, 1:] > 0.0, np.minimum(a, b), 0.0)
+    for j in m.wide:
+        gap[j] = 0.0
+        A[j] = np.abs(_wide_offsets(m, j, D[j] + m.seed[j])) * m.weights[j]
+    return A.max(axis=0).tolist(), gap.max(axis=0).tolist()
+
+
+def _sampled_joints(m: Metric, fn: Sinusoids, alphas: np.ndarray) -> np.ndarray:
+    """q(α) (7, M) at M angles, joint 4 set to the seed's (the callers add its constant)."""
     basis = np.empty((3, alphas.size))
     np.sin(alphas, out=basis[0])
     np.cos(alphas, out=basis[1])
@@ -328,19 +364,8 @@ def grid_values(m: Metric, fn: Sinusoids, alphas: np.ndarray, joints: bool = Fal
     np.clip(values[8:], -1.0, 1.0, out=values[8:])
     np.arccos(values[8:], out=Q[1::4])
     Q[1::4] *= signs
-    Q[3] = m.seed[3]  # joint 4 is constant in α: the caller adds it, as in components()
-    kept = Q.copy() if joints else None
-    D = np.subtract(Q, m.columns[0], out=Q)
-    for j in m.wide:
-        D[j] = _wide_offsets(m, j, Q[j] + m.seed[j])
-    if m.columns[1] is not None:
-        D *= m.columns[1]
-    if m.kind == "linf":
-        values = np.abs(D, out=D).max(axis=0)
-    else:
-        D *= D
-        values = D.sum(axis=0)
-    return (values, kept) if joints else values
+    Q[3] = m.seed[3]
+    return Q
 
 
 def _wide_offsets(m: Metric, j: int, qj: np.ndarray) -> np.ndarray:
@@ -427,20 +452,3 @@ def stationary_alphas(m: Metric, fn: Sinusoids) -> list[float]:
             (na, nb, nc), (da, db, dc) = fn.tangent[(0, 2, 4, 6).index(j)]
             out.extend(_roots(na * ct - da * st, nb * ct - db * st, nc * ct - dc * st))
     return out
-
-
-def cell_bounds(m: Metric, Q: np.ndarray) -> np.ndarray:
-    """Lower bounds (M − 1,) of the L∞ envelope on each cell between consecutive samples, from
-    the joint values Q (7, M) at the samples, for cells where every joint is monotone: each
-    joint's move is then smallest at an end or zero where the seed lies between the ends.
-    Joint 4 (constant) and joints whose limits exceed ±π count 0 (a valid bound)."""
-    a, b = Q[:, :-1], Q[:, 1:]
-    lo, hi = np.minimum(a, b), np.maximum(a, b)
-    seed = m.columns[0]
-    gap = np.maximum(np.maximum(lo - seed, seed - hi), 0.0)
-    if m.columns[1] is not None:
-        gap *= m.columns[1]
-    gap[3] = 0.0
-    for j in m.wide:
-        gap[j] = 0.0
-    return gap.max(axis=0)

@@ -28,7 +28,6 @@ ALPHA_TOL = 1e-10
 MAX_ITERATIONS = 80
 SLOPE_TOL = 1e-9
 """Slope (rad/rad) below which a cell end's slope decides nothing (it is a stationary cut)."""
-_UNIFORM = np.linspace(-math.pi, math.pi, round(2.0 * math.pi / GRID_STEP) + 1)
 
 
 def _grids(pieces) -> list[np.ndarray]:
@@ -51,33 +50,30 @@ def minimise_linf(m: _sd.Metric, fn: _sd.Sinusoids, intervals) -> tuple[float, f
     breaks = _sd.stationary_alphas(m, fn)
     if m.wide:
         breaks += _sd.winding_breaks(m, fn)
-    # Samples: a uniform grid, the intervals' ends and the cuts, kept inside the intervals.
-    ends = [e for iv in intervals for e in iv]
-    pts = np.concatenate([_UNIFORM, ends, breaks])
-    pts.sort()
-    inside = np.zeros(pts.size, dtype=bool)
+    # Samples: a uniform grid, the intervals' ends and the cuts, per interval; the cells
+    # across a gap between two intervals and the empty cells (repeated points) are no cells.
+    xs: list[float] = []
+    across = set()
     for lo, hi in intervals:
-        inside |= (pts >= lo) & (pts <= hi)
-    xs = pts[inside]
-    v, Q = _sd.grid_values(m, fn, xs, joints=True)
-    bounds = _sd.cell_bounds(m, Q)
-    # A cell is one only when it lies in an interval (not across a gap) and is not empty.
-    mids = 0.5 * (xs[1:] + xs[:-1])
-    real = np.zeros(mids.size, dtype=bool)
-    for lo, hi in intervals:
-        real |= (mids > lo) & (mids < hi)
-    real &= xs[1:] > xs[:-1]
-    bounds[~real] = math.inf
-    values = v.tolist()
+        first, last = math.ceil((lo + PI) / GRID_STEP), math.floor((hi + PI) / GRID_STEP)
+        grid = (-PI + GRID_STEP * k for k in range(first, last + 1))
+        pts = [lo, hi, *(x for x in grid if lo < x < hi), *(x for x in breaks if lo < x < hi)]
+        pts.sort()
+        if xs:
+            across.add(len(xs) - 1)
+        xs.extend(pts)
+    values, bounds = _sd.linf_samples(m, fn, np.array(xs))
     best_value = min(values)
     if not math.isfinite(best_value):
         return None
-    best_alpha = float(xs[values.index(best_value)])
-    order = np.argsort(bounds)
-    for k in order.tolist():
-        if bounds[k] >= best_value:
+    best_alpha = xs[values.index(best_value)]
+    cells = sorted((b, k) for k, b in enumerate(bounds) if b < best_value)
+    for bound, k in cells:
+        if bound >= best_value:
             break
-        alpha, value = _cell(m, fn, float(xs[k]), float(xs[k + 1]), values[k], values[k + 1])
+        if k in across or xs[k + 1] <= xs[k]:
+            continue
+        alpha, value = _cell(m, fn, xs[k], xs[k + 1], values[k], values[k + 1])
         if value < best_value:
             best_alpha, best_value = alpha, value
     return best_alpha, best_value
