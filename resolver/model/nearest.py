@@ -12,19 +12,24 @@ sampled brackets (:mod:`resolver.model.seed_minimum`).
 Configurations are visited in order of closed-form lower bounds: joint 4 is constant in α;
 joints 2 and 6 range over their cosines; the tangent joints range over the angle span of an
 ellipse, shared by the 8 configurations through the π-turn identity. A configuration is
-skipped once its bound reaches the best distance found.
+skipped once its bound reaches the best distance found, or searched only on its level set at
+that distance (closed-form arcs like the limit arcs) and skipped when that is empty.
 
-The scene is duck-typed (``obstacle_arcs(arm, T, margin)`` when it has it, which also names
-the obstacles, else ``free_arcs(arm, T, cfg, margin=...)``): this layer imports nothing from
-the scene layer. The arm's collision capsules are the same in all 8 configurations, so the
-free arcs are computed once per pose and intersected with each configuration's limit arcs.
+The scene is duck-typed: this layer imports nothing from the scene layer. With
+``pose_view(arm, T)`` (a :class:`resolver.Scene`), only the joint-limit arcs are certified,
+lazily: first the level sets near the answer without obstacles, the rest only when the
+obstacles block all of those (:func:`_search_lazily`). Otherwise ``obstacle_arcs(arm, T,
+margin)``, which also names the obstacles, or ``free_arcs(arm, T, cfg, margin=...)`` gives
+the free arcs of the whole circle. The arm's collision capsules are the same in all 8
+configurations, so the free arcs are computed once per pose and intersected with each
+configuration's limit arcs.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -41,6 +46,9 @@ if TYPE_CHECKING:
     from resolver.arm import Arm
 
 PI = math.pi
+TRIAL_SCALE, TRIAL_PAD = 1.5, 0.1
+"""With a scene, the first certified set is the level set at TRIAL_SCALE·d + TRIAL_PAD (rad),
+d the distance without obstacles (see _search_lazily)."""
 
 
 @dataclass(frozen=True)
@@ -71,9 +79,6 @@ class _Branch:
     bound: float
     const: float  # the metric's share of joint 4 (linf: w|Δq4|; l2: (wΔq4)²)
     fn: _sd.Sinusoids | None = None
-    coef: tuple | None = (
-        None  # the elbow branch's coefficients (resolver.model.joint_functions.branch_coefficients)
-    )
     arcs: ArcSet | None = None
 
 
@@ -96,7 +101,7 @@ def ik_nearest(
         T: (4, 4) TCP pose in the base frame (m).
         q_seed: (7,) seed joint values, rad (need not be within limits).
         scene: optional obstacles (a :class:`resolver.Scene`, or any object with its
-            ``free_arcs`` or ``obstacle_arcs`` method).
+            ``pose_view``, ``obstacle_arcs`` or ``free_arcs`` method).
         margin: joint margin, rad: every joint stays in [lower + margin, upper − margin].
         obstacle_margin: clearance the arm keeps from the scene's obstacles, m.
         config: restrict to one configuration (a :class:`Config`, index 0..7 or sign triple);
@@ -119,11 +124,15 @@ def ik_nearest(
     configs = Config.all() if config is None else (as_config(config, "config"),)
     pose = _Pose(arm, T, m, configs, margin)
     free, details = None, None
-    if scene is not None:
+    if scene is None:
+        best = pose.search(None)
+    elif hasattr(scene, "pose_view"):
+        best, free, details = _search_lazily(arm, T, scene, clearance, pose)
+    else:
         free, details = _free(arm, T, scene, clearance)
-    best = pose.search(free)
+        best = pose.search(free)
     if best is None:
-        if free is not None and any(not b.arcs.is_empty for b in pose.branches):
+        if free is not None and not pose.limit_arcs().is_empty:
             raise Infeasible(obstacle_reason(arm, T, details, pose.branches, clearance))
         raise Infeasible(_limit_reason(arm, T, pose.branches, margin))
     branch, alpha, value = best
@@ -206,6 +215,24 @@ class _Pose:
         windows = self.arm.limit_windows(self.margin)
         sets = joint_sets(self.arm, coef, branch.config, windows)
         branch.arcs = ArcSet.from_normalized(intersect_intervals(sets))
+
+    def level_arcs(self, value: float) -> ArcSet:
+        """The α (rad) where some configuration is within its limits and its L∞ distance (and
+        so its L2 distance) may be below ``value``: the union of the level sets."""
+        out = ArcSet.empty()
+        for branch in self.branches:
+            if branch.bound < value:
+                out = out | ArcSet.from_normalized(self._nearer(branch, value, None))
+        return out
+
+    def limit_arcs(self) -> ArcSet:
+        """The α (rad) that some configuration's joint limits allow."""
+        allowed = ArcSet.empty()
+        for branch in self.branches:
+            if branch.arcs is None:
+                self._prepare(branch)
+            allowed = allowed | branch.arcs
+        return allowed
 
     def _nearer(self, branch: _Branch, value: float, free: ArcSet | None) -> list:
         """The α (intervals) of the branch where every joint is within its limits and, for
@@ -366,6 +393,41 @@ def _free(arm: Arm, T, scene, clearance: float):
     return scene.free_arcs(arm, T, None, margin=clearance), None
 
 
+class _Blocked(NamedTuple):
+    """What :func:`obstacle_reason` reads of the certificates of :func:`_search_lazily`."""
+
+    fixed_collision: str
+    blockers: tuple[str, ...]
+
+
+def _search_lazily(arm: Arm, T, scene, clearance: float, pose: _Pose):
+    """(best, free, details) with a scene that certifies given arcs (``pose_view``): the
+    nearest candidates first.
+
+    The answer without obstacles, at distance d, bounds it from below. First only the level
+    sets at ``TRIAL_SCALE·d + TRIAL_PAD`` are certified (every α outside them is farther); if
+    the best free α there is no farther than that, it is the answer. Otherwise the rest of the
+    joint-limit arcs is certified too and searched with the first part.
+    """
+    plain = pose.search(None)
+    if plain is None:
+        return None, None, None  # the joint limits leave nothing: no obstacle to ask about
+    view = scene.pose_view(arm, T)
+    radius = TRIAL_SCALE * plain[2] + TRIAL_PAD
+    first = view.free_within(clearance, pose.level_arcs(radius))
+    if first.fixed_collision:
+        return None, first.free, first
+    if plain[1] in first.free:
+        return plain, first.free, first  # the obstacles leave the answer without them
+    best = pose.search(first.free)
+    if best is not None and best[2] <= radius:
+        return best, first.free, first
+    rest = view.free_within(clearance, pose.limit_arcs() - pose.level_arcs(radius))
+    free = first.free | rest.free
+    blockers = first.blockers + tuple(n for n in rest.blockers if n not in first.blockers)
+    return pose.search(free), free, _Blocked("", blockers)
+
+
 def obstacle_reason(arm: Arm, T, details, branches, clearance: float) -> str:
     """Why no α within the joint limits is free: the obstacles forbidding those arcs."""
     allowed = ArcSet.empty()
@@ -381,7 +443,9 @@ def obstacle_reason(arm: Arm, T, details, branches, clearance: float) -> str:
         return head
     if details.fixed_collision:
         return f"{head}: {details.fixed_collision}"
-    names = [
-        n for n, forbidden in details.forbidden_by.items() if not (forbidden & allowed).is_empty
-    ]
+    names = getattr(details, "blockers", None)  # found too close within the limit arcs
+    if names is None:
+        names = [
+            n for n, forbidden in details.forbidden_by.items() if not (forbidden & allowed).is_empty
+        ]
     return f"{head}: blocked by {', '.join(names) if names else 'the certified free arcs'}"

@@ -16,7 +16,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..model.arcs import ArcSet
-from .evaluator import BatchEvaluator
+from .evaluator import BatchEvaluator, LowerEnvelope
 from .results import ObstacleArcs
 
 ARC_TOL = 1e-6
@@ -40,10 +40,14 @@ clearances that hug the margin over a wide arc)."""
 
 
 def certify(
-    evaluator: BatchEvaluator, margin: float, seeds: list[np.ndarray] | None = None
+    evaluator: BatchEvaluator | LowerEnvelope,
+    margin: float,
+    seeds: list[np.ndarray] | None = None,
+    within: list[tuple[float, float]] | None = None,
 ) -> list[list]:
     """Forbidden intervals per function (obstacle or self pair), by certified splitting,
-    merged into sorted disjoint lists within [−π, π].
+    merged into sorted disjoint lists within [−π, π]; with ``within`` (sorted disjoint
+    intervals, rad), only the α in them are certified and the forbidden intervals lie in them.
 
     All functions are refined together, so each round costs one vectorised evaluation.
     Values are exact clearances, or lower bounds above the round's cutoff
@@ -57,6 +61,14 @@ def certify(
     found: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
     lipschitz = evaluator.lipschitz  # per function: the circle's radius at its pose
     edges = np.linspace(-math.pi, math.pi, INITIAL_SAMPLES + 1)
+    if within is not None:
+        # The uniform edges inside the intervals and their ends: every first-round interval
+        # then lies in one of them or in a gap between two, and the gaps are dropped below.
+        inside = [edges[(edges > lo) & (edges < hi)] for lo, hi in within]
+        edges = np.concatenate([x for (lo, hi), e in zip(within, inside, strict=True)
+                                for x in ([lo], e, [hi])])  # fmt: skip
+        if not edges.size:
+            return [[] for _ in range(count)]
     knots = [edges] * count
     if seeds is not None:
         knots = [np.unique(np.concatenate([edges, extra])) for extra in seeds]
@@ -72,6 +84,12 @@ def certify(
     a = angles[inner]
     b = angles[1:][inner[:-1]]
     va, vb = values[inner], values[1:][inner[:-1]]
+    if within is not None:
+        mid = 0.5 * (a + b)
+        keep = np.zeros(mid.size, dtype=bool)
+        for lo, hi in within:
+            keep |= (mid > lo) & (mid < hi)
+        fid, a, b, va, vb = fid[keep], a[keep], b[keep], va[keep], vb[keep]
     steps = np.arange(1, SPLIT) / SPLIT
     budget = MAX_EVALUATIONS * evaluator.poses
     while fid.size:

@@ -180,3 +180,43 @@ class BatchEvaluator:
         # Inside a box only "≤ 0" matters for the certificates, so the depth is skipped.
         rows = self.global_index[fid]
         return stacked_distances(kind, self.params[kind], rows, p0, p1, signed=False)
+
+
+class LowerEnvelope:
+    """The smallest clearance over all the functions of a one-pose :class:`BatchEvaluator`, as
+    a single function for :func:`resolver.scene.certify.certify`.
+
+    The minimum of R-Lipschitz clearances is R-Lipschitz, and the minimum of values that are
+    exact at or below a cutoff (lower bounds above it) is again exact at or below it: the
+    certificates hold unchanged, and only the envelope's own free/forbidden transitions are
+    located, not those of an obstacle that another one already hides.
+
+    Attributes:
+        names: the one function's name, ``"scene"``.
+        lipschitz: (1,) the largest rate of the functions, m/rad.
+        poses: 1.
+        queries: the inner evaluator's counts of link distances.
+        blockers: names of the functions found below ``margin`` at some evaluated α (exact
+            values there): each of them certainly forbids that α.
+    """
+
+    def __init__(self, inner: BatchEvaluator, margin: float) -> None:
+        self.inner = inner
+        self.margin = margin
+        self.names = ["scene"]
+        self.lipschitz = np.array([float(inner.lipschitz.max())])
+        self.poses = 1
+        self.queries = inner.queries
+        self.blockers: set[str] = set()
+
+    def lower_bounds(
+        self, fid: np.ndarray, alphas: np.ndarray, cutoff: float | None = None
+    ) -> np.ndarray:
+        """The envelope's lower bounds (m) at the angles (rad); ``fid`` is all zeros."""
+        count, K = len(self.inner.names), alphas.size
+        values = self.inner.lower_bounds(
+            np.repeat(np.arange(count), K), np.tile(alphas, count), cutoff
+        ).reshape(count, K)
+        for f in np.flatnonzero((values < self.margin).any(axis=1)).tolist():
+            self.blockers.add(self.inner.names[f])
+        return values.min(axis=0)

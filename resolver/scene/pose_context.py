@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..errors import InvalidInput
 from ..model.arcs import ArcSet
 from ..model.circle import flange_rows
 from ..model.collision import MOVING_LINKS, SELF_PAIRS, fixed_capsules
@@ -15,9 +16,9 @@ from ..model.mounting import base_matrix, rows_to_user
 from ..validate import finite_number
 from . import distance as dist
 from .certify import certify, hint_angles
-from .evaluator import BatchEvaluator, CircleBatch
+from .evaluator import BatchEvaluator, CircleBatch, LowerEnvelope
 from .obstacles import Plane, unit_vectors
-from .results import ObstacleArcs, Witness
+from .results import FreeWithin, ObstacleArcs, Witness
 from .stacked import broadcast_points, segment_fraction, stacked_distances
 from .table import SceneView
 
@@ -56,6 +57,7 @@ class PoseContext:
         )
         self.reach = rho + max(self.model.upper_arm, self.model.forearm)
         self.gap = np.linalg.norm(scene.table.centers - circle.center, axis=1) - scene.table.radii
+        self._screened: dict[float, tuple] = {}  # per margin: free_within's α-free part
 
     def near(self, margin: float) -> list[int]:
         """Obstacles that some α could bring within the margin; the rest cost no query.
@@ -326,17 +328,55 @@ class PoseContext:
             pairs,
         )
 
-    def obstacle_arcs(self, margin: float, hint: ObstacleArcs | None = None) -> ObstacleArcs:
+    def _fixed_reason(self, margin: float) -> tuple[str, str]:
+        """('', '') or (the obstacle, why) when a link that does not move with α is too close."""
         fixed = self.fixed_witness(within=margin)
+        if fixed is None or fixed.distance >= margin:
+            return "", ""
+        return fixed.obstacle, (
+            f"{fixed.link} is {fixed.distance:.4f} m from {fixed.obstacle!r} (margin "
+            f"{margin:.4f} m) and does not move with α"
+        )
+
+    def free_within(self, margin: float, within: ArcSet) -> FreeWithin:
+        """The certified free α of ``within``, certifying only there and only the smallest
+        clearance over the obstacles (:class:`resolver.scene.evaluator.LowerEnvelope`).
+
+        The fixed links' check and the broad phase are done once per margin, so asking for
+        several sets at one pose costs only their certification.
+
+        Args:
+            margin: clearance (m) an α needs to count as free.
+            within: the α (rad) to certify.
+        """
+        margin = clearance_margin(margin)
+        if not isinstance(within, ArcSet):
+            raise InvalidInput(f"within: expected an ArcSet of α, got {type(within).__name__}")
+        screened = self._screened.get(margin)
+        if screened is None:
+            obstacle, reason = self._fixed_reason(margin)
+            near = self.near(margin)
+            screened = (obstacle, reason, near, None if reason else self.evaluator(near))
+            self._screened[margin] = screened
+        obstacle, reason, near, evaluator = screened
+        names = tuple(self.scene.obstacles[i].name for i in near)
+        if reason:
+            return FreeWithin(ArcSet.empty(), (obstacle,), reason, names)
+        if within.is_empty or not evaluator.names:
+            return FreeWithin(within, (), "", names)
+        envelope = LowerEnvelope(evaluator, margin)
+        forbidden = certify(envelope, margin, within=within.intervals)[0]
+        free = within - ArcSet.from_normalized(forbidden) if forbidden else within
+        blockers = tuple(n for n in evaluator.names if n in envelope.blockers)
+        return FreeWithin(free, blockers, "", names)
+
+    def obstacle_arcs(self, margin: float, hint: ObstacleArcs | None = None) -> ObstacleArcs:
+        obstacle, reason = self._fixed_reason(margin)
         near = self.near(margin)
         names = tuple(self.scene.obstacles[i].name for i in near)
-        if fixed is not None and fixed.distance < margin:
-            reason = (
-                f"{fixed.link} is {fixed.distance:.4f} m from {fixed.obstacle!r} (margin "
-                f"{margin:.4f} m) and does not move with α"
-            )
+        if reason:
             return ObstacleArcs(
-                ArcSet.empty(), {fixed.obstacle: ArcSet.full()}, reason, names, self.queries
+                ArcSet.empty(), {obstacle: ArcSet.full()}, reason, names, self.queries
             )
         evaluator = self.evaluator(near)
         forbidden_by: dict[str, ArcSet] = {}

@@ -75,3 +75,23 @@ class ObstacleArcs:
     fixed_collision: str
     near: tuple[str, ...]
     queries: int
+
+
+@dataclass(frozen=True)
+class FreeWithin:
+    """Certified free α within a given set of α, for one TCP pose: only that set is certified,
+    and only the transitions of the smallest clearance over all obstacles are located.
+
+    Attributes:
+        free: the α of the set whose clearance to every obstacle is at least the margin.
+        blockers: names of the obstacles (and self pairs) found closer than the margin at some
+            α of the set, in the scene's order; with ``fixed_collision``, the obstacle it
+            names.
+        fixed_collision: '' or why the whole circle is forbidden, as in :class:`ObstacleArcs`.
+        near: names of the obstacles the broad phase kept.
+    """
+
+    free: ArcSet
+    blockers: tuple[str, ...]
+    fixed_collision: str
+    near: tuple[str, ...]

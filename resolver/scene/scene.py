@@ -132,6 +132,21 @@ class Scene:
             )
         return PoseContext(self, arm, T).obstacle_arcs(margin, hint)
 
+    def pose_view(self, arm: Arm, T: np.ndarray) -> PoseContext:
+        """Everything about TCP pose T that does not depend on α, for several queries at that
+        pose: ``pose_view(arm, T).free_within(margin, within)`` gives the certified free α
+        (rad) of an :class:`ArcSet` ``within`` at clearance ≥ margin (m), a
+        :class:`~resolver.scene.results.FreeWithin`. That is the certificate of
+        :meth:`obstacle_arcs` restricted to ``within``, for callers that need no more
+        (``ik_nearest`` needs the joint-limit arcs): only that set is sampled, and only the
+        transitions of the smallest clearance over all obstacles are located, to the same
+        tolerance.
+
+        Raises:
+            Unreachable: the pose is out of reach.
+        """
+        return PoseContext(self, arm, T)
+
     def obstacle_arcs_along(
         self, arm: Arm, poses: np.ndarray, margin: float = 0.0
     ) -> list[ObstacleArcs]:

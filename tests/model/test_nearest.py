@@ -70,6 +70,17 @@ def _dense_best(arm, T, seed, margin=0.0, kind="linf", weights=None, configs=ran
     return best
 
 
+class _Mask:
+    """The α of the dense grid a boolean mask keeps, for _dense_best's ``free``."""
+
+    def __init__(self, keep: np.ndarray) -> None:
+        self.keep = keep
+
+    def contains(self, alphas: np.ndarray) -> np.ndarray:
+        assert alphas.size == self.keep.size
+        return self.keep
+
+
 def _check_solution(arm, T, seed, r, margin=0.0, kind="linf", weights=None):
     assert np.abs(arm.fk(r.q) - T).max() <= 1e-10
     lo, hi = arm.lower + margin, arm.upper - margin
@@ -128,6 +139,45 @@ def test_obstacle_at_the_nearest_elbow_moves_the_answer(arm):
         assert r.distance >= plain.distance - TOL
         free = scene.free_arcs(arm, T, margin=0.02)
         assert _dense_best(arm, T, seed, free=free) >= r.distance - TOL
+
+
+@pytest.mark.parametrize(
+    ("kind", "trial"), [("linf", None), ("l2", None), ("linf", (1.0, 0.0)), ("l2", (0.7, 0.0))]
+)
+def test_cluttered_scenes_against_dense_sampling_of_the_clearance(arm, kind, trial, monkeypatch):
+    """ik_nearest with a scene certifies the arcs lazily (the level sets near the answer
+    without obstacles first, the rest of the joint-limit arcs only when needed). Dense α
+    sampling with the closed-form clearance never finds a valid α nearer; an α clear by
+    R·1e-6 m (the transition tolerance) more than the margin is never left out of the
+    certified set, so the reference counts only those. (No cylinders: they are certified
+    through their enveloping capsules, which forbids a little more.) Other first level sets
+    than the default make the second stage run more often."""
+    from resolver.model import nearest
+    from resolver.tools.bench import cluttered_cell
+
+    if trial is not None:
+        monkeypatch.setattr(nearest, "TRIAL_SCALE", trial[0])
+        monkeypatch.setattr(nearest, "TRIAL_PAD", trial[1])
+
+    alphas = np.linspace(-math.pi, math.pi, DENSE, endpoint=False)
+    found = blocked = 0
+    for k, (T, seed) in enumerate(_pairs(arm, 24, seed=12)):
+        cell = cluttered_cell(arm, T, count=8, seed=k)
+        scene = rs.Scene([o for o in cell.obstacles if o.kind != "cylinder"])
+        clear, _ = scene.clearances(arm, T, alphas)
+        free = _Mask(clear >= 0.02 + 1e-6)
+        try:
+            r = arm.ik_nearest(T, seed, scene=scene, obstacle_margin=0.02, metric=kind)
+        except rs.Infeasible as err:
+            assert "obstacle margin" in str(err)
+            assert _dense_best(arm, T, seed, free=free) == math.inf
+            blocked += 1
+            continue
+        _check_solution(arm, T, seed, r, kind=kind)
+        assert float(scene.clearance(arm, T, r.alpha, r.config)) >= 0.02 - 1e-9
+        assert _dense_best(arm, T, seed, kind=kind, free=free) >= r.distance - TOL
+        found += 1
+    assert found >= 5 and blocked >= 3, (found, blocked)
 
 
 def test_a_clear_scene_keeps_the_answer(arm):

@@ -442,6 +442,44 @@ def test_hinted_certification_is_as_sound_as_without(certified):
     assert checked >= 150
 
 
+def test_free_within_a_set_is_the_certificate_restricted_to_it(certified):
+    """pose_view(arm, T).free_within(margin, within): the free α lie in ``within`` and are
+    clear on dense sampling, a clear sample of ``within`` left out has a colliding α within
+    1e-6 rad, each blocker comes too close somewhere in ``within``, and the set agrees with
+    obstacle_arcs' free arcs ∩ within to the transition tolerance."""
+    rng = np.random.default_rng(12)
+    checked = 0
+    for case in certified[:200]:
+        lo = rng.uniform(-math.pi, math.pi)
+        within = rs.ArcSet([(lo, lo + rng.uniform(0.3, 4.0))])
+        if rng.uniform() < 0.5:  # two pieces
+            within = within | rs.ArcSet([(lo + 4.5, lo + 4.5 + rng.uniform(0.1, 1.0))])
+        view = case.scene.pose_view(case.arm, case.T)
+        got = view.free_within(MARGIN, within)
+        assert view.free_within(MARGIN, rs.ArcSet.empty()).free.is_empty
+        if case.arcs.fixed_collision:
+            assert got.free.is_empty and got.fixed_collision == case.arcs.fixed_collision
+            continue
+        assert (got.free - within).measure <= 1e-12
+        expected = case.arcs.free & within
+        gap = (got.free - expected).measure + (expected - got.free).measure
+        assert gap <= 4e-6 * (1 + len(expected.arcs) + len(got.free.arcs))
+        alphas = _dense(rng)
+        d, _ = case.scene.clearances(case.arm, case.T, alphas)
+        inside = got.free.contains(alphas)
+        assert d[inside].min(initial=np.inf) >= MARGIN - TOL
+        lost = alphas[within.contains(alphas) & ~inside & (d >= MARGIN)]
+        if lost.size:
+            window = (lost[:, None] + np.linspace(-1e-6, 1e-6, 201)[None, :]).ravel()
+            near, _ = case.scene.clearances(case.arm, case.T, window)
+            assert (near.reshape(lost.size, -1).min(axis=1) < MARGIN).all()
+        for name in got.blockers:
+            alone, _ = case.singles[name].clearances(case.arm, case.T, alphas)
+            assert alone[within.contains(alphas)].min() < MARGIN
+        checked += 1
+    assert checked >= 150
+
+
 def _path_scene(rng, arm, poses, count=8):
     """Obstacles of every kind around the elbow circles of a few of the poses, a floor, and
     (to exercise the single-pose route) one sphere at a fixed link of one pose."""
