@@ -17,7 +17,6 @@ So the feasible set is an intersection of arcs whose ends are the roots of
 
 from __future__ import annotations
 
-import copy
 import math
 from dataclasses import dataclass
 
@@ -223,10 +222,9 @@ class LimitWindows:
         windows lie within [−π, π] (no winding), so the cut window is one plain interval; the
         other joints keep their windows. The per-joint sets of the result are the α where the
         joint is both within its limits and within radius_j of centre_j."""
-        out = copy.copy(self)
-        out.lo, out.width, out.full = list(self.lo), list(self.width), list(self.full)
-        out.empty = list(self.empty)
-        out.bands = dict(self.bands)
+        out = LimitWindows.__new__(LimitWindows)  # the windows copied, then cut
+        out.lo, out.width, out.full = self.lo[:], self.width[:], self.full[:]
+        out.empty, out.bands = self.empty[:], dict(self.bands)
         for j in joints:
             lo = max(self.lo[j], centre[j] - radius[j])
             hi = min(self.lo[j] + self.width[j], centre[j] + radius[j])

@@ -275,18 +275,32 @@ def branch_coefficients(arm: ArmModel, rows, geometry, e1, e2, t4: float):
     c4 = (L * L - d_se * d_se - d_ew * d_ew) / (2.0 * d_se * d_ew)
     s4 = t4 * L * R / (d_se * d_ew)
     k = 1.0 / d_se
-    # Each vector as three (sin, cos, const) columns of its x, y, z components.
-    z3 = [(R * k * e2[i], R * k * e1[i], a * k * n[i]) for i in range(3)]
+    Rk, ak = R * k, a * k
+    # Each vector as three (sin, cos, const) columns of its x, y, z components, written out
+    # (this runs once per pose and elbow branch, on floats or on arrays of poses).
+    z3 = [(Rk * e2[i], Rk * e1[i], ak * n[i]) for i in range(3)]
     y3 = [(t4 * e1[i], -t4 * e2[i], 0.0) for i in range(3)]
     x3 = [(-t4 * a * k * e2[i], -t4 * a * k * e1[i], t4 * R * k * n[i]) for i in range(3)]
-    z4 = [tuple(s4 * x3[i][m] + c4 * z3[i][m] for m in range(3)) for i in range(3)]
-    x4 = [tuple(c4 * x3[i][m] - s4 * z3[i][m] for m in range(3)) for i in range(3)]
+    z4 = [
+        (s4 * x[0] + c4 * z[0], s4 * x[1] + c4 * z[1], s4 * x[2] + c4 * z[2])
+        for x, z in zip(x3, z3, strict=True)
+    ]
+    x4 = [
+        (c4 * x[0] - s4 * z[0], c4 * x[1] - s4 * z[1], c4 * x[2] - s4 * z[2])
+        for x, z in zip(x3, z3, strict=True)
+    ]
     xf = (rows[0], rows[4], rows[8])
     yf = (rows[1], rows[5], rows[9])
     zf = (rows[2], rows[6], rows[10])
 
     def dot(v, f):
-        return tuple(v[0][m] * f[0] + v[1][m] * f[1] + v[2][m] * f[2] for m in range(3))
+        (a0, b0, c0), (a1, b1, c1), (a2, b2, c2) = v
+        f0, f1, f2 = f
+        return (
+            a0 * f0 + a1 * f1 + a2 * f2,
+            b0 * f0 + b1 * f1 + b2 * f2,
+            c0 * f0 + c1 * f1 + c2 * f2,
+        )
 
     return (
         z3[0], z3[1], z3[2], y3[2], x3[2],

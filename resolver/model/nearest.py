@@ -165,30 +165,29 @@ class _Pose:
         # The tangent joints' ranges over the whole circle, from configuration 0: the others
         # are the same functions of α turned by π (Rz(a) Ry(b) Rz(c) = Rz(a+π) Ry(−b) Rz(c+π)).
         tangent, _, _ = sinusoids(arm, plus, _PLUS)
-        spans = {j: _angle_span(*tangent[j]) for j in (0, 2, 4, 6) if j not in m.wide}
-        base = lows["base"]
-        turns = {
-            j: (_span_distance(span, False, m.seed[j], m.lo[j], m.hi[j]),
-                _span_distance(span, True, m.seed[j], m.lo[j], m.hi[j]))
-            for j, span in spans.items() if span is not None
-        }  # fmt: skip
+        for j in (0, 2, 4, 6):
+            span = None if j in m.wide else _angle_span(*tangent[j])
+            if span is not None:
+                lows[j] = (_span_distance(span, False, m.seed[j], m.lo[j], m.hi[j]),
+                           _span_distance(span, True, m.seed[j], m.lo[j], m.hi[j]))  # fmt: skip
+        # Weighted, and for L2 squared: per joint, the bound with its flag False or True.
         w = m.weights
+        linf = m.kind == "linf"
+        t0, t1, t2, t3, t4, t5, t6 = (
+            tuple(w[j] * x if linf else (w[j] * x) ** 2 for x in lows[j]) for j in range(7)
+        )
         branches = []
         for cfg in configs:
-            per = list(base)
-            per[1] = lows[1][cfg.shoulder]
-            per[5] = lows[5][cfg.wrist]
-            per[3] = lows[3][cfg.elbow]
+            # The flags: joint 1 and 2 by the shoulder sign, 4 by the elbow's, 6 and 7 by the
+            # wrist's, and the turned tangent joints 3 and 5 by a change of sign between them.
             sh, el, wr = cfg.shoulder < 0, cfg.elbow < 0, cfg.wrist < 0
-            for j, turned in ((0, sh), (2, sh != el), (4, el != wr), (6, wr)):
-                if j in turns:
-                    per[j] = turns[j][turned]
-            if m.kind == "linf":
-                bound, const = max(w[j] * per[j] for j in range(7)), w[3] * per[3]
+            if linf:
+                bound = max(t0[sh], t1[sh], t2[sh != el], t3[el], t4[el != wr], t5[wr], t6[wr])
             else:
-                bound = math.sqrt(sum((w[j] * per[j]) ** 2 for j in range(7)))
-                const = (w[3] * per[3]) ** 2
-            branches.append(_Branch(cfg, bound, const))
+                bound = math.sqrt(
+                    t0[sh] + t1[sh] + t2[sh != el] + t3[el] + t4[el != wr] + t5[wr] + t6[wr]
+                )
+            branches.append(_Branch(cfg, bound, t3[el]))
         branches.sort(key=lambda b: b.bound)
         self.branches = branches
         # The joints measured by a plain difference that move with α (joint 4 is constant).
@@ -331,30 +330,39 @@ def _span_distance(span, turned: bool, seed: float, lo: float, hi: float) -> flo
     return best
 
 
-def _joint_lows(m: _sd.Metric, q4: dict, cosines: dict) -> dict:
-    """Per-joint lower bounds on the moves (rad) over every α, by configuration sign.
+def _joint_lows(m: _sd.Metric, q4: dict, cosines: dict) -> list[tuple[float, float]]:
+    """Per-joint lower bounds on the moves (rad) over every α: per joint, the bound for its
+    configuration flag False and True (joints 2 and 6: shoulder and wrist sign negative; joint
+    4: elbow sign negative; the tangent joints get their limits' bound for both).
 
     Every joint lies within its limits less the margin; joint 4 is constant (its value per
     elbow sign); joints 2 and 6 are σ acos(C) with C within c ± hypot(a, b), and C does not
     depend on the elbow sign. Joints whose limits exceed ±π get 0 (any winding may be near).
     """
-    s = m.seed
-    base = [0.0 if j in m.wide else max(m.lo[j] - s[j], s[j] - m.hi[j], 0.0) for j in range(7)]
-    out: dict = {"base": base}
+    s, lo, hi, wide = m.seed, m.lo, m.hi, m.wide
+    out = []
+    for j in range(7):
+        low = 0.0 if j in wide else max(lo[j] - s[j], s[j] - hi[j], 0.0)
+        out.append((low, low))
     for j in (1, 5):
+        if j in wide:
+            continue
         a, b, c = cosines[j]
         r = math.hypot(a, b)
         near = math.acos(max(-1.0, min(1.0, c + r)))
         far = math.acos(max(-1.0, min(1.0, c - r)))  # |C| may pass 1 by round-off
-        out[j] = {}
-        for sigma in (1, -1):
-            lo, hi = (near, far) if sigma > 0 else (-far, -near)
-            out[j][sigma] = base[j] if j in m.wide else max(base[j], lo - s[j], s[j] - hi)
-    out[3] = {}
-    for elbow, value in q4.items():
+        low = out[j][0]
+        out[j] = (max(low, near - s[j], s[j] - far), max(low, -far - s[j], s[j] + near))
+    fours = []
+    for elbow in (1, -1):
+        value = q4[elbow]
         value = value + _sd.TWO_PI if value <= -PI else value
-        d4 = _sd.joint_offsets(m, [0.0, 0.0, 0.0, value, 0.0, 0.0, 0.0])[3]
-        out[3][elbow] = math.inf if math.isnan(d4) else abs(d4)
+        if 3 in wide:
+            d4 = _sd.joint_offsets(m, [0.0, 0.0, 0.0, value, 0.0, 0.0, 0.0])[3]
+            fours.append(math.inf if math.isnan(d4) else abs(d4))
+        else:
+            fours.append(abs(value - s[3]))
+    out[3] = (fours[0], fours[1])
     return out
 
 

@@ -361,8 +361,10 @@ def _sampled_joints(m: Metric, fn: Sinusoids, alphas: np.ndarray) -> np.ndarray:
     values = rows @ basis  # N1, D1, N3, D3, N5, D5, N7, D7, C2, C6
     Q = np.empty((7, alphas.size))
     np.arctan2(values[0:8:2], values[1:8:2], out=Q[0::2])
-    np.clip(values[8:], -1.0, 1.0, out=values[8:])
-    np.arccos(values[8:], out=Q[1::4])
+    cosines = values[8:]
+    np.minimum(cosines, 1.0, out=cosines)  # |C| may pass 1 by round-off (np.clip costs more)
+    np.maximum(cosines, -1.0, out=cosines)
+    np.arccos(cosines, out=Q[1::4])
     Q[1::4] *= signs
     Q[3] = m.seed[3]
     return Q

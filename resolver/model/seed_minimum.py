@@ -2,7 +2,7 @@
 
 On each arc every joint, hence the distance to the seed, is a closed-form function of α
 (:mod:`resolver.model.seed_distance`). For the L∞ metric the minimum is certified: the arcs
-are cut at every α where a joint is stationary and sampled at least every ``GRID_STEP``; on each
+are cut at every α where a joint is stationary and sampled at least every ``CELL_STEP``; on each
 cell between two samples every joint is monotone, so each weighted move w_j |Δ_j| is
 quasiconvex and so is their maximum. Its minimum on a cell is found by a safeguarded Newton
 iteration (:func:`bracketed`) to ``ALPHA_TOL``, and the joints' values at the cell's ends bound
@@ -22,7 +22,10 @@ from . import seed_distance as _sd
 
 PI = math.pi
 GRID_STEP = 2.0 * math.pi / 64
-"""Largest sampling step (rad) used to bracket minima on an arc."""
+"""Largest sampling step (rad) used to bracket the L2 minima on an arc."""
+CELL_STEP = 2.0 * math.pi / 32
+"""Largest L∞ cell (rad): any width is certified (the cuts make each cell quasiconvex), and
+narrower cells only tighten the bounds that skip them; measured fastest on ``bench ik``."""
 ALPHA_TOL = 1e-10
 """Bracket width or Newton step (rad) at which a minimum is taken as located."""
 MAX_ITERATIONS = 80
@@ -55,8 +58,8 @@ def minimise_linf(m: _sd.Metric, fn: _sd.Sinusoids, intervals) -> tuple[float, f
     xs: list[float] = []
     across = set()
     for lo, hi in intervals:
-        first, last = math.ceil((lo + PI) / GRID_STEP), math.floor((hi + PI) / GRID_STEP)
-        grid = (-PI + GRID_STEP * k for k in range(first, last + 1))
+        first, last = math.ceil((lo + PI) / CELL_STEP), math.floor((hi + PI) / CELL_STEP)
+        grid = (-PI + CELL_STEP * k for k in range(first, last + 1))
         pts = [lo, hi, *(x for x in grid if lo < x < hi), *(x for x in breaks if lo < x < hi)]
         pts.sort()
         if xs:
