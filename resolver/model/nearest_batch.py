@@ -41,7 +41,10 @@ if TYPE_CHECKING:
 PI = math.pi
 TWO_PI = 2.0 * math.pi
 GRID = 32
-"""Uniform samples of the circle, before the limit roots are merged in."""
+"""Uniform samples of the circle for the L2 brackets, before the limit roots are merged in."""
+LINF_GRID = 8
+"""The same for the L∞ cells: any cell between the cuts is certified, and finer cells only
+tighten the bounds that skip them; measured fastest on ``bench ik``."""
 CHUNK = 1024
 """Poses per vectorised block (bounds the memory: at most CHUNK·8·80·7 floats per array)."""
 ITERATIONS = 10
@@ -193,9 +196,26 @@ class _Block:
         self.wide = list(m.wide)
         self.windows = arm.limit_windows(margin)
         self.bound = self._bounds()  # (n, k)
+        self.limit_cuts = self._limit_cuts()
         self.best_total = np.full(self.n, np.inf)
         self.best_alpha = np.zeros(self.n)
         self.best_cfg = np.zeros(self.n, dtype=int)
+
+    def _limit_cuts(self):
+        """Where a joint reaches one of its limits θ, as sinusoids built from the rows: for
+        the tangent joints i (0..3, those not free), N cos θ − D sin θ, given as (i, cos θ,
+        sin θ) with (I, 2) arrays; for the cosine joints i (0, 1), C − cos θ, given as (i,
+        (I, 2, 3) shifts)."""
+        tangent = [
+            i for i, j in enumerate((0, 2, 4, 6)) if not self.windows.full[j] or j in self.wide
+        ]
+        cosine = [i for i, j in enumerate((1, 5)) if not self.windows.full[j] or j in self.wide]
+        joint = np.array([(0, 2, 4, 6)[i] for i in tangent], dtype=int)
+        theta = np.stack([self.lo[joint], self.hi[joint]], axis=-1)  # (I, 2)
+        shifts = np.zeros((len(cosine), 2, 3))
+        for k, i in enumerate(cosine):
+            shifts[k, :, 2] = np.cos([self.lo[(1, 5)[i]], self.hi[(1, 5)[i]]])
+        return (tangent, np.cos(theta), np.sin(theta)), (cosine, shifts)
 
     def _bounds(self) -> np.ndarray:
         """Per pair, the lower bound of the single-pose path: joint 4 is constant, joints 2
@@ -364,17 +384,33 @@ class _Block:
     def _points(self, rows, p, free) -> np.ndarray:
         """Uniform grid merged with every limit root (and free-arc end), sorted: (K, P)."""
         K = rows.shape[0]
-        parts = [np.broadcast_to(np.linspace(-PI, PI, GRID + 1), (K, GRID + 1))]
-        for jj in (0, 1):  # samples packed around the shoulder's and the wrist's singular α
+        grid = GRID if self.m.kind == "l2" else LINF_GRID
+        parts = [np.broadcast_to(np.linspace(-PI, PI, grid + 1), (K, grid + 1))]
+        # The L∞ cells need only the cuts (C's extremes among them); the L2 brackets also
+        # samples packed around the shoulder's and the wrist's singular α.
+        cluster = _sd.CLUSTER if self.m.kind == "l2" else _sd.CLUSTER[:1]
+        for jj in (0, 1):
             a, b = rows[:, 8 + jj, 0], rows[:, 8 + jj, 1]
             peak = np.arctan2(a, b)
-            parts.append((peak[:, None] + _sd.CLUSTER[None, :] + PI) % TWO_PI - PI)
+            parts.append((peak[:, None] + cluster[None, :] + PI) % TWO_PI - PI)
             parts.append(((peak + TWO_PI) % TWO_PI - PI)[:, None])  # C's minimum
-        for jj in range(4):  # every tangent joint's stationary α (see seed_distance)
-            na, nb, nc = rows[:, 2 * jj].T
-            da, db, dc = rows[:, 2 * jj + 1].T
-            cu, cv, uv = dc * nb - nc * db, dc * na - nc * da, db * na - nb * da
-            parts.append(_bf.roots(np.stack([-cu, cv, uv], axis=-1)))
+        # Every sinusoid whose roots are cuts, stacked (K, R, 3) for one call: each tangent
+        # joint's stationary α (see seed_distance), and where a joint reaches a limit.
+        num, den = rows[:, 0:8:2], rows[:, 1:8:2]  # (K, 4, 3)
+        na, nb, nc = num[..., 0], num[..., 1], num[..., 2]
+        da, db, dc = den[..., 0], den[..., 1], den[..., 2]
+        sines = [np.stack([nc * db - dc * nb, dc * na - nc * da, db * na - nb * da], axis=-1)]
+        tangent, cosine = self.limit_cuts
+        if tangent[0]:
+            sel, ct, st = tangent
+            sines.append(
+                (num[:, sel, None, :] * ct[:, :, None] - den[:, sel, None, :] * st[:, :, None])
+                .reshape(K, -1, 3)
+            )  # fmt: skip
+        if cosine[0]:
+            sel, shift = cosine
+            sines.append((rows[:, 8 + np.array(sel), None, :] - shift).reshape(K, -1, 3))
+        parts.append(_bf.roots(np.concatenate(sines, axis=1)).reshape(K, -1))
         for j in self.wide:  # where a wide joint's nearest winding to the seed changes
             theta = (self.seeds[p, j] + TWO_PI) % TWO_PI - PI  # s + π, wrapped
             ct, st = np.cos(theta)[:, None], np.sin(theta)[:, None]
@@ -384,18 +420,6 @@ class _Block:
             else:
                 jj = (0, 2, 4, 6).index(j)
                 parts.append(_bf.roots(rows[:, 2 * jj] * ct - rows[:, 2 * jj + 1] * st))
-        for jj, j in enumerate((0, 2, 4, 6)):
-            if self.windows.full[j] and j not in self.wide:
-                continue
-            num, den = rows[:, 2 * jj], rows[:, 2 * jj + 1]
-            for theta in (self.lo[j], self.hi[j]):
-                parts.append(_bf.roots(num * math.cos(theta) - den * math.sin(theta)))
-        for jj, j in enumerate((1, 5)):
-            if self.windows.full[j] and j not in self.wide:
-                continue
-            arg = rows[:, 8 + jj]
-            for theta in (self.lo[j], self.hi[j]):
-                parts.append(_bf.roots(arg - np.array([0.0, 0.0, math.cos(theta)])))
         if free is not None:
             ends = [sorted({e for iv in free[i].intervals for e in iv}) for i in p.tolist()]
             width = max((len(e) for e in ends), default=0)
@@ -403,9 +427,11 @@ class _Block:
             for kk, e in enumerate(ends):
                 extra[kk, : len(e)] = e
             parts.append(extra)
-        X = np.concatenate(parts, axis=-1)
-        X = np.where(np.isnan(X), -PI, X)
-        return np.sort(X, axis=-1)
+        # Sorted, the missing roots (NaN) come last: the columns only they fill are dropped,
+        # and the rest repeat π (empty cells).
+        X = np.sort(np.concatenate(parts, axis=-1), axis=-1)
+        X = X[:, : int((~np.isnan(X)).sum(axis=1).max())]
+        return np.where(np.isnan(X), PI, X)
 
     # -------------------------------------------------------- refinement
 
