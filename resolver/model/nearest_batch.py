@@ -48,6 +48,9 @@ tighten the bounds that skip them; measured fastest on ``bench ik``."""
 CHUNK = 1024
 """Poses per vectorised block (bounds the memory: at most CHUNK·8·80·7 floats per array)."""
 ITERATIONS = 10
+PLAIN_BRACKETS = 40
+"""Up to this many brackets, each is refined in plain floats (resolver.model.seed_minimum):
+cheaper than the vectorised iterations' numpy calls."""
 ALPHA_TOL = 1e-10
 MOVING = np.array([0, 1, 2, 4, 5, 6])
 """The joints that move with α; joint 4 is constant and enters the metric as a constant."""
@@ -493,6 +496,12 @@ class _Block:
         """
         K = x.size
         best_x, best_v = x.copy(), np.full(K, np.inf)
+        if K <= PLAIN_BRACKETS:
+            for k in range(K):
+                best_x[k], best_v[k] = self._finish(
+                    rows[k], q4[k], sigma[k], seeds[k], x[k], lo[k], hi[k]
+                )
+            return best_x, best_v
         _, _, _, _, _, _, sl_lo = self._slopes(rows, q4, sigma, seeds, lo)
         _, _, _, _, _, sl_hi, _ = self._slopes(rows, q4, sigma, seeds, hi)
         active = np.ones(K, dtype=bool)

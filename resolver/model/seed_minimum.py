@@ -166,9 +166,15 @@ def bracketed(m, fn, lo, hi, x, value, left, right, pieces) -> tuple[float, floa
     """Safeguarded Newton on the envelope's slope in [lo, hi]; x is the last point evaluated.
 
     The slope is negative at lo and positive at hi (or that end is the arc's own end); each
-    step either shrinks the bracket by Newton's proposal or bisects it.
+    step either shrinks the bracket by Newton's proposal or bisects it. An x inside the
+    bracket shrinks it first, so that a bisection never lands on x again.
     """
     best_x, best_v = x, value
+    if lo < x < hi:  # (at an end, the slope outside the bracket says nothing)
+        if right < 0.0:
+            lo = x
+        elif left > 0.0:
+            hi = x
     step_prev = hi - lo
     for _ in range(MAX_ITERATIONS):
         delta = _newton_step(m, pieces, value, left, right)

@@ -260,6 +260,24 @@ def test_batch_equals_the_single_pose_answer(arm, kind):
     assert b.ok.sum() == len(pairs) - 1
 
 
+@pytest.mark.parametrize("plain", [0, 10**6])
+def test_batch_brackets_vectorised_or_in_plain_floats_equal_the_single_pose_answer(
+    arm, plain, monkeypatch
+):
+    """The batch refines its brackets vectorised, or (few of them) one by one in plain floats
+    from the cell's midpoint (seed_minimum.bracketed): all of them either way here, on the
+    benchmark's pairs (one of which once stopped a plain bracket at its midpoint)."""
+    from resolver.model import nearest_batch
+    from resolver.tools.bench_ik import make_pairs
+
+    monkeypatch.setattr(nearest_batch, "PLAIN_BRACKETS", plain)
+    Ts, seeds = make_pairs(arm, 200, 0)
+    b = arm.ik_nearest_batch(Ts, seeds)
+    single = np.array([arm.ik_nearest(T, s).distance for T, s in zip(Ts, seeds, strict=True)])
+    assert b.ok.all()
+    assert np.abs(b.distance - single).max() <= TOL
+
+
 def test_batch_with_a_scene_equals_the_single_pose_answer(arm):
     pairs = _pairs(arm, 10, seed=9)
     Ts = np.array([T for T, _ in pairs])
