@@ -32,7 +32,7 @@ def joints(v, q4, sigma):
     K, _, P = v.shape
     Q = np.empty((K, 7, P))
     Q[:, 0:7:2] = np.arctan2(v[:, 0:8:2], v[:, 1:8:2])
-    Q[:, 1:7:4] = sigma[..., None] * np.arccos(np.clip(v[:, 8:], -1.0, 1.0))
+    Q[:, 1:7:4] = sigma[..., None] * np.arccos(np.maximum(np.minimum(v[:, 8:], 1.0), -1.0))
     Q[:, 3] = q4[:, None]
     return Q
 

@@ -300,11 +300,14 @@ class _Block:
         K = p.size
         rows, q4, sigma, seeds = self.rows[p, c], self.q4[p, c], self.sigma[c], self.seeds[p]
         X = self._points(rows, p, free)  # (K, P)
+        P = X.shape[1]
         mids = 0.5 * (X[:, 1:] + X[:, :-1])
-        cell = _bf.inside(self.windows, _bf.sinusoids(rows, mids), q4, sigma)
+        # The sinusoids at the points and at the cells' midpoints, in one call.
+        both = _bf.sinusoids(rows, np.concatenate([X, mids], axis=1))
+        cell = _bf.inside(self.windows, both[..., P:], q4, sigma)
         cell &= X[:, 1:] - X[:, :-1] > 0.0
         if self.wide:
-            Qm = _bf.joints(_bf.sinusoids(rows, mids), q4, sigma)
+            Qm = _bf.joints(both[..., P:], q4, sigma)
             cell &= ~np.isnan(self.offsets(Qm, seeds)).any(axis=1)
         if free is not None:
             for kk in range(K):
@@ -312,7 +315,7 @@ class _Block:
         point = np.zeros(X.shape, dtype=bool)
         point[:, :-1] |= cell
         point[:, 1:] |= cell
-        Q = _bf.joints(_bf.sinusoids(rows, X), q4, sigma)
+        Q = _bf.joints(both[..., :P], q4, sigma)
         D = self.offsets(Q, seeds)
         with np.errstate(invalid="ignore"):
             v = np.where(point, self.envelope(D), np.inf)
@@ -457,7 +460,7 @@ class _Block:
             q[:, 0::2] = np.arctan2(n_, d_)
             dq[:, 0::2] = num / rr
             ddq[:, 0::2] = ((n2 * d_ - n_ * d2) * rr - 2.0 * num * (n_ * n1 + d_ * d1)) / (rr * rr)
-            C = np.clip(v[:, 8:], -1.0, 1.0)
+            C = np.maximum(np.minimum(v[:, 8:], 1.0), -1.0)  # np.clip costs more
             C1, C2 = v1[:, 8:], v2[:, 8:]
             S2 = 1.0 - C * C
             root = np.sqrt(S2)
