@@ -23,7 +23,10 @@ TWO_PI = 2.0 * math.pi
 
 def sinusoids(rows, alphas):
     """The 10 sinusoids (K, 10, P) at angles alphas (K, P) for coefficient rows (K, 10, 3)."""
-    basis = np.stack([np.sin(alphas), np.cos(alphas), np.ones_like(alphas)], axis=1)
+    basis = np.empty((alphas.shape[0], 3, alphas.shape[1]))
+    np.sin(alphas, out=basis[:, 0])
+    np.cos(alphas, out=basis[:, 1])
+    basis[:, 2] = 1.0
     return rows @ basis
 
 

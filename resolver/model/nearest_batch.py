@@ -265,10 +265,14 @@ class _Block:
 
     def envelope(self, D):
         """The metric over the moving joints: linf max, l2 sum of squares (K, P)."""
-        W = np.abs(D[:, MOVING]) * self.w[MOVING, None]
+        W = np.abs(D)
+        if self.m.columns[1] is not None:  # weights other than 1
+            W *= self.w[:, None]
+        W[:, 3] = 0.0  # joint 4 is constant: the caller adds it (a NaN there stays out)
         if self.m.kind == "linf":
             return W.max(axis=1)
-        return (W * W).sum(axis=1)
+        W *= W
+        return W.sum(axis=1)
 
     def _const(self, d4):
         w4 = self.w[3] * np.abs(d4)
