@@ -23,7 +23,10 @@ TWO_PI = 2.0 * math.pi
 
 def sinusoids(rows, alphas):
     """The 10 sinusoids (K, 10, P) at angles alphas (K, P) for coefficient rows (K, 10, 3)."""
-    basis = np.stack([np.sin(alphas), np.cos(alphas), np.ones_like(alphas)], axis=1)
+    basis = np.empty((alphas.shape[0], 3, alphas.shape[1]))
+    np.sin(alphas, out=basis[:, 0])
+    np.cos(alphas, out=basis[:, 1])
+    basis[:, 2] = 1.0
     return rows @ basis
 
 
@@ -32,7 +35,7 @@ def joints(v, q4, sigma):
     K, _, P = v.shape
     Q = np.empty((K, 7, P))
     Q[:, 0:7:2] = np.arctan2(v[:, 0:8:2], v[:, 1:8:2])
-    Q[:, 1:7:4] = sigma[..., None] * np.arccos(np.clip(v[:, 8:], -1.0, 1.0))
+    Q[:, 1:7:4] = sigma[..., None] * np.arccos(np.maximum(np.minimum(v[:, 8:], 1.0), -1.0))
     Q[:, 3] = q4[:, None]
     return Q
 

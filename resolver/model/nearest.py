@@ -6,34 +6,30 @@ here: for each configuration the valid set is a union of arcs of α (joint limit
 each arc every joint, hence the distance to the seed, is a closed-form function of α
 (:mod:`resolver.model.seed_distance`).
 
-For the L∞ metric the minimum is certified. The arcs are cut at every α where a joint is
-stationary, and sampled at least every 2π/64 rad. On each cell between two samples every joint
-is then monotone, so each weighted move w_j |Δ_j| is quasiconvex and so is their maximum. Its
-minimum on the cell is found by a safeguarded Newton iteration: Newton on the active joint's
-stationary point, or on the crossing of the two joints that form the kink, else bisection on
-the envelope's slope sign, to 1e-10 rad. The joints' values at the cell's ends bound it from
-below. Cells are refined in order of their bounds until the bound reaches the best value.
-
-For the L2 metric (a sum of squares is not quasiconvex per cell) the sampled local minima,
-with extra samples around the shoulder and wrist singular α, are refined the same way.
+For the L∞ metric the minimum is certified cell by cell, for the L2 metric located from
+sampled brackets (:mod:`resolver.model.seed_minimum`).
 
 Configurations are visited in order of closed-form lower bounds: joint 4 is constant in α;
 joints 2 and 6 range over their cosines; the tangent joints range over the angle span of an
 ellipse, shared by the 8 configurations through the π-turn identity. A configuration is
-skipped once its bound reaches the best distance found.
+skipped once its bound reaches the best distance found, or searched only on its level set at
+that distance (closed-form arcs like the limit arcs) and skipped when that is empty.
 
-The scene is duck-typed (``obstacle_arcs(arm, T, margin)`` when it has it, which also names
-the obstacles, else ``free_arcs(arm, T, cfg, margin=...)``): this layer imports nothing from
-the scene layer. The arm's collision capsules are the same in all 8 configurations, so the
-free arcs are computed once per pose and intersected with each configuration's limit arcs.
+The scene is duck-typed: this layer imports nothing from the scene layer. With
+``pose_view(arm, T)`` (a :class:`resolver.Scene`), only the joint-limit arcs are certified,
+lazily: first the level sets near the answer without obstacles, the rest only when the
+obstacles block all of those (:func:`_search_lazily`). Otherwise ``obstacle_arcs(arm, T,
+margin)``, which also names the obstacles, or ``free_arcs(arm, T, cfg, margin=...)`` gives
+the free arcs of the whole circle. The arm's collision capsules are the same in all 8
+configurations, so the free arcs are computed once per pose and intersected with each
+configuration's limit arcs.
 """
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -44,19 +40,15 @@ from .arcs import ArcSet
 from .config import Config, as_config
 from .joint_arcs import check_margin, intersect_intervals, joint_sets
 from .joint_functions import branch_coefficients, pose_frame, sinusoids
+from .seed_minimum import minimise_linf, minimise_sampled
 
 if TYPE_CHECKING:
     from resolver.arm import Arm
 
 PI = math.pi
-GRID_STEP = 2.0 * math.pi / 64
-"""Largest sampling step (rad) used to bracket minima on an arc."""
-ALPHA_TOL = 1e-10
-"""Bracket width or Newton step (rad) at which a minimum is taken as located."""
-MAX_ITERATIONS = 80
-SLOPE_TOL = 1e-9
-"""Slope (rad/rad) below which a cell end's slope decides nothing (it is a stationary cut)."""
-_UNIFORM = np.linspace(-math.pi, math.pi, round(2.0 * math.pi / GRID_STEP) + 1)
+TRIAL_SCALE, TRIAL_PAD = 1.5, 0.1
+"""With a scene, the first certified set is the level set at TRIAL_SCALE·d + TRIAL_PAD (rad),
+d the distance without obstacles (see _search_lazily)."""
 
 
 @dataclass(frozen=True)
@@ -87,9 +79,6 @@ class _Branch:
     bound: float
     const: float  # the metric's share of joint 4 (linf: w|Δq4|; l2: (wΔq4)²)
     fn: _sd.Sinusoids | None = None
-    coef: tuple | None = (
-        None  # the elbow branch's coefficients (resolver.model.joint_functions.branch_coefficients)
-    )
     arcs: ArcSet | None = None
 
 
@@ -112,7 +101,7 @@ def ik_nearest(
         T: (4, 4) TCP pose in the base frame (m).
         q_seed: (7,) seed joint values, rad (need not be within limits).
         scene: optional obstacles (a :class:`resolver.Scene`, or any object with its
-            ``free_arcs`` or ``obstacle_arcs`` method).
+            ``pose_view``, ``obstacle_arcs`` or ``free_arcs`` method).
         margin: joint margin, rad: every joint stays in [lower + margin, upper − margin].
         obstacle_margin: clearance the arm keeps from the scene's obstacles, m.
         config: restrict to one configuration (a :class:`Config`, index 0..7 or sign triple);
@@ -135,11 +124,15 @@ def ik_nearest(
     configs = Config.all() if config is None else (as_config(config, "config"),)
     pose = _Pose(arm, T, m, configs, margin)
     free, details = None, None
-    if scene is not None:
+    if scene is None:
+        best = pose.search(None)
+    elif hasattr(scene, "pose_view"):
+        best, free, details = _search_lazily(arm, T, scene, clearance, pose)
+    else:
         free, details = _free(arm, T, scene, clearance)
-    best = pose.search(free)
+        best = pose.search(free)
     if best is None:
-        if free is not None and any(not b.arcs.is_empty for b in pose.branches):
+        if free is not None and not pose.limit_arcs().is_empty:
             raise Infeasible(obstacle_reason(arm, T, details, pose.branches, clearance))
         raise Infeasible(_limit_reason(arm, T, pose.branches, margin))
     branch, alpha, value = best
@@ -172,61 +165,113 @@ class _Pose:
         # The tangent joints' ranges over the whole circle, from configuration 0: the others
         # are the same functions of α turned by π (Rz(a) Ry(b) Rz(c) = Rz(a+π) Ry(−b) Rz(c+π)).
         tangent, _, _ = sinusoids(arm, plus, _PLUS)
-        spans = {j: _angle_span(*tangent[j]) for j in (0, 2, 4, 6) if j not in m.wide}
-        base = lows["base"]
-        turns = {
-            j: (_span_distance(span, False, m.seed[j], m.lo[j], m.hi[j]),
-                _span_distance(span, True, m.seed[j], m.lo[j], m.hi[j]))
-            for j, span in spans.items() if span is not None
-        }  # fmt: skip
+        for j in (0, 2, 4, 6):
+            span = None if j in m.wide else _angle_span(*tangent[j])
+            if span is not None:
+                lows[j] = (_span_distance(span, False, m.seed[j], m.lo[j], m.hi[j]),
+                           _span_distance(span, True, m.seed[j], m.lo[j], m.hi[j]))  # fmt: skip
+        # Weighted, and for L2 squared: per joint, the bound with its flag False or True.
         w = m.weights
+        linf = m.kind == "linf"
+        t0, t1, t2, t3, t4, t5, t6 = (
+            tuple(w[j] * x if linf else (w[j] * x) ** 2 for x in lows[j]) for j in range(7)
+        )
         branches = []
         for cfg in configs:
-            per = list(base)
-            per[1] = lows[1][cfg.shoulder]
-            per[5] = lows[5][cfg.wrist]
-            per[3] = lows[3][cfg.elbow]
+            # The flags: joint 1 and 2 by the shoulder sign, 4 by the elbow's, 6 and 7 by the
+            # wrist's, and the turned tangent joints 3 and 5 by a change of sign between them.
             sh, el, wr = cfg.shoulder < 0, cfg.elbow < 0, cfg.wrist < 0
-            for j, turned in ((0, sh), (2, sh != el), (4, el != wr), (6, wr)):
-                if j in turns:
-                    per[j] = turns[j][turned]
-            if m.kind == "linf":
-                bound, const = max(w[j] * per[j] for j in range(7)), w[3] * per[3]
+            if linf:
+                bound = max(t0[sh], t1[sh], t2[sh != el], t3[el], t4[el != wr], t5[wr], t6[wr])
             else:
-                bound = math.sqrt(sum((w[j] * per[j]) ** 2 for j in range(7)))
-                const = (w[3] * per[3]) ** 2
-            branches.append(_Branch(cfg, bound, const))
+                bound = math.sqrt(
+                    t0[sh] + t1[sh] + t2[sh != el] + t3[el] + t4[el != wr] + t5[wr] + t6[wr]
+                )
+            branches.append(_Branch(cfg, bound, t3[el]))
         branches.sort(key=lambda b: b.bound)
         self.branches = branches
+        # The joints measured by a plain difference that move with α (joint 4 is constant).
+        self.plain = [j for j in (0, 1, 2, 4, 5, 6) if j not in m.wide]
 
     def _coefficients(self, elbow: int) -> tuple:
         t4 = self.arm.geometry.signs[3] * elbow
         return branch_coefficients(self.arm, self.rows, self.geometry, self.e1, self.e2, t4)
 
-    def _prepare(self, branch: _Branch) -> None:
-        """Sinusoids and exact limit arcs, as resolver.limits.feasible_arcs builds them."""
+    def _functions(self, branch: _Branch) -> tuple:
+        """Set the branch's sinusoids; return its elbow branch's coefficients."""
         elbow = branch.config.elbow
         if elbow not in self.coef:
             self.coef[elbow] = self._coefficients(elbow)
         coef = self.coef[elbow]
-        tangent, cosine, q4 = sinusoids(self.arm, coef, branch.config)
-        branch.fn = _sd.sinusoids_of(tangent, cosine, q4)
+        if branch.fn is None:
+            tangent, cosine, q4 = sinusoids(self.arm, coef, branch.config)
+            branch.fn = _sd.sinusoids_of(tangent, cosine, q4)
+        return coef
+
+    def _prepare(self, branch: _Branch) -> None:
+        """Sinusoids and exact limit arcs, as resolver.limits.feasible_arcs builds them."""
+        coef = self._functions(branch)
         windows = self.arm.limit_windows(self.margin)
         sets = joint_sets(self.arm, coef, branch.config, windows)
         branch.arcs = ArcSet.from_normalized(intersect_intervals(sets))
 
+    def level_arcs(self, value: float) -> ArcSet:
+        """The α (rad) where some configuration is within its limits and its L∞ distance (and
+        so its L2 distance) may be below ``value``: the union of the level sets."""
+        out = ArcSet.empty()
+        for branch in self.branches:
+            if branch.bound < value:
+                out = out | ArcSet.from_normalized(self._nearer(branch, value, None))
+        return out
+
+    def limit_arcs(self) -> ArcSet:
+        """The α (rad) that some configuration's joint limits allow."""
+        allowed = ArcSet.empty()
+        for branch in self.branches:
+            if branch.arcs is None:
+                self._prepare(branch)
+            allowed = allowed | branch.arcs
+        return allowed
+
+    def _nearer(self, branch: _Branch, value: float, free: ArcSet | None) -> list:
+        """The α (intervals) of the branch where every joint is within its limits and, for
+        each joint measured by a plain difference, within value / w_j (rad) of the seed (∩
+        free): the only α where the L∞ distance can be below ``value``, a closed-form level
+        set like the limit arcs themselves. L2 ≥ L∞, so it also holds every α where the L2
+        distance is below ``value``."""
+        coef = self._functions(branch)
+        m = self.m
+        # A hair wider than the level set, so that round-off never drops an α that ties.
+        radius = [value / w * (1.0 + 1e-12) + 1e-12 for w in m.weights]
+        windows = self.arm.limit_windows(self.margin).within(m.seed, radius, self.plain)
+        intervals = intersect_intervals(joint_sets(self.arm, coef, branch.config, windows))
+        if free is not None and intervals:
+            intervals = intersect_intervals([intervals, free.intervals])
+        return intervals
+
     def search(self, free: ArcSet | None):
-        """The best (branch, α, distance) over the arcs (∩ free), or None if all are empty."""
+        """The best (branch, α, distance) over the arcs (∩ free), or None if all are empty.
+
+        Once a distance is found, a later configuration is searched only within its level set
+        at that distance (:meth:`_nearer`), and skipped when that is empty."""
         best = None
         for branch in self.branches:
             if best is not None and branch.bound >= best[2]:
                 break  # sorted by bound: no later configuration can do better
-            if branch.arcs is None:
-                self._prepare(branch)
-            arcs = branch.arcs if free is None else branch.arcs & free
-            if arcs.is_empty:
+            if best is None:
+                if branch.arcs is None:
+                    self._prepare(branch)
+                intervals = (branch.arcs if free is None else branch.arcs & free).intervals
+            else:
+                intervals = self._nearer(branch, best[2], free)
+                if intervals and self.m.kind == "l2":
+                    # The L2 minimiser samples the whole arcs, as without the level set.
+                    if branch.arcs is None:
+                        self._prepare(branch)
+                    intervals = (branch.arcs if free is None else branch.arcs & free).intervals
+            if not intervals:
                 continue
-            found = _minimise_on(self.m, branch, arcs.intervals)
+            found = _minimise_on(self.m, branch, intervals)
             if found is not None and (best is None or found[1] < best[2]):
                 best = (branch, found[0], found[1])
         return best
@@ -285,226 +330,49 @@ def _span_distance(span, turned: bool, seed: float, lo: float, hi: float) -> flo
     return best
 
 
-def _joint_lows(m: _sd.Metric, q4: dict, cosines: dict) -> dict:
-    """Per-joint lower bounds on the moves (rad) over every α, by configuration sign.
+def _joint_lows(m: _sd.Metric, q4: dict, cosines: dict) -> list[tuple[float, float]]:
+    """Per-joint lower bounds on the moves (rad) over every α: per joint, the bound for its
+    configuration flag False and True (joints 2 and 6: shoulder and wrist sign negative; joint
+    4: elbow sign negative; the tangent joints get their limits' bound for both).
 
     Every joint lies within its limits less the margin; joint 4 is constant (its value per
     elbow sign); joints 2 and 6 are σ acos(C) with C within c ± hypot(a, b), and C does not
     depend on the elbow sign. Joints whose limits exceed ±π get 0 (any winding may be near).
     """
-    s = m.seed
-    base = [0.0 if j in m.wide else max(m.lo[j] - s[j], s[j] - m.hi[j], 0.0) for j in range(7)]
-    out: dict = {"base": base}
+    s, lo, hi, wide = m.seed, m.lo, m.hi, m.wide
+    out = []
+    for j in range(7):
+        low = 0.0 if j in wide else max(lo[j] - s[j], s[j] - hi[j], 0.0)
+        out.append((low, low))
     for j in (1, 5):
+        if j in wide:
+            continue
         a, b, c = cosines[j]
         r = math.hypot(a, b)
         near = math.acos(max(-1.0, min(1.0, c + r)))
         far = math.acos(max(-1.0, min(1.0, c - r)))  # |C| may pass 1 by round-off
-        out[j] = {}
-        for sigma in (1, -1):
-            lo, hi = (near, far) if sigma > 0 else (-far, -near)
-            out[j][sigma] = base[j] if j in m.wide else max(base[j], lo - s[j], s[j] - hi)
-    out[3] = {}
-    for elbow, value in q4.items():
+        low = out[j][0]
+        out[j] = (max(low, near - s[j], s[j] - far), max(low, -far - s[j], s[j] + near))
+    fours = []
+    for elbow in (1, -1):
+        value = q4[elbow]
         value = value + _sd.TWO_PI if value <= -PI else value
-        d4 = _sd.joint_offsets(m, [0.0, 0.0, 0.0, value, 0.0, 0.0, 0.0])[3]
-        out[3][elbow] = math.inf if math.isnan(d4) else abs(d4)
+        if 3 in wide:
+            d4 = _sd.joint_offsets(m, [0.0, 0.0, 0.0, value, 0.0, 0.0, 0.0])[3]
+            fours.append(math.inf if math.isnan(d4) else abs(d4))
+        else:
+            fours.append(abs(value - s[3]))
+    out[3] = (fours[0], fours[1])
     return out
 
 
 def _minimise_on(m: _sd.Metric, branch: _Branch, intervals) -> tuple[float, float] | None:
     """(α, distance) minimising the seed metric over intervals of α for one configuration."""
     if m.kind == "linf":
-        found = _minimise_linf(m, branch.fn, intervals)
+        found = minimise_linf(m, branch.fn, intervals)
         return None if found is None else (found[0], max(found[1], branch.const))
-    found = _minimise_sampled(m, branch.fn, intervals)
+    found = minimise_sampled(m, branch.fn, intervals)
     return None if found is None else (found[0], math.sqrt(found[1] + branch.const))
-
-
-def _grids(pieces) -> list[np.ndarray]:
-    out = []
-    for lo, hi in pieces:
-        count = max(2, math.ceil((hi - lo) / GRID_STEP)) + 1
-        out.append(lo + ((hi - lo) / (count - 1)) * np.arange(count))
-    return out
-
-
-def _minimise_linf(m: _sd.Metric, fn: _sd.Sinusoids, intervals) -> tuple[float, float] | None:
-    """The L∞ minimum over the intervals, certified cell by cell.
-
-    The intervals are cut at every α where a joint is stationary (and where a wide joint's
-    nearest winding changes), so on each cell between two samples every joint is monotone
-    and the envelope is quasiconvex: its minimum there is found by the slope-sign bracket, and
-    the joints' ranges at the cell's ends bound it from below. Cells are refined in order of
-    their bounds until the bound reaches the best value found.
-    """
-    breaks = _sd.stationary_alphas(m, fn)
-    if m.wide:
-        breaks += _sd.winding_breaks(m, fn)
-    # Samples: a uniform grid, the intervals' ends and the cuts, kept inside the intervals.
-    ends = [e for iv in intervals for e in iv]
-    pts = np.concatenate([_UNIFORM, ends, breaks])
-    pts.sort()
-    inside = np.zeros(pts.size, dtype=bool)
-    for lo, hi in intervals:
-        inside |= (pts >= lo) & (pts <= hi)
-    xs = pts[inside]
-    v, Q = _sd.grid_values(m, fn, xs, joints=True)
-    bounds = _sd.cell_bounds(m, Q)
-    # A cell is one only when it lies in an interval (not across a gap) and is not empty.
-    mids = 0.5 * (xs[1:] + xs[:-1])
-    real = np.zeros(mids.size, dtype=bool)
-    for lo, hi in intervals:
-        real |= (mids > lo) & (mids < hi)
-    real &= xs[1:] > xs[:-1]
-    bounds[~real] = math.inf
-    values = v.tolist()
-    best_value = min(values)
-    if not math.isfinite(best_value):
-        return None
-    best_alpha = float(xs[values.index(best_value)])
-    order = np.argsort(bounds)
-    for k in order.tolist():
-        if bounds[k] >= best_value:
-            break
-        alpha, value = _cell(m, fn, float(xs[k]), float(xs[k + 1]), values[k], values[k + 1])
-        if value < best_value:
-            best_alpha, best_value = alpha, value
-    return best_alpha, best_value
-
-
-def _cell(m, fn, a: float, b: float, va: float, vb: float) -> tuple[float, float]:
-    """The minimum of a quasiconvex envelope on [a, b], from its lower end."""
-    x = a if va <= vb else b
-    value, left, right, pieces = _sd.components(m, fn, x)
-    # The ends are cuts at stationary α, so a slope of about 0 there is no verdict.
-    if (x == a and right > SLOPE_TOL) or (x == b and left < -SLOPE_TOL):
-        return x, value  # rising away from the lower end: it is the cell's minimum
-    return bracketed(m, fn, a, b, x, value, left, right, pieces)
-
-
-def _minimise_sampled(m: _sd.Metric, fn: _sd.Sinusoids, intervals):
-    """The L2 minimum over the intervals: sampled brackets refined by Newton (a sum of
-    squares has no per-cell quasiconvexity to certify it; see the notes)."""
-    pieces = _split(intervals, _sd.winding_breaks(m, fn) if m.wide else ())
-    # Extra samples around the shoulder's and the wrist's singular α, where joints turn fast.
-    extra = np.concatenate([math.atan2(c[0], c[1]) + _sd.CLUSTER for c, _ in fn.cosine])
-    extra = (extra + PI) % _sd.TWO_PI - PI
-    grids = []
-    for (lo, hi), grid in zip(pieces, _grids(pieces), strict=True):
-        inside = extra[(extra > lo) & (extra < hi)]
-        grids.append(np.sort(np.concatenate([grid, inside])) if inside.size else grid)
-    xs = np.concatenate(grids) if len(grids) > 1 else grids[0]
-    values = _sd.grid_values(m, fn, xs).tolist()
-    best_value = min(values)
-    if not math.isfinite(best_value):
-        return None
-    best_alpha = float(xs[values.index(best_value)])
-    # Local minima of the samples within each piece, with their rise to the neighbours.
-    minima = []
-    start = 0
-    inf = math.inf
-    for g in grids:
-        last = start + g.size - 1
-        for i in range(start, last + 1):
-            vi = values[i]
-            left = values[i - 1] if i > start else inf
-            right = values[i + 1] if i < last else inf
-            if vi <= left and vi <= right:
-                rise = max(x - vi if x != inf else 0.0 for x in (left, right))
-                minima.append((vi, rise, i, start, last))
-        start = last + 1
-    minima.sort()
-    for vi, rise, i, first, last in minima:
-        if vi - best_value > 3.0 * rise:
-            break  # sorted: no later minimum is closer either
-        alpha, value = _refine(m, fn, xs, i, first, last)
-        if value < best_value:
-            best_alpha, best_value = alpha, value
-    return best_alpha, best_value
-
-
-def _split(intervals, breaks) -> list[tuple[float, float]]:
-    """Intervals cut at the given α (the winding breaks of wide joints)."""
-    if not breaks:
-        return list(intervals)
-    out = []
-    for lo, hi in intervals:
-        cuts = sorted(b for b in breaks if lo < b < hi)
-        edges = [lo, *cuts, hi]
-        out.extend((a, b) for a, b in itertools.pairwise(edges) if b - a > 1e-12)
-    return out
-
-
-def _refine(m, fn, xs: np.ndarray, i: int, first: int, last: int) -> tuple[float, float]:
-    """Locate the local minimum around sample i (samples first..last are one piece): (α, value)."""
-    x = float(xs[i])
-    value, left, right, pieces = _sd.components(m, fn, x)
-    best = (x, value)
-    # Falling to the right, rising to the left, or both (the sample sits on a local maximum
-    # between two close minima, as happens at kinks): each side is its own bracket. At the
-    # piece's last (first) sample, falling out of the arc means the end itself binds.
-    if right < 0.0 and i < last:
-        found = bracketed(m, fn, x, float(xs[i + 1]), x, value, left, right, pieces)
-        best = min(best, found, key=lambda r: r[1])
-    if left > 0.0 and i > first:
-        found = bracketed(m, fn, float(xs[i - 1]), x, x, value, left, right, pieces)
-        best = min(best, found, key=lambda r: r[1])
-    return best
-
-
-def bracketed(m, fn, lo, hi, x, value, left, right, pieces) -> tuple[float, float]:
-    """Safeguarded Newton on the envelope's slope in [lo, hi]; x is the last point evaluated.
-
-    The slope is negative at lo and positive at hi (or that end is the arc's own end); each
-    step either shrinks the bracket by Newton's proposal or bisects it.
-    """
-    best_x, best_v = x, value
-    step_prev = hi - lo
-    for _ in range(MAX_ITERATIONS):
-        delta = _newton_step(m, pieces, value, left, right)
-        target = x + delta if delta is not None else math.nan
-        if not (lo < target < hi) or abs(delta) > step_prev:
-            target = 0.5 * (lo + hi)
-        step_prev = abs(target - x)
-        x = target
-        value, left, right, pieces = _sd.components(m, fn, x)
-        if value < best_v:
-            best_x, best_v = x, value
-        if left <= 0.0 <= right:
-            break
-        if right < 0.0:
-            lo = x
-        else:
-            hi = x
-        if hi - lo <= ALPHA_TOL or step_prev <= 0.1 * ALPHA_TOL:
-            break
-    return best_x, best_v
-
-
-def _newton_step(m, pieces, value, left, right) -> float | None:
-    """Newton's proposal from the current point: the stationary point of the active piece or
-    its crossing with the nearest piece rising the other way (the kink of the envelope)."""
-    if m.kind == "l2":
-        _, F1, F2 = pieces[0]
-        return -F1 / F2 if F2 > 0.0 and math.isfinite(F1) and math.isfinite(F2) else None
-    top = max(range(len(pieces)), key=lambda k: pieces[k][0])
-    g, g1, g2 = pieces[top]
-    if not math.isfinite(g1) or g1 == 0.0:
-        return None
-    options = []
-    if g2 > 0.0 and math.isfinite(g2):
-        options.append(-g1 / g2)
-    for k, (h, h1, _) in enumerate(pieces):
-        if k == top or not math.isfinite(h1) or h1 * g1 >= 0.0:
-            continue  # only a piece rising where the top one falls forms the kink
-        d = (h - g) / (g1 - h1)
-        if d * g1 <= 0.0:  # in the descent direction
-            options.append(d)
-    options = [d for d in options if d * g1 <= 0.0 and math.isfinite(d)]
-    if not options:
-        return None
-    return min(options, key=abs)
 
 
 # ---------------------------------------------------------------- reasons
@@ -533,6 +401,41 @@ def _free(arm: Arm, T, scene, clearance: float):
     return scene.free_arcs(arm, T, None, margin=clearance), None
 
 
+class _Blocked(NamedTuple):
+    """What :func:`obstacle_reason` reads of the certificates of :func:`_search_lazily`."""
+
+    fixed_collision: str
+    blockers: tuple[str, ...]
+
+
+def _search_lazily(arm: Arm, T, scene, clearance: float, pose: _Pose):
+    """(best, free, details) with a scene that certifies given arcs (``pose_view``): the
+    nearest candidates first.
+
+    The answer without obstacles, at distance d, bounds it from below. First only the level
+    sets at ``TRIAL_SCALE·d + TRIAL_PAD`` are certified (every α outside them is farther); if
+    the best free α there is no farther than that, it is the answer. Otherwise the rest of the
+    joint-limit arcs is certified too and searched with the first part.
+    """
+    plain = pose.search(None)
+    if plain is None:
+        return None, None, None  # the joint limits leave nothing: no obstacle to ask about
+    view = scene.pose_view(arm, T)
+    radius = TRIAL_SCALE * plain[2] + TRIAL_PAD
+    first = view.free_within(clearance, pose.level_arcs(radius))
+    if first.fixed_collision:
+        return None, first.free, first
+    if plain[1] in first.free:
+        return plain, first.free, first  # the obstacles leave the answer without them
+    best = pose.search(first.free)
+    if best is not None and best[2] <= radius:
+        return best, first.free, first
+    rest = view.free_within(clearance, pose.limit_arcs() - pose.level_arcs(radius))
+    free = first.free | rest.free
+    blockers = first.blockers + tuple(n for n in rest.blockers if n not in first.blockers)
+    return pose.search(free), free, _Blocked("", blockers)
+
+
 def obstacle_reason(arm: Arm, T, details, branches, clearance: float) -> str:
     """Why no α within the joint limits is free: the obstacles forbidding those arcs."""
     allowed = ArcSet.empty()
@@ -548,7 +451,9 @@ def obstacle_reason(arm: Arm, T, details, branches, clearance: float) -> str:
         return head
     if details.fixed_collision:
         return f"{head}: {details.fixed_collision}"
-    names = [
-        n for n, forbidden in details.forbidden_by.items() if not (forbidden & allowed).is_empty
-    ]
+    names = getattr(details, "blockers", None)  # found too close within the limit arcs
+    if names is None:
+        names = [
+            n for n, forbidden in details.forbidden_by.items() if not (forbidden & allowed).is_empty
+        ]
     return f"{head}: blocked by {', '.join(names) if names else 'the certified free arcs'}"

@@ -32,7 +32,8 @@ from . import batch_forms as _bf
 from . import seed_distance as _sd
 from .config import Config, as_config
 from .joint_arcs import check_margin
-from .nearest import bracketed, ik_nearest
+from .nearest import ik_nearest
+from .seed_minimum import bracketed
 
 if TYPE_CHECKING:
     from resolver.arm import Arm
@@ -40,10 +41,16 @@ if TYPE_CHECKING:
 PI = math.pi
 TWO_PI = 2.0 * math.pi
 GRID = 32
-"""Uniform samples of the circle, before the limit roots are merged in."""
+"""Uniform samples of the circle for the L2 brackets, before the limit roots are merged in."""
+LINF_GRID = 8
+"""The same for the L∞ cells: any cell between the cuts is certified, and finer cells only
+tighten the bounds that skip them; measured fastest on ``bench ik``."""
 CHUNK = 1024
 """Poses per vectorised block (bounds the memory: at most CHUNK·8·80·7 floats per array)."""
 ITERATIONS = 10
+PLAIN_BRACKETS = 40
+"""Up to this many brackets, each is refined in plain floats (resolver.model.seed_minimum):
+cheaper than the vectorised iterations' numpy calls."""
 ALPHA_TOL = 1e-10
 MOVING = np.array([0, 1, 2, 4, 5, 6])
 """The joints that move with α; joint 4 is constant and enters the metric as a constant."""
@@ -192,9 +199,26 @@ class _Block:
         self.wide = list(m.wide)
         self.windows = arm.limit_windows(margin)
         self.bound = self._bounds()  # (n, k)
+        self.limit_cuts = self._limit_cuts()
         self.best_total = np.full(self.n, np.inf)
         self.best_alpha = np.zeros(self.n)
         self.best_cfg = np.zeros(self.n, dtype=int)
+
+    def _limit_cuts(self):
+        """Where a joint reaches one of its limits θ, as sinusoids built from the rows: for
+        the tangent joints i (0..3, those not free), N cos θ − D sin θ, given as (i, cos θ,
+        sin θ) with (I, 2) arrays; for the cosine joints i (0, 1), C − cos θ, given as (i,
+        (I, 2, 3) shifts)."""
+        tangent = [
+            i for i, j in enumerate((0, 2, 4, 6)) if not self.windows.full[j] or j in self.wide
+        ]
+        cosine = [i for i, j in enumerate((1, 5)) if not self.windows.full[j] or j in self.wide]
+        joint = np.array([(0, 2, 4, 6)[i] for i in tangent], dtype=int)
+        theta = np.stack([self.lo[joint], self.hi[joint]], axis=-1)  # (I, 2)
+        shifts = np.zeros((len(cosine), 2, 3))
+        for k, i in enumerate(cosine):
+            shifts[k, :, 2] = np.cos([self.lo[(1, 5)[i]], self.hi[(1, 5)[i]]])
+        return (tangent, np.cos(theta), np.sin(theta)), (cosine, shifts)
 
     def _bounds(self) -> np.ndarray:
         """Per pair, the lower bound of the single-pose path: joint 4 is constant, joints 2
@@ -241,10 +265,14 @@ class _Block:
 
     def envelope(self, D):
         """The metric over the moving joints: linf max, l2 sum of squares (K, P)."""
-        W = np.abs(D[:, MOVING]) * self.w[MOVING, None]
+        W = np.abs(D)
+        if self.m.columns[1] is not None:  # weights other than 1
+            W *= self.w[:, None]
+        W[:, 3] = 0.0  # joint 4 is constant: the caller adds it (a NaN there stays out)
         if self.m.kind == "linf":
             return W.max(axis=1)
-        return (W * W).sum(axis=1)
+        W *= W
+        return W.sum(axis=1)
 
     def _const(self, d4):
         w4 = self.w[3] * np.abs(d4)
@@ -276,11 +304,14 @@ class _Block:
         K = p.size
         rows, q4, sigma, seeds = self.rows[p, c], self.q4[p, c], self.sigma[c], self.seeds[p]
         X = self._points(rows, p, free)  # (K, P)
+        P = X.shape[1]
         mids = 0.5 * (X[:, 1:] + X[:, :-1])
-        cell = _bf.inside(self.windows, _bf.sinusoids(rows, mids), q4, sigma)
+        # The sinusoids at the points and at the cells' midpoints, in one call.
+        both = _bf.sinusoids(rows, np.concatenate([X, mids], axis=1))
+        cell = _bf.inside(self.windows, both[..., P:], q4, sigma)
         cell &= X[:, 1:] - X[:, :-1] > 0.0
         if self.wide:
-            Qm = _bf.joints(_bf.sinusoids(rows, mids), q4, sigma)
+            Qm = _bf.joints(both[..., P:], q4, sigma)
             cell &= ~np.isnan(self.offsets(Qm, seeds)).any(axis=1)
         if free is not None:
             for kk in range(K):
@@ -288,7 +319,7 @@ class _Block:
         point = np.zeros(X.shape, dtype=bool)
         point[:, :-1] |= cell
         point[:, 1:] |= cell
-        Q = _bf.joints(_bf.sinusoids(rows, X), q4, sigma)
+        Q = _bf.joints(both[..., :P], q4, sigma)
         D = self.offsets(Q, seeds)
         with np.errstate(invalid="ignore"):
             v = np.where(point, self.envelope(D), np.inf)
@@ -331,7 +362,7 @@ class _Block:
     def _cells(self, p, c, X, Q, cell, const, rows, q4, sigma, seeds) -> None:
         """L∞: refine every feasible cell whose lower bound is below its pose's best. The
         points include every joint's stationary α, so each cell's envelope is quasiconvex
-        and bounded below by the joints' ranges at its ends (seed_distance.cell_bounds)."""
+        and bounded below by the joints' ranges at its ends (seed_distance.linf_samples)."""
         a, b = Q[..., :-1], Q[..., 1:]
         s = seeds[..., None]
         gap = np.maximum(np.maximum(np.minimum(a, b) - s, s - np.maximum(a, b)), 0.0)
@@ -363,17 +394,33 @@ class _Block:
     def _points(self, rows, p, free) -> np.ndarray:
         """Uniform grid merged with every limit root (and free-arc end), sorted: (K, P)."""
         K = rows.shape[0]
-        parts = [np.broadcast_to(np.linspace(-PI, PI, GRID + 1), (K, GRID + 1))]
-        for jj in (0, 1):  # samples packed around the shoulder's and the wrist's singular α
+        grid = GRID if self.m.kind == "l2" else LINF_GRID
+        parts = [np.broadcast_to(np.linspace(-PI, PI, grid + 1), (K, grid + 1))]
+        # The L∞ cells need only the cuts (C's extremes among them); the L2 brackets also
+        # samples packed around the shoulder's and the wrist's singular α.
+        cluster = _sd.CLUSTER if self.m.kind == "l2" else _sd.CLUSTER[:1]
+        for jj in (0, 1):
             a, b = rows[:, 8 + jj, 0], rows[:, 8 + jj, 1]
             peak = np.arctan2(a, b)
-            parts.append((peak[:, None] + _sd.CLUSTER[None, :] + PI) % TWO_PI - PI)
+            parts.append((peak[:, None] + cluster[None, :] + PI) % TWO_PI - PI)
             parts.append(((peak + TWO_PI) % TWO_PI - PI)[:, None])  # C's minimum
-        for jj in range(4):  # every tangent joint's stationary α (see seed_distance)
-            na, nb, nc = rows[:, 2 * jj].T
-            da, db, dc = rows[:, 2 * jj + 1].T
-            cu, cv, uv = dc * nb - nc * db, dc * na - nc * da, db * na - nb * da
-            parts.append(_bf.roots(np.stack([-cu, cv, uv], axis=-1)))
+        # Every sinusoid whose roots are cuts, stacked (K, R, 3) for one call: each tangent
+        # joint's stationary α (see seed_distance), and where a joint reaches a limit.
+        num, den = rows[:, 0:8:2], rows[:, 1:8:2]  # (K, 4, 3)
+        na, nb, nc = num[..., 0], num[..., 1], num[..., 2]
+        da, db, dc = den[..., 0], den[..., 1], den[..., 2]
+        sines = [np.stack([nc * db - dc * nb, dc * na - nc * da, db * na - nb * da], axis=-1)]
+        tangent, cosine = self.limit_cuts
+        if tangent[0]:
+            sel, ct, st = tangent
+            sines.append(
+                (num[:, sel, None, :] * ct[:, :, None] - den[:, sel, None, :] * st[:, :, None])
+                .reshape(K, -1, 3)
+            )  # fmt: skip
+        if cosine[0]:
+            sel, shift = cosine
+            sines.append((rows[:, 8 + np.array(sel), None, :] - shift).reshape(K, -1, 3))
+        parts.append(_bf.roots(np.concatenate(sines, axis=1)).reshape(K, -1))
         for j in self.wide:  # where a wide joint's nearest winding to the seed changes
             theta = (self.seeds[p, j] + TWO_PI) % TWO_PI - PI  # s + π, wrapped
             ct, st = np.cos(theta)[:, None], np.sin(theta)[:, None]
@@ -383,18 +430,6 @@ class _Block:
             else:
                 jj = (0, 2, 4, 6).index(j)
                 parts.append(_bf.roots(rows[:, 2 * jj] * ct - rows[:, 2 * jj + 1] * st))
-        for jj, j in enumerate((0, 2, 4, 6)):
-            if self.windows.full[j] and j not in self.wide:
-                continue
-            num, den = rows[:, 2 * jj], rows[:, 2 * jj + 1]
-            for theta in (self.lo[j], self.hi[j]):
-                parts.append(_bf.roots(num * math.cos(theta) - den * math.sin(theta)))
-        for jj, j in enumerate((1, 5)):
-            if self.windows.full[j] and j not in self.wide:
-                continue
-            arg = rows[:, 8 + jj]
-            for theta in (self.lo[j], self.hi[j]):
-                parts.append(_bf.roots(arg - np.array([0.0, 0.0, math.cos(theta)])))
         if free is not None:
             ends = [sorted({e for iv in free[i].intervals for e in iv}) for i in p.tolist()]
             width = max((len(e) for e in ends), default=0)
@@ -402,9 +437,11 @@ class _Block:
             for kk, e in enumerate(ends):
                 extra[kk, : len(e)] = e
             parts.append(extra)
-        X = np.concatenate(parts, axis=-1)
-        X = np.where(np.isnan(X), -PI, X)
-        return np.sort(X, axis=-1)
+        # Sorted, the missing roots (NaN) come last: the columns only they fill are dropped,
+        # and the rest repeat π (empty cells).
+        X = np.sort(np.concatenate(parts, axis=-1), axis=-1)
+        X = X[:, : int((~np.isnan(X)).sum(axis=1).max())]
+        return np.where(np.isnan(X), PI, X)
 
     # -------------------------------------------------------- refinement
 
@@ -427,7 +464,7 @@ class _Block:
             q[:, 0::2] = np.arctan2(n_, d_)
             dq[:, 0::2] = num / rr
             ddq[:, 0::2] = ((n2 * d_ - n_ * d2) * rr - 2.0 * num * (n_ * n1 + d_ * d1)) / (rr * rr)
-            C = np.clip(v[:, 8:], -1.0, 1.0)
+            C = np.maximum(np.minimum(v[:, 8:], 1.0), -1.0)  # np.clip costs more
             C1, C2 = v1[:, 8:], v2[:, 8:]
             S2 = 1.0 - C * C
             root = np.sqrt(S2)
@@ -466,6 +503,12 @@ class _Block:
         """
         K = x.size
         best_x, best_v = x.copy(), np.full(K, np.inf)
+        if K <= PLAIN_BRACKETS:
+            for k in range(K):
+                best_x[k], best_v[k] = self._finish(
+                    rows[k], q4[k], sigma[k], seeds[k], x[k], lo[k], hi[k]
+                )
+            return best_x, best_v
         _, _, _, _, _, _, sl_lo = self._slopes(rows, q4, sigma, seeds, lo)
         _, _, _, _, _, sl_hi, _ = self._slopes(rows, q4, sigma, seeds, hi)
         active = np.ones(K, dtype=bool)
