@@ -169,7 +169,7 @@ def audit(
         out.start = r.q[0]
         out.invalid += validate(arm, P, t, r.q, scene, options)
         started = time.perf_counter()
-        again = resolve(arm, P, t, scene=scene, q_start=r.q[0], options=options)
+        again = resolve(arm, P, t, scene=_cold(scene), q_start=r.q[0], options=options)
         out.q_start_seconds = time.perf_counter() - started
         out.capped += backend_caps(again)
         if not again.ok:
@@ -185,7 +185,7 @@ def audit(
     if q0 is not None:
         out.start = q0 if out.start is None else out.start
         started = time.perf_counter()
-        s = resolve(arm, P, t, scene=scene, q_start=q0, options=options)
+        s = resolve(arm, P, t, scene=_cold(scene), q_start=q0, options=options)
         out.random_start_seconds = time.perf_counter() - started
         out.capped += backend_caps(s)
         if s.ok:
@@ -199,6 +199,12 @@ def audit(
                 out, case, s, options, [arm.config_of(q0)], alpha0, q0, refute, "random start"
             )
     return out
+
+
+def _cold(scene: Scene | None) -> Scene | None:
+    """The same obstacles in a new Scene: a Scene keeps the certified arcs of the paths it
+    has seen, and a re-solve timed against the first call must not reuse them."""
+    return None if scene is None else Scene(list(scene.obstacles))
 
 
 def _confront(out, case, r, options, configs, alpha_start, q_start, refute, label="auto"):
