@@ -6,6 +6,9 @@ with clearances d_a and d_b, the clearance stays above ``(d_a + d_b − R·|b �
 below ``(d_a + d_b + R·|b − a|) / 2``; intervals are split until one of those bounds decides
 them, so every returned free arc is proven clear and every forbidden arc holds a sampled α
 that is too close.
+
+Point clouds need no sampling: each point's forbidden α for a link is one arc in closed form
+(:mod:`resolver.scene.sphere_arcs`), so their forbidden arcs come exact from the evaluator.
 """
 
 from __future__ import annotations
@@ -55,13 +58,21 @@ def certify(
     if count == 0:
         return []
     found: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    # Functions with exact forbidden arcs in closed form (point clouds) skip the sampling.
+    closed = evaluator.closed_arcs(margin)
+    for f, arcs in closed.items():
+        pieces = np.array(arcs, dtype=float).reshape(-1, 2)
+        found.append((np.full(len(pieces), f), pieces[:, 0], pieces[:, 1]))
+    todo = np.array([f for f in range(count) if f not in closed], dtype=np.int64)
+    if not todo.size:
+        return _merge_per_function(count, found)
     lipschitz = evaluator.lipschitz  # per function: the circle's radius at its pose
     edges = np.linspace(-math.pi, math.pi, INITIAL_SAMPLES + 1)
-    knots = [edges] * count
+    knots = [edges] * todo.size
     if seeds is not None:
-        knots = [np.unique(np.concatenate([edges, extra])) for extra in seeds]
+        knots = [np.unique(np.concatenate([edges, seeds[f]])) for f in todo.tolist()]
     sizes = np.array([k.size for k in knots])
-    fids = np.repeat(np.arange(count), sizes)
+    fids = np.repeat(todo, sizes)
     angles = np.concatenate(knots)
     top = float(lipschitz.max())
     values = evaluator.lower_bounds(fids, angles, _cutoff(margin, top, knots))

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..model.collision import MOVING_LINKS
 from . import distance as dist
-from .obstacles import Capsule, Cylinder, Sphere
+from .obstacles import Capsule, Cylinder, PointCloud, Sphere
 from .stacked import stacked_distances
 from .table import SceneView
 
@@ -89,6 +89,8 @@ class BatchEvaluator:
                 kinds.append("segment")
                 ends[f] = (o.center, o.center)
                 reach[f] = o.radius
+            elif isinstance(o, PointCloud):
+                kinds.append("arcs")  # forbidden arcs in closed form: see closed_arcs
             else:
                 kinds.append(o.kind if o.closed_form else "backend")
         pose = list(np.asarray(pose, dtype=np.int64))
@@ -110,6 +112,25 @@ class BatchEvaluator:
         self.lipschitz = np.maximum(circles.radius[self.pose], 1e-12)
         self.poses = len(circles.radius)
         self.queries = np.zeros(self.poses, dtype=np.int64)
+
+    def closed_arcs(self, margin: float) -> dict[int, list[tuple[float, float]]]:
+        """The forbidden intervals (rad, sorted, disjoint, within [−π, π]) of the functions
+        whose forbidden set has a closed form, keyed by function id: point clouds, where each
+        point's forbidden α for a link is one arc (:mod:`resolver.scene.sphere_arcs`). They are
+        exact, so those functions need no sampling; ``margin`` in m."""
+        out: dict[int, list[tuple[float, float]]] = {}
+        if "arcs" not in self.kind_names:
+            return out
+        c = self.circles
+        for f in np.flatnonzero(self.kind_of == self.kind_names.index("arcs")).tolist():
+            k = int(self.pose[f])
+            links = ((c.shoulder[k], float(self.radii[0])), (c.wrist[k], float(self.radii[1])))
+            cloud = self.scene.obstacles[int(self.global_index[f])]
+            out[f], tests = cloud.geometry.forbidden_arcs(
+                links, c.center[k], c.re1[k], c.re2[k], margin
+            )
+            self.queries[k] += tests
+        return out
 
     def lower_bounds(
         self, fid: np.ndarray, alphas: np.ndarray, cutoff: float | None = None
@@ -160,7 +181,7 @@ class BatchEvaluator:
             ends = self.ends[fid]
             d = dist.segment_segment_distance(p0, p1, ends[:, 0], ends[:, 1]) - self.reach[fid]
             return np.where(self.links[fid, link], d, np.inf)
-        if kind == "backend":
+        if kind in ("backend", "arcs"):
             d = np.empty(fid.size)
             index = self.global_index[fid]
             # One backend call per obstacle and link for the rows of every pose at once: the

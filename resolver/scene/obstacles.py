@@ -362,7 +362,8 @@ class Mesh(_BackendObstacle):
 class PointCloud(_BackendObstacle):
     """A point cloud (a depth-camera or lidar scan): points (P, 3) in m, each a solid sphere
     of ``radius`` (m, ≥ 0), placed by ``pose`` (4×4, base frame). Distances are exact (branch
-    and bound in a box tree, :mod:`resolver.scene.point_cloud`)."""
+    and bound in a box tree, :mod:`resolver.scene.point_cloud`), and so are its forbidden arcs
+    of α, in closed form (:mod:`resolver.scene.sphere_arcs`)."""
 
     points: np.ndarray
     radius: float

@@ -10,12 +10,16 @@ queried for the points near samples of the segment (scipy's ``cKDTree``) was tri
 stay exact its balls must reach the best distance plus half the sample spacing, which gathered
 thousands of candidates per capsule near a dense scan (0.25–0.45 s for 100 capsules against
 10⁵ points, against tens of milliseconds here on the same loaded machine).
+
+The certified arcs of α need no distances at all: :meth:`PointCloudGeometry.forbidden_arcs`
+gives them exactly, each point's arc in closed form, through the same tree.
 """
 
 from __future__ import annotations
 
 import math
 import os
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -24,6 +28,7 @@ from resolver.model.pose import pose_rows
 from resolver.scene.aabb_tree import AABBTree
 from resolver.scene.capsule_input import check_capsules
 from resolver.scene.distance import segment_point_distance
+from resolver.scene.sphere_arcs import Link, tree_forbidden_arcs
 
 DEFAULT_MAX_POINTS = 5_000_000
 """Largest cloud :func:`load_point_cloud` accepts unless told otherwise."""
@@ -87,6 +92,29 @@ class PointCloudGeometry:
 
         limit = None if cutoff is None else float(cutoff) + pad
         return self._tree.segment_distances(p0, p1, item_distance, limit) - pad
+
+    def forbidden_arcs(
+        self,
+        links: Sequence[Link],
+        center: np.ndarray,
+        re1: np.ndarray,
+        re2: np.ndarray,
+        margin: float,
+    ) -> tuple[list[tuple[float, float]], int]:
+        """The α (rad) at which a moving link comes closer than ``margin`` (m) to the cloud,
+        exactly, as sorted disjoint intervals within [−π, π], and the closed-form tests it took
+        (:func:`resolver.scene.sphere_arcs.tree_forbidden_arcs`).
+
+        Args:
+            links: per moving link, its end that does not move with α (3,) and its capsule
+                radius, base frame, m.
+            center, re1, re2: the circle's centre and its radius times e1 and e2 (3,) each,
+                base frame, m: the elbow is at ``center + cos α·re1 + sin α·re2``.
+            margin: the clearance (m) below which an α is forbidden.
+        """
+        return tree_forbidden_arcs(
+            self._tree, self.points, self.radius, links, center, re1, re2, margin
+        )
 
     def closest_points(
         self, p0: np.ndarray, p1: np.ndarray, radius: np.ndarray | float

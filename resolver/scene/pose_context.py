@@ -189,14 +189,14 @@ class PoseContext:
                 pick = rows[kinds == kind]
                 if kind == "backend":
                     # Exact below ``within``; above it a lower bound is all "< within" needs.
-                    for row in pick:
-                        d[row] = scene.obstacles[int(obstacle[row])].capsule_distances(
-                            p0[row][None],
-                            p1[row][None],
-                            radius[row],
-                            within,
-                            self.fixed[row // count][0],
-                        )[0]
+                    # One call per obstacle for all its fixed links: the calls, not the rows,
+                    # cost.
+                    for i in np.unique(obstacle[pick]).tolist():
+                        at = pick[obstacle[pick] == i]
+                        names = " or ".join(self.fixed[row // count][0] for row in at.tolist())
+                        d[at] = scene.obstacles[i].capsule_distances(
+                            p0[at], p1[at], radius[at], within, names
+                        )
                 else:
                     # Depths inside boxes only matter for the exact answer, not for "< within".
                     d[pick] = stacked_distances(
