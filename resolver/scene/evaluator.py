@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -9,6 +10,7 @@ import numpy as np
 
 from ..model.collision import MOVING_LINKS
 from . import distance as dist
+from .link_history import LinkHistory
 from .obstacles import Capsule, Cylinder, PointCloud, Sphere
 from .stacked import stacked_distances
 from .table import SceneView
@@ -112,6 +114,7 @@ class BatchEvaluator:
         self.lipschitz = np.maximum(circles.radius[self.pose], 1e-12)
         self.poses = len(circles.radius)
         self.queries = np.zeros(self.poses, dtype=np.int64)
+        self.history = LinkHistory(self.lipschitz, len(MOVING_LINKS))
 
     def closed_arcs(self, margin: float) -> dict[int, list[tuple[float, float]]]:
         """The forbidden intervals (rad, sorted, disjoint, within [−π, π]) of the functions
@@ -164,6 +167,19 @@ class BatchEvaluator:
         out = np.empty(2 * K)
         kinds = self.kind_of[fid2]
         for code, kind in enumerate(self.kind_names):
+            if kind == "backend":
+                rows = np.flatnonzero(kinds[:K] == code)
+                if rows.size:
+                    both = self._backend_links(
+                        fid[rows],
+                        alphas[rows],
+                        (p0[rows], p1[rows]),
+                        (E[rows], p1[K + rows]),
+                        cutoff,
+                    )
+                    out[rows] = both[:, 0] + self.radii[0]
+                    out[K + rows] = both[:, 1] + self.radii[1]
+                continue
             if len(self.kind_names) == 1:
                 out = self._kind_distances(kind, fid2, p0, p1, link, cutoff)
                 break
@@ -175,13 +191,59 @@ class BatchEvaluator:
         out -= self.radii[link]
         return np.minimum(out[:K], out[K:])
 
+    def _backend_links(self, fid, alphas, upper, fore, cutoff) -> np.ndarray:
+        """Per-link capsule clearances (K, 2), m, of rows of backend functions (meshes), as
+        :meth:`lower_bounds` promises them: the link that earlier samples bound lower is
+        queried first; the other only where its Lipschitz bound from those samples
+        (:class:`LinkHistory`) neither reaches the first link's value nor clears the cutoff,
+        since otherwise the minimum over the links is already known (or above the cutoff).
+        ``upper``, ``fore``: the (p0, p1) ends of each link's segment, (K, 3) each."""
+        limit = math.inf if cutoff is None else cutoff
+        bound = self.history.bounds(fid, alphas)
+        # And the obstacle's bounding sphere (centre c, radius ρ): no point of it is nearer
+        # than |segment − c| − ρ, which decides links far from it from the first round on.
+        index = self.global_index[fid]
+        centre, rho = self.scene.table.centers[index], self.scene.table.radii[index]
+        for li, (p0, p1) in enumerate((upper, fore)):
+            far = dist.segment_point_distance(p0, p1, centre) - rho - self.radii[li]
+            bound[:, li] = np.maximum(bound[:, li], far)
+        value = bound.copy()
+        rows = np.arange(fid.size)
+        first = np.argmin(bound, axis=1)
+        second = 1 - first
+        ask = bound[rows, first] <= limit
+        self._query_links(fid, (upper, fore), value, rows[ask], first[ask], cutoff)
+        rest = bound[rows, second]
+        again = ask & (rest < value[rows, first]) & (rest <= limit)
+        self._query_links(fid, (upper, fore), value, rows[again], second[again], cutoff)
+        self.history.add(fid, alphas, value)
+        skipped = 2 - ask.astype(np.int64) - again
+        self.queries -= np.bincount(self.pose[fid], weights=skipped, minlength=self.poses).astype(
+            np.int64
+        )
+        return value
+
+    def _query_links(self, fid, ends, value, rows, links, cutoff) -> None:
+        """value[rows, links] = the capsule clearances from the backend, one call per obstacle
+        and link for the rows of every pose at once (the calls, not the rows, cost)."""
+        index = self.global_index[fid[rows]]
+        for i in np.unique(index).tolist():
+            obstacle = self.scene.obstacles[i]
+            for li, name in enumerate(MOVING_LINKS):
+                pick = rows[(index == i) & (links == li)]
+                if pick.size:
+                    p0, p1 = ends[li]
+                    value[pick, li] = obstacle.capsule_distances(
+                        p0[pick], p1[pick], float(self.radii[li]), cutoff, name
+                    )
+
     def _kind_distances(self, kind, fid, p0, p1, link, cutoff=None):
         """Distances from the link axes (not yet less the link radius) to each row's function."""
         if kind == "segment":
             ends = self.ends[fid]
             d = dist.segment_segment_distance(p0, p1, ends[:, 0], ends[:, 1]) - self.reach[fid]
             return np.where(self.links[fid, link], d, np.inf)
-        if kind in ("backend", "arcs"):
+        if kind == "arcs":
             d = np.empty(fid.size)
             index = self.global_index[fid]
             # One backend call per obstacle and link for the rows of every pose at once: the

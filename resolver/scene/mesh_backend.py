@@ -285,12 +285,25 @@ class MeshGeometry:
         return segment
 
     def _exact(self, a: np.ndarray, b: np.ndarray, r: np.ndarray) -> np.ndarray:
-        """Signed distances in the mesh frame, one coal query per capsule."""
-        return self._signed(a, b, r, *self._query(a, b))
+        """Signed distances in the mesh frame, one coal query per capsule; the nearest points
+        only where the inside test of :meth:`_signed` may need them."""
+        witness = self._boxed(a, b) if self.solid and not self.convex else None
+        return self._signed(a, b, r, *self._query(a, b, witness))
 
-    def _query(self, a: np.ndarray, b: np.ndarray):
+    def _boxed(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Whether both ends of each segment (mesh frame) lie in the mesh's bounding box. Only
+        such a segment, when clear of the surface, can lie inside the solid: one with a point
+        outside the box has a point outside the solid, and being connected and clear of the
+        surface it lies wholly on that side."""
+        centre, half = self._tree.levels[0][0][0], self._tree.levels[0][1][0]
+        return np.all(np.abs(a - centre) <= half, axis=1) & np.all(
+            np.abs(b - centre) <= half, axis=1
+        )
+
+    def _query(self, a: np.ndarray, b: np.ndarray, witness: np.ndarray | None = None):
         """coal's distance d (K,) from each segment (mesh frame) to the mesh, the nearest
-        mesh point (K, 3) and its triangle (K,).
+        mesh point (K, 3) and its triangle (K,): for every segment, or with ``witness`` (K,)
+        bool only where it is true (NaN and −1 elsewhere).
 
         coal measures the segment itself (a capsule of radius 0) and the radius is taken off
         by the caller: the same distances (equal to rounding on the measured cases) at a third
@@ -304,8 +317,9 @@ class MeshGeometry:
         frames = _frames_along(axis, lengths)
         centers = 0.5 * (a + b)
         d = np.empty(K)
-        nearest = np.empty((K, 3))
-        triangle = np.empty(K, dtype=np.int64)
+        nearest = np.full((K, 3), np.nan)
+        triangle = np.full(K, -1, dtype=np.int64)
+        wanted = np.ones(K, dtype=bool) if witness is None else witness
         geometry, request, identity = self._geometry, self._request, self._identity
         for k in range(K):
             result = coal.DistanceResult()  # a reused result keeps the old minimum
@@ -323,8 +337,9 @@ class MeshGeometry:
                     f"coal failed on the segment from {a[k].tolist()} to {b[k].tolist()} "
                     f"(mesh frame) against {self.name!r}: {exc}"
                 ) from None
-            nearest[k] = result.getNearestPoint1()
-            triangle[k] = result.b1
+            if wanted[k]:
+                nearest[k] = result.getNearestPoint1()
+                triangle[k] = result.b1
         return d, nearest, triangle
 
     def _signed(self, a, b, r, d, nearest, triangle) -> np.ndarray:
@@ -332,7 +347,7 @@ class MeshGeometry:
         out = d - r
         if not self.solid or self.convex:
             return out
-        clear = np.flatnonzero(d > 0.0)
+        clear = np.flatnonzero((d > 0.0) & self._boxed(a, b))  # the rest are outside
         if clear.size:
             inside = self._inside(a[clear], b[clear], nearest[clear], triangle[clear])
             # Wholly inside: every point of the segment is at least d deep, so moving the
