@@ -17,6 +17,7 @@ from . import distance as dist
 from .fcl_backend import fcl_object
 from .obstacles import Obstacle
 from .path_arcs import PathArcs
+from .path_clearance import path_minimum
 from .pose_context import PoseContext, clearance_margin, finite_angle
 from .results import Clearance, ObstacleArcs
 from .stacked import stacked_distances
@@ -182,11 +183,15 @@ class Scene:
         p1 = np.concatenate([b for _, b, _ in links.values()])
         radii = np.repeat([r for _, _, r in links.values()], N)
         waypoint = np.tile(np.arange(N), len(links))
-        # Cylinders last: their exact line search is needed only where the enveloping capsule
-        # (a lower bound) comes closer than everything else.
+        # Cylinders after the other closed forms: their exact line search is needed only where
+        # the enveloping capsule (a lower bound) comes closer than everything else. Meshes and
+        # clouds last, since what is already known saves their queries too.
         order = sorted(
-            range(len(self.obstacles)), key=lambda i: self.obstacles[i].kind == "cylinder"
+            range(len(self.obstacles)),
+            key=lambda i: (not self.obstacles[i].closed_form, self.obstacles[i].kind == "cylinder"),
         )
+        ends = (p0.reshape(len(links), N, 3), p1.reshape(len(links), N, 3))
+        link_radii = np.array([r for _, _, r in links.values()])
         for index in order:
             obstacle = self.obstacles[index]
             fid = np.full(p0.shape[0], index)
@@ -199,9 +204,16 @@ class Scene:
             elif obstacle.closed_form:
                 d = stacked_distances(obstacle.kind, params[obstacle.kind], fid, p0, p1) - radii
             else:
-                d = obstacle.capsule_distances(
-                    p0, p1, radii, None, "/".join(links)
-                )  # exact: the check's values
+                # Exact minima over the links, skipping the queries that cannot be one.
+                sphere = (self.table.centers[index], float(self.table.radii[index]))
+                best = path_minimum(
+                    *ends,
+                    link_radii,
+                    sphere,
+                    best,
+                    _rows_query(obstacle, p0, p1, radii, N, "/".join(links)),
+                )
+                continue
             best = np.minimum(best, d.reshape(-1, N).min(axis=0))
         if model.self_collision:
             for a, b in SELF_PAIRS:
@@ -219,3 +231,14 @@ class Scene:
         if obj is None:
             obj = self._fcl_objects[index] = fcl_object(self.obstacles[index])
         return obj
+
+
+def _rows_query(obstacle, p0: np.ndarray, p1: np.ndarray, radii: np.ndarray, N: int, name: str):
+    """The exact clearances of (link, waypoint) rows of ``obstacle``, from capsule rows stacked
+    link after link (N waypoints each)."""
+
+    def query(link: np.ndarray, at: np.ndarray) -> np.ndarray:
+        rows = link * N + at
+        return obstacle.capsule_distances(p0[rows], p1[rows], radii[rows], None, name)
+
+    return query
