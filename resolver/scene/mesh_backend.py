@@ -316,22 +316,19 @@ class MeshGeometry:
         lengths = np.sqrt(np.add.reduce(axis * axis, -1))
         frames = _frames_along(axis, lengths)
         centers = 0.5 * (a + b)
-        d = np.empty(K)
+        d = [0.0] * K
         nearest = np.full((K, 3), np.nan)
         triangle = np.full(K, -1, dtype=np.int64)
-        wanted = np.ones(K, dtype=bool) if witness is None else witness
+        wanted = (np.ones(K, dtype=bool) if witness is None else witness).tolist()
         geometry, request, identity = self._geometry, self._request, self._identity
+        # Built before the loop, whose per-query Python work is a fifth of coal's own.
+        segments = [self._segment(length) for length in lengths.tolist()]
+        placements = list(map(coal.Transform3s, frames, centers))
+        distance = coal.distance
         for k in range(K):
             result = coal.DistanceResult()  # a reused result keeps the old minimum
             try:
-                d[k] = coal.distance(
-                    geometry,
-                    identity,
-                    self._segment(float(lengths[k])),
-                    coal.Transform3s(frames[k], centers[k]),
-                    request,
-                    result,
-                )
+                d[k] = distance(geometry, identity, segments[k], placements[k], request, result)
             except RuntimeError as exc:
                 raise CollisionQueryError(
                     f"coal failed on the segment from {a[k].tolist()} to {b[k].tolist()} "
@@ -340,7 +337,7 @@ class MeshGeometry:
             if wanted[k]:
                 nearest[k] = result.getNearestPoint1()
                 triangle[k] = result.b1
-        return d, nearest, triangle
+        return np.array(d), nearest, triangle
 
     def _signed(self, a, b, r, d, nearest, triangle) -> np.ndarray:
         """Capsule signed distances from the segments' distances d (see the module doc)."""
