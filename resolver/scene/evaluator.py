@@ -47,9 +47,11 @@ class BatchEvaluator:
     A function is one obstacle (or moving self-collision pair) at one pose. Every function
     that is a distance to a segment (capsules, cylinders through their enveloping capsule, the
     fixed links of the self pairs) shares one vectorised segment-segment call per evaluation;
-    spheres, boxes and planes get one call per kind, and meshes and point clouds one backend
-    call per (obstacle, moving link) for all their rows. Every value is exact, or (above the
-    caller's ``cutoff``) a lower bound that is itself above the cutoff: no padding anywhere.
+    spheres, boxes and planes get one call per kind, and meshes one backend call per
+    (obstacle, moving link) for the rows whose minimum over the links is not already settled
+    by bounds (see ``_backend_links``). Point clouds need no samples: :meth:`closed_arcs` gives
+    their forbidden arcs exactly. Every value is exact, or (above the caller's ``cutoff``) a
+    lower bound that is itself above the cutoff: no padding anywhere.
 
     Attributes:
         names: per function, the obstacle's (or self pair's) name.
@@ -244,6 +246,7 @@ class BatchEvaluator:
             d = dist.segment_segment_distance(p0, p1, ends[:, 0], ends[:, 1]) - self.reach[fid]
             return np.where(self.links[fid, link], d, np.inf)
         if kind == "arcs":
+            # Clouds' distances, for callers other than certify (which takes closed_arcs).
             d = np.empty(fid.size)
             index = self.global_index[fid]
             # One backend call per obstacle and link for the rows of every pose at once: the
