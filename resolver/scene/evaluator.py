@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -9,7 +10,8 @@ import numpy as np
 
 from ..model.collision import MOVING_LINKS
 from . import distance as dist
-from .obstacles import Capsule, Cylinder, Sphere
+from .link_history import LinkHistory
+from .obstacles import Capsule, Cylinder, PointCloud, Sphere
 from .stacked import stacked_distances
 from .table import SceneView
 
@@ -45,9 +47,11 @@ class BatchEvaluator:
     A function is one obstacle (or moving self-collision pair) at one pose. Every function
     that is a distance to a segment (capsules, cylinders through their enveloping capsule, the
     fixed links of the self pairs) shares one vectorised segment-segment call per evaluation;
-    spheres, boxes and planes get one call per kind, and meshes and point clouds one backend
-    call per (obstacle, moving link) for all their rows. Every value is exact, or (above the
-    caller's ``cutoff``) a lower bound that is itself above the cutoff: no padding anywhere.
+    spheres, boxes and planes get one call per kind, and meshes one backend call per
+    (obstacle, moving link) for the rows whose minimum over the links is not already settled
+    by bounds (see ``_backend_links``). Point clouds need no samples: :meth:`closed_arcs` gives
+    their forbidden arcs exactly. Every value is exact, or (above the caller's ``cutoff``) a
+    lower bound that is itself above the cutoff: no padding anywhere.
 
     Attributes:
         names: per function, the obstacle's (or self pair's) name.
@@ -89,6 +93,8 @@ class BatchEvaluator:
                 kinds.append("segment")
                 ends[f] = (o.center, o.center)
                 reach[f] = o.radius
+            elif isinstance(o, PointCloud):
+                kinds.append("arcs")  # forbidden arcs in closed form: see closed_arcs
             else:
                 kinds.append(o.kind if o.closed_form else "backend")
         pose = list(np.asarray(pose, dtype=np.int64))
@@ -110,6 +116,26 @@ class BatchEvaluator:
         self.lipschitz = np.maximum(circles.radius[self.pose], 1e-12)
         self.poses = len(circles.radius)
         self.queries = np.zeros(self.poses, dtype=np.int64)
+        self.history = LinkHistory(self.lipschitz, len(MOVING_LINKS))
+
+    def closed_arcs(self, margin: float) -> dict[int, list[tuple[float, float]]]:
+        """The forbidden intervals (rad, sorted, disjoint, within [−π, π]) of the functions
+        whose forbidden set has a closed form, keyed by function id: point clouds, where each
+        point's forbidden α for a link is one arc (:mod:`resolver.scene.sphere_arcs`). They are
+        exact, so those functions need no sampling; ``margin`` in m."""
+        out: dict[int, list[tuple[float, float]]] = {}
+        if "arcs" not in self.kind_names:
+            return out
+        c = self.circles
+        for f in np.flatnonzero(self.kind_of == self.kind_names.index("arcs")).tolist():
+            k = int(self.pose[f])
+            links = ((c.shoulder[k], float(self.radii[0])), (c.wrist[k], float(self.radii[1])))
+            cloud = self.scene.obstacles[int(self.global_index[f])]
+            out[f], tests = cloud.geometry.forbidden_arcs(
+                links, c.center[k], c.re1[k], c.re2[k], margin
+            )
+            self.queries[k] += tests
+        return out
 
     def lower_bounds(
         self, fid: np.ndarray, alphas: np.ndarray, cutoff: float | None = None
@@ -143,6 +169,19 @@ class BatchEvaluator:
         out = np.empty(2 * K)
         kinds = self.kind_of[fid2]
         for code, kind in enumerate(self.kind_names):
+            if kind == "backend":
+                rows = np.flatnonzero(kinds[:K] == code)
+                if rows.size:
+                    both = self._backend_links(
+                        fid[rows],
+                        alphas[rows],
+                        (p0[rows], p1[rows]),
+                        (E[rows], p1[K + rows]),
+                        cutoff,
+                    )
+                    out[rows] = both[:, 0] + self.radii[0]
+                    out[K + rows] = both[:, 1] + self.radii[1]
+                continue
             if len(self.kind_names) == 1:
                 out = self._kind_distances(kind, fid2, p0, p1, link, cutoff)
                 break
@@ -154,13 +193,60 @@ class BatchEvaluator:
         out -= self.radii[link]
         return np.minimum(out[:K], out[K:])
 
+    def _backend_links(self, fid, alphas, upper, fore, cutoff) -> np.ndarray:
+        """Per-link capsule clearances (K, 2), m, of rows of backend functions (meshes), as
+        :meth:`lower_bounds` promises them: the link that earlier samples bound lower is
+        queried first; the other only where its Lipschitz bound from those samples
+        (:class:`LinkHistory`) neither reaches the first link's value nor clears the cutoff,
+        since otherwise the minimum over the links is already known (or above the cutoff).
+        ``upper``, ``fore``: the (p0, p1) ends of each link's segment, (K, 3) each."""
+        limit = math.inf if cutoff is None else cutoff
+        bound = self.history.bounds(fid, alphas)
+        # And the obstacle's bounding sphere (centre c, radius ρ): no point of it is nearer
+        # than |segment − c| − ρ, which decides links far from it from the first round on.
+        index = self.global_index[fid]
+        centre, rho = self.scene.table.centers[index], self.scene.table.radii[index]
+        for li, (p0, p1) in enumerate((upper, fore)):
+            far = dist.segment_point_distance(p0, p1, centre) - rho - self.radii[li]
+            bound[:, li] = np.maximum(bound[:, li], far)
+        value = bound.copy()
+        rows = np.arange(fid.size)
+        first = np.argmin(bound, axis=1)
+        second = 1 - first
+        ask = bound[rows, first] <= limit
+        self._query_links(fid, (upper, fore), value, rows[ask], first[ask], cutoff)
+        rest = bound[rows, second]
+        again = ask & (rest < value[rows, first]) & (rest <= limit)
+        self._query_links(fid, (upper, fore), value, rows[again], second[again], cutoff)
+        self.history.add(fid, alphas, value)
+        skipped = 2 - ask.astype(np.int64) - again
+        self.queries -= np.bincount(self.pose[fid], weights=skipped, minlength=self.poses).astype(
+            np.int64
+        )
+        return value
+
+    def _query_links(self, fid, ends, value, rows, links, cutoff) -> None:
+        """value[rows, links] = the capsule clearances from the backend, one call per obstacle
+        and link for the rows of every pose at once (the calls, not the rows, cost)."""
+        index = self.global_index[fid[rows]]
+        for i in np.unique(index).tolist():
+            obstacle = self.scene.obstacles[i]
+            for li, name in enumerate(MOVING_LINKS):
+                pick = rows[(index == i) & (links == li)]
+                if pick.size:
+                    p0, p1 = ends[li]
+                    value[pick, li] = obstacle.capsule_distances(
+                        p0[pick], p1[pick], float(self.radii[li]), cutoff, name
+                    )
+
     def _kind_distances(self, kind, fid, p0, p1, link, cutoff=None):
         """Distances from the link axes (not yet less the link radius) to each row's function."""
         if kind == "segment":
             ends = self.ends[fid]
             d = dist.segment_segment_distance(p0, p1, ends[:, 0], ends[:, 1]) - self.reach[fid]
             return np.where(self.links[fid, link], d, np.inf)
-        if kind == "backend":
+        if kind == "arcs":
+            # Clouds' distances, for callers other than certify (which takes closed_arcs).
             d = np.empty(fid.size)
             index = self.global_index[fid]
             # One backend call per obstacle and link for the rows of every pose at once: the
@@ -208,6 +294,11 @@ class LowerEnvelope:
         self.poses = 1
         self.queries = inner.queries
         self.blockers: set[str] = set()
+
+    def closed_arcs(self, margin: float) -> dict[int, list[tuple[float, float]]]:
+        """None: the envelope samples every function (clouds too) through
+        :meth:`lower_bounds`, since its own forbidden set has no closed form."""
+        return {}
 
     def lower_bounds(
         self, fid: np.ndarray, alphas: np.ndarray, cutoff: float | None = None
