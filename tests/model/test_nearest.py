@@ -141,6 +141,28 @@ def test_obstacle_at_the_nearest_elbow_moves_the_answer(arm):
         assert _dense_best(arm, T, seed, free=free) >= r.distance - TOL
 
 
+def test_a_point_cloud_at_the_nearest_elbow_against_dense_sampling(arm):
+    """A cloud's forbidden arcs have a closed form where a path is certified; the planner
+    queries certify one lower envelope of all obstacles instead, which samples clouds too."""
+    rng = np.random.default_rng(21)
+    alphas = np.linspace(-math.pi, math.pi, DENSE, endpoint=False)
+    for T, seed in _pairs(arm, 8, seed=9)[:3]:
+        plain = arm.ik_nearest(T, seed)
+        _, elbow, _ = arm.joint_points(plain.q)
+        cloud = rs.PointCloud(elbow + rng.normal(0.0, 0.04, (500, 3)), 0.005, name="scan")
+        scene = rs.Scene([cloud])
+        clear, _ = scene.clearances(arm, T, alphas)
+        try:
+            r = arm.ik_nearest(T, seed, scene=scene, obstacle_margin=0.02)
+        except rs.Infeasible:
+            assert _dense_best(arm, T, seed, free=_Mask(clear >= 0.02 + 1e-6)) == math.inf
+            continue
+        _check_solution(arm, T, seed, r)
+        assert float(scene.clearance(arm, T, r.alpha, r.config)) >= 0.02 - 1e-9
+        assert r.distance >= plain.distance - TOL
+        assert _dense_best(arm, T, seed, free=_Mask(clear >= 0.02 + 1e-6)) >= r.distance - TOL
+
+
 @pytest.mark.parametrize(
     ("kind", "trial"), [("linf", None), ("l2", None), ("linf", (1.0, 0.0)), ("l2", (0.7, 0.0))]
 )
