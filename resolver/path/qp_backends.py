@@ -117,6 +117,49 @@ class OSQPBackend:
         return QPSolution(None, "error", detail, iterations)
 
 
+class QPALMBackend:
+    """QPALM through its own interface: the two-sided rows go in as they are (through
+    qpsolvers they are split into twice as many one-sided ones), which halves its time on the
+    SQP's subproblems."""
+
+    def __init__(self, eps: float) -> None:
+        import qpalm
+
+        self._qpalm = qpalm
+        self._settings = qpalm.Settings()
+        self._settings.verbose = 0
+        self._settings.eps_abs = eps
+        self._settings.eps_rel = eps
+        self._settings.max_iter = MAX_ITERATIONS
+
+    def solve(self, problem: QPProblem, warm: np.ndarray | None) -> QPSolution:
+        qpalm = self._qpalm
+        n, m = problem.P.shape[0], problem.A.shape[0]
+        data = qpalm.Data(n, m)
+        data.Q = (problem.P + sp.triu(problem.P, k=1).T).tocsc()  # the full symmetric matrix
+        data.q = problem.q
+        data.A = problem.A
+        data.bmin = np.maximum(problem.lower, -BOUND_INF)
+        data.bmax = np.minimum(problem.upper, BOUND_INF)
+        try:
+            solver = qpalm.Solver(data, self._settings)
+            if warm is not None:
+                solver.warm_start(warm, None)
+            solver.solve()
+        except Exception as exc:  # a backend's own failure is a status, not a crash
+            return QPSolution(None, "error", f"{type(exc).__name__}: {exc}", 0)
+        info = solver.info
+        detail, iterations = str(info.status), int(info.iter)
+        x = np.asarray(solver.solution.x)
+        if info.status_val == qpalm.Info.SOLVED and np.isfinite(x).all():
+            return QPSolution(x.copy(), "solved", detail, iterations)
+        if info.status_val == qpalm.Info.MAX_ITER_REACHED:
+            return QPSolution(None, "max_iterations", detail, iterations)
+        if info.status_val in (qpalm.Info.PRIMAL_INFEASIBLE, qpalm.Info.DUAL_INFEASIBLE):
+            return QPSolution(None, "infeasible", detail, iterations)
+        return QPSolution(None, "error", detail, iterations)
+
+
 class QpsolversBackend:
     """Any solver qpsolvers offers, one call per subproblem."""
 
@@ -162,6 +205,8 @@ def make_backend(name: str, eps: float) -> QPBackend:
     """The backend called ``name`` (one of :data:`QP_SOLVERS`) at tolerance ``eps``."""
     if name == "osqp":
         return OSQPBackend(eps)
+    if name == "qpalm":
+        return QPALMBackend(eps)
     if name not in QP_SOLVERS:
         raise InvalidInput(f"qp_solver: expected one of {QP_SOLVERS}, got {name!r}")
     return QpsolversBackend(name, eps)
