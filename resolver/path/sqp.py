@@ -304,14 +304,65 @@ def _banded_solve(diag, off1, off2, rhs):
         return None
 
 
-def _box_qp(diag, off1, off2, lin, lower, upper, max_rounds: int = 50):
-    """min ½ xᵀPx + linᵀx subject to lower ≤ x ≤ upper, P pentadiagonal.
+def _box_qp(diag, off1, off2, lin, lower, upper):
+    """min ½ xᵀPx + linᵀx subject to lower ≤ x ≤ upper, P pentadiagonal: by primal active
+    sets, which settle in a few banded solves when few bounds bind, else by primal-dual ones,
+    which leave a long stretch pressed on a bound at once (the primal sets peel it two
+    variables a round). Exact when either settles; None if neither does."""
+    step = _primal_active_set(diag, off1, off2, lin, lower, upper)
+    if step is None:
+        step = _primal_dual_active_set(diag, off1, off2, lin, lower, upper)
+    return step
 
-    A primal-dual active-set method (a semismooth Newton method on the KKT conditions): from
-    x and the multipliers μ = −(Px + lin) of the fixed variables, a bound is active where
-    μ + d (x − bound) points past it (below the lower bound, above the upper; d, P's diagonal,
-    puts both terms in one unit); the free variables then solve the banded system with the
-    active ones fixed. Where the sets repeat, x and μ satisfy the KKT conditions exactly.
+
+def _primal_active_set(diag, off1, off2, lin, lower, upper, max_rounds: int = 25):
+    """:func:`_box_qp` by a primal active-set method: variables at a bound are fixed, the rest
+    solve the banded system, violated bounds join the set and bounds whose multiplier has the
+    wrong sign leave it. Exact when it terminates; None if it does not within ``max_rounds``
+    or the full system is not positive definite."""
+    N = diag.size
+    at_lower = np.zeros(N, dtype=bool)
+    at_upper = np.zeros(N, dtype=bool)
+
+    def product(x):
+        return _pentadiagonal_times(diag, off1, off2, x)
+
+    for _ in range(max_rounds):
+        fixed = at_lower | at_upper
+        x_fixed = np.where(at_lower, lower, np.where(at_upper, upper, 0.0))
+        # Reduced system: fixed variables become identity rows, their coupling moves right.
+        rhs = -lin - product(x_fixed)
+        d, o1, o2 = diag.copy(), off1.copy(), off2.copy()
+        d[fixed] = 1.0
+        rhs[fixed] = 0.0
+        o1[fixed[:-1] | fixed[1:]] = 0.0
+        o2[fixed[:-2] | fixed[2:]] = 0.0
+        free = _banded_solve(d, o1, o2, rhs)
+        if free is None:
+            return None
+        x = np.where(fixed, x_fixed, free)
+        low = ~fixed & (x < lower - 1e-13)
+        high = ~fixed & (x > upper + 1e-13)
+        if low.any() or high.any():
+            at_lower |= low
+            at_upper |= high
+            continue
+        grad = product(x) + lin  # multipliers of the active bounds
+        release = (at_lower & (grad < -1e-12)) | (at_upper & (grad > 1e-12))
+        if not release.any():
+            return np.clip(x, lower, upper)
+        at_lower &= ~release
+        at_upper &= ~release
+    return None
+
+
+def _primal_dual_active_set(diag, off1, off2, lin, lower, upper, max_rounds: int = 50):
+    """:func:`_box_qp` by a primal-dual active-set method (a semismooth Newton method on the
+    KKT conditions): from x and the multipliers μ = −(Px + lin) of the fixed variables, a
+    bound is active where μ + d (x − bound) points past it (below the lower bound, above the
+    upper; d, P's diagonal, puts both terms in one unit); the free variables then solve the
+    banded system with the active ones fixed. Where the sets repeat, x and μ satisfy the KKT
+    conditions exactly.
 
     It starts from the unconstrained minimum, whose violated bounds are the first active set;
     where P is not positive definite on the whole, from that of P stiffened by 1e-10 of its
@@ -321,12 +372,7 @@ def _box_qp(diag, off1, off2, lin, lower, upper, max_rounds: int = 50):
     """
 
     def product(x):
-        y = diag * x
-        y[:-1] += off1 * x[1:]
-        y[1:] += off1 * x[:-1]
-        y[:-2] += off2 * x[2:]
-        y[2:] += off2 * x[:-2]
-        return y
+        return _pentadiagonal_times(diag, off1, off2, x)
 
     zero = np.zeros(diag.size)
     # Where P is nearly singular on the whole, a slightly stiffened unconstrained minimum
@@ -357,6 +403,17 @@ def _box_qp(diag, off1, off2, lin, lower, upper, max_rounds: int = 50):
             x = np.where(fixed, x_fixed, free)
             multiplier = np.where(fixed, -(product(x) + lin), 0.0)
     return None
+
+
+def _pentadiagonal_times(diag, off1, off2, x: np.ndarray) -> np.ndarray:
+    """P·x for the symmetric pentadiagonal P with diagonal ``diag`` and off-diagonals ``off1``,
+    ``off2``."""
+    y = diag * x
+    y[:-1] += off1 * x[1:]
+    y[1:] += off1 * x[:-1]
+    y[:-2] += off2 * x[2:]
+    y[2:] += off2 * x[:-2]
+    return y
 
 
 def _csc_permutation(rows: np.ndarray, cols: np.ndarray, shape) -> np.ndarray:
