@@ -421,7 +421,7 @@ class _Block:
             sel, shift = cosine
             sines.append((rows[:, 8 + np.array(sel), None, :] - shift).reshape(K, -1, 3))
         parts.append(_bf.roots(np.concatenate(sines, axis=1)).reshape(K, -1))
-        for j in self.wide:  # where a wide joint's nearest winding to the seed changes
+        for j in (j for j in self.wide if j != 3):  # where the nearest winding changes
             theta = (self.seeds[p, j] + TWO_PI) % TWO_PI - PI  # s + π, wrapped
             ct, st = np.cos(theta)[:, None], np.sin(theta)[:, None]
             if j in (1, 5):
@@ -589,9 +589,9 @@ class _Block:
         q4 = self.q4[np.arange(n), cfg]
         Q = _bf.joints(_bf.sinusoids(rows, alpha[:, None]), q4, self.sigma[cfg])[..., 0]
         D = self.offsets(Q[..., None], self.seeds)[..., 0]
-        for j in self.wide:
-            Q[:, j] = self.seeds[:, j] + D[:, j]
         Q = np.where(Q <= -PI, Q + TWO_PI, Q)
+        for j in self.wide:  # the winding the distance was measured to, not wrapped
+            Q[:, j] = self.seeds[:, j] + D[:, j]
         W = np.abs(D) * self.w
         dist = W.max(axis=1) if self.m.kind == "linf" else np.sqrt((W * W).sum(axis=1))
         index = np.array([c.index for c in self.configs])[cfg]

@@ -390,6 +390,8 @@ def winding_breaks(m: Metric, fn: Sinusoids) -> list[float]:
     """
     out: list[float] = []
     for j in m.wide:
+        if j == 3:
+            continue  # joint 4 is constant in α: its windings never change
         for limit in (m.lo[j], m.hi[j]):
             theta = math.remainder(limit, TWO_PI)
             ct, st = math.cos(theta), math.sin(theta)
@@ -445,6 +447,8 @@ def stationary_alphas(m: Metric, fn: Sinusoids) -> list[float]:
             peak = math.atan2(ca, cb)
             out.extend((peak, math.remainder(peak + PI, TWO_PI)))
     for j in m.wide:
+        if j == 3:
+            continue  # joint 4 is constant in α
         theta = math.remainder(m.seed[j] + PI, TWO_PI)
         ct, st = math.cos(theta), math.sin(theta)
         if j in (1, 5):

@@ -244,6 +244,34 @@ def test_a_joint_with_limits_beyond_pi_takes_the_nearest_winding():
 
 
 @pytest.mark.parametrize("kind", ["linf", "l2"])
+def test_wide_joint_4_and_limits_past_minus_pi_single_and_batch(kind):
+    """Joint 4 (constant in α) with limits beyond ±π, and joint 6 with its lower limit below
+    −π: every answer is within the limits (the winding measured to, not wrapped back) and the
+    batch equals the single-pose answer."""
+    wide = rs.Arm(
+        d_bs=0.36, d_se=0.42, d_ew=0.4, d_wf=0.126,
+        lower=np.radians([-170, -120, -170, -200, -170, -215, -175]),
+        upper=np.radians([170, 120, 170, 130, 170, 110, 175]),
+    )  # fmt: skip
+    rng = np.random.default_rng(21)
+    Ts, seeds = [], []
+    for _ in range(8):
+        q = rng.uniform(wide.lower * 0.9, wide.upper * 0.9)
+        Ts.append(wide.fk(q))
+        seeds.append(q + rng.normal(0.0, 0.3, 7))
+    Ts, seeds = np.array(Ts), np.array(seeds)
+    b = wide.ik_nearest_batch(Ts, seeds, metric=kind)
+    assert b.ok.all()
+    for i in range(len(Ts)):
+        r = wide.ik_nearest(Ts[i], seeds[i], metric=kind)
+        _check_solution(wide, Ts[i], seeds[i], r, kind=kind)
+        assert _dense_best(wide, Ts[i], seeds[i], kind=kind) >= r.distance - TOL
+        assert b.distance[i] == pytest.approx(r.distance, abs=TOL)
+        assert wide.within_limits(b.q[i], -TOL)
+        assert np.abs(wide.fk(b.q[i]) - Ts[i]).max() <= 1e-10
+
+
+@pytest.mark.parametrize("kind", ["linf", "l2"])
 def test_batch_equals_the_single_pose_answer(arm, kind):
     pairs = _pairs(arm, 40, seed=8)
     Ts = np.array([T for T, _ in pairs])
