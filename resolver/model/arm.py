@@ -19,6 +19,7 @@ from ..errors import InvalidInput
 from ..validate import brief, finite_number
 from . import ik as _ik
 from . import joint_arcs as _joint_arcs
+from . import mounted_nearest as _mounted_nearest
 from . import nearest as _nearest
 from . import nearest_batch as _nearest_batch
 from . import sampling as _sampling
@@ -34,6 +35,7 @@ from .joint_values import is_single, joint_array, joint_floats
 from .kinematics import ARRAY_OPS, FLOAT_OPS, chain
 from .mounting import (
     base_matrix,
+    is_plain,
     model_array,
     model_values,
     points_to_user,
@@ -193,6 +195,7 @@ class Arm:
             ),
         )
         object.__setattr__(self, "_window_cache", {})
+        object.__setattr__(self, "_unmounted", None)
 
     # ------------------------------------------------------------------ presets
 
@@ -268,9 +271,11 @@ class Arm:
         ``q + self.offsets`` and its limits moved likewise; α is the same (its reference is
         this arm's turned into the model frame). The path layer (resolve, Tracker) solves on
         this one and maps its joint values back as ``q − self.offsets``
-        (:mod:`resolver.path.mount`).
+        (:mod:`resolver.path.mount`). Built once per arm (both are immutable).
         """
-        return Arm(
+        if self._unmounted is not None:
+            return self._unmounted
+        twin = Arm(
             d_bs=self.d_bs,
             d_se=self.d_se,
             d_ew=self.d_ew,
@@ -285,6 +290,8 @@ class Arm:
             name=self.name,
             collision=self.collision,
         )
+        object.__setattr__(self, "_unmounted", twin)
+        return twin
 
     # ------------------------------------------------------------------ geometry
 
@@ -483,14 +490,21 @@ class Arm:
 
         Options: ``scene``, ``margin`` (rad), ``obstacle_margin`` (m), ``config``, ``metric``
         (``"linf"`` or ``"l2"``), ``weights``; see :func:`resolver.model.nearest.ik_nearest`.
+        T is in the user's base frame, ``q_seed`` and the result's q in the user's joint
+        values, the scene's obstacles in the user's base frame
+        (:mod:`resolver.model.mounted_nearest` for an arm with a base or offsets).
         """
-        return _nearest.ik_nearest(self, T, q_seed, **options)
+        if is_plain(self.geometry):
+            return _nearest.ik_nearest(self, T, q_seed, **options)
+        return _mounted_nearest.ik_nearest(self, T, q_seed, **options)
 
     def ik_sample(self, T: np.ndarray, n: int, **options) -> np.ndarray:
         """n valid IK solutions (n, 7), uniform by α measure over all configurations.
 
         Options: ``scene``, ``margin`` (rad), ``obstacle_margin`` (m), ``rng``; see
-        :func:`resolver.model.sampling.ik_sample`.
+        :func:`resolver.model.sampling.ik_sample`. T and the scene's obstacles are in the user's
+        base frame, the samples in the user's joint values (the limit arcs and q(α) it reads
+        map the mounting).
         """
         return _sampling.ik_sample(self, T, n, **options)
 
@@ -498,8 +512,11 @@ class Arm:
         self, Ts: np.ndarray, q_seeds: np.ndarray, **options
     ) -> _nearest_batch.NearestIKBatch:
         """:meth:`ik_nearest` for N poses (N, 4, 4) and seeds (N, 7), vectorised; see
-        :func:`resolver.model.nearest_batch.ik_nearest_batch`."""
-        return _nearest_batch.ik_nearest_batch(self, Ts, q_seeds, **options)
+        :func:`resolver.model.nearest_batch.ik_nearest_batch`; frames and joint values as
+        :meth:`ik_nearest`."""
+        if is_plain(self.geometry):
+            return _nearest_batch.ik_nearest_batch(self, Ts, q_seeds, **options)
+        return _mounted_nearest.ik_nearest_batch(self, Ts, q_seeds, **options)
 
     def __repr__(self) -> str:
         return (

@@ -134,7 +134,7 @@ def ik_nearest(
     if best is None:
         if free is not None and not pose.limit_arcs().is_empty:
             raise Infeasible(obstacle_reason(arm, T, details, pose.branches, clearance))
-        raise Infeasible(_limit_reason(arm, T, pose.branches, margin))
+        raise Infeasible(limit_reason(arm, T, [b.config for b in pose.branches], margin))
     branch, alpha, value = best
     q, _, _ = _sd.evaluate(branch.fn, alpha)
     offsets = _sd.joint_offsets(m, q)
@@ -378,13 +378,14 @@ def _minimise_on(m: _sd.Metric, branch: _Branch, intervals) -> tuple[float, floa
 # ---------------------------------------------------------------- reasons
 
 
-def _limit_reason(arm: Arm, T, branches: list[_Branch], margin: float) -> str:
-    by_config = sorted(branches, key=lambda b: b.config.index)
+def limit_reason(arm: Arm, T, configs: list[Config], margin: float) -> str:
+    """Why no α of the configurations keeps every joint within its limits less ``margin``
+    (rad) at TCP pose T (4, 4), per configuration, in ``arm``'s joint values and limits."""
     parts = []
-    for b in by_config:
-        reason = arm.joint_arcs(T, b.config, margin).reason or "no feasible α"
-        parts.append(f"config {b.config.index}: {reason}")
-    which = "no configuration" if len(branches) > 1 else f"config {branches[0].config.index}"
+    for cfg in sorted(configs, key=lambda c: c.index):
+        reason = arm.joint_arcs(T, cfg, margin).reason or "no feasible α"
+        parts.append(f"config {cfg.index}: {reason}")
+    which = "no configuration" if len(configs) > 1 else f"config {configs[0].index}"
     return (
         f"T: {which} keeps every joint within its limits less the margin {margin:g} rad "
         f"at any α: " + "; ".join(parts)

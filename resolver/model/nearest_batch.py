@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..errors import Infeasible, InvalidInput, Unreachable
+from ..errors import Infeasible, Unreachable
 from ..validate import finite_number
 from . import batch_forms as _bf
 from . import seed_distance as _sd
@@ -104,7 +104,7 @@ def ik_nearest_batch(
     reach = arm.ik_batch(Ts, 0.0, 0)  # validates the poses and tells which are in reach
     poses = np.asarray(Ts, dtype=float).reshape(-1, 4, 4)
     N = poses.shape[0]
-    seeds = _seeds(q_seeds, N)
+    seeds = _sd.seed_array(q_seeds, N)
     m = _sd.make_metric(arm, seeds[0] if N else np.zeros(7), metric, weights, margin)
     configs = Config.all() if config is None else (as_config(config, "config"),)
     ok = reach.ok.copy()
@@ -143,23 +143,6 @@ def ik_nearest_batch(
     for a in (q, alpha, index, distance, found):
         a.setflags(write=False)
     return NearestIKBatch(q, alpha, index, distance, found, tuple(reasons), m.kind)
-
-
-def _seeds(q_seeds: object, N: int) -> np.ndarray:
-    try:
-        S = np.asarray(q_seeds, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidInput(
-            f"q_seeds: expected (N, 7) joint values in rad, got {q_seeds!r}"
-        ) from None
-    if S.shape == (7,):
-        S = np.broadcast_to(S, (N, 7))
-    if S.shape != (N, 7):
-        raise InvalidInput(f"q_seeds: expected shape (7,) or ({N}, 7), got {S.shape}")
-    if not np.isfinite(S).all():
-        bad = int(np.flatnonzero(~np.isfinite(S).all(axis=1))[0])
-        raise InvalidInput(f"q_seeds[{bad}]: expected finite joint values in rad")
-    return S
 
 
 def _free_arcs(arm: Arm, scene, poses: np.ndarray, clearance: float) -> list:

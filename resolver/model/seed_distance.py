@@ -119,6 +119,28 @@ _WINDOWS: dict = {}
 """Per (arm, margin): the joints wider than ±π and the limit windows (arms are immutable)."""
 
 
+def seed_array(q_seeds: object, N: int) -> np.ndarray:
+    """Validate seeds (N, 7) or one seed (7,) for all N poses, rad: an (N, 7) float64 array.
+
+    Raises:
+        InvalidInput: naming ``q_seeds`` (and the first bad row) with what was expected.
+    """
+    try:
+        S = np.asarray(q_seeds, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidInput(
+            f"q_seeds: expected (N, 7) joint values in rad, got {q_seeds!r}"
+        ) from None
+    if S.shape == (7,):
+        S = np.broadcast_to(S, (N, 7))
+    if S.shape != (N, 7):
+        raise InvalidInput(f"q_seeds: expected shape (7,) or ({N}, 7), got {S.shape}")
+    if not np.isfinite(S).all():
+        bad = int(np.flatnonzero(~np.isfinite(S).all(axis=1))[0])
+        raise InvalidInput(f"q_seeds[{bad}]: expected finite joint values in rad")
+    return S
+
+
 def _seven(value: object, field: str, what: str) -> tuple[float, ...]:
     if type(value) is np.ndarray and value.shape == (7,) and value.dtype == np.float64:
         values = tuple(value.tolist())  # the common case, without a copy through asarray
