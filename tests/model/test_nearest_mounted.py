@@ -261,3 +261,24 @@ def test_no_valid_solution_quotes_the_user_limits(arm):
     assert str(err.value) == expected
     b = arm.ik_nearest_batch(T[None], seed[None], margin=margin)
     assert not b.ok[0] and b.reason[0] == f"T[0]: {expected[3:]}"
+
+
+class _FreeArcsOnly:
+    """A duck-typed scene with only ``free_arcs`` (user's base frame)."""
+
+    def __init__(self, scene: rs.Scene) -> None:
+        self.scene = scene
+
+    def free_arcs(self, arm, T, cfg=None, margin=0.0):
+        return self.scene.free_arcs(arm, T, cfg, margin=margin)
+
+
+def test_a_scene_with_only_free_arcs_gives_the_same_answer(arm):
+    T, seed, _ = _pairs(arm, 1, seed=18)[0]
+    scene = rs.Scene([rs.Sphere(0.05, arm.joint_points(arm.ik_nearest(T, seed).q)[1])])
+    full = arm.ik_nearest(T, seed, scene=scene)
+    duck = arm.ik_nearest(T, seed, scene=_FreeArcsOnly(scene))
+    _check(arm, T, seed, duck)
+    assert duck.distance == pytest.approx(full.distance, abs=1e-6)
+    b = arm.ik_nearest_batch(T[None], seed[None], scene=_FreeArcsOnly(scene))
+    assert b.ok[0] and b.distance[0] == pytest.approx(full.distance, abs=1e-6)
