@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..errors import Infeasible, InvalidInput, Unreachable
+from ..errors import Infeasible, Unreachable
 from ..validate import finite_number
 from . import batch_forms as _bf
 from . import seed_distance as _sd
@@ -104,7 +104,7 @@ def ik_nearest_batch(
     reach = arm.ik_batch(Ts, 0.0, 0)  # validates the poses and tells which are in reach
     poses = np.asarray(Ts, dtype=float).reshape(-1, 4, 4)
     N = poses.shape[0]
-    seeds = _seeds(q_seeds, N)
+    seeds = _sd.seed_array(q_seeds, N)
     m = _sd.make_metric(arm, seeds[0] if N else np.zeros(7), metric, weights, margin)
     configs = Config.all() if config is None else (as_config(config, "config"),)
     ok = reach.ok.copy()
@@ -143,23 +143,6 @@ def ik_nearest_batch(
     for a in (q, alpha, index, distance, found):
         a.setflags(write=False)
     return NearestIKBatch(q, alpha, index, distance, found, tuple(reasons), m.kind)
-
-
-def _seeds(q_seeds: object, N: int) -> np.ndarray:
-    try:
-        S = np.asarray(q_seeds, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidInput(
-            f"q_seeds: expected (N, 7) joint values in rad, got {q_seeds!r}"
-        ) from None
-    if S.shape == (7,):
-        S = np.broadcast_to(S, (N, 7))
-    if S.shape != (N, 7):
-        raise InvalidInput(f"q_seeds: expected shape (7,) or ({N}, 7), got {S.shape}")
-    if not np.isfinite(S).all():
-        bad = int(np.flatnonzero(~np.isfinite(S).all(axis=1))[0])
-        raise InvalidInput(f"q_seeds[{bad}]: expected finite joint values in rad")
-    return S
 
 
 def _free_arcs(arm: Arm, scene, poses: np.ndarray, clearance: float) -> list:
@@ -421,7 +404,7 @@ class _Block:
             sel, shift = cosine
             sines.append((rows[:, 8 + np.array(sel), None, :] - shift).reshape(K, -1, 3))
         parts.append(_bf.roots(np.concatenate(sines, axis=1)).reshape(K, -1))
-        for j in self.wide:  # where a wide joint's nearest winding to the seed changes
+        for j in (j for j in self.wide if j != 3):  # where the nearest winding changes
             theta = (self.seeds[p, j] + TWO_PI) % TWO_PI - PI  # s + π, wrapped
             ct, st = np.cos(theta)[:, None], np.sin(theta)[:, None]
             if j in (1, 5):
@@ -589,9 +572,9 @@ class _Block:
         q4 = self.q4[np.arange(n), cfg]
         Q = _bf.joints(_bf.sinusoids(rows, alpha[:, None]), q4, self.sigma[cfg])[..., 0]
         D = self.offsets(Q[..., None], self.seeds)[..., 0]
-        for j in self.wide:
-            Q[:, j] = self.seeds[:, j] + D[:, j]
         Q = np.where(Q <= -PI, Q + TWO_PI, Q)
+        for j in self.wide:  # the winding the distance was measured to, not wrapped
+            Q[:, j] = self.seeds[:, j] + D[:, j]
         W = np.abs(D) * self.w
         dist = W.max(axis=1) if self.m.kind == "linf" else np.sqrt((W * W).sum(axis=1))
         index = np.array([c.index for c in self.configs])[cfg]
