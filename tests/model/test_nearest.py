@@ -141,6 +141,7 @@ def test_obstacle_at_the_nearest_elbow_moves_the_answer(arm):
         assert _dense_best(arm, T, seed, free=free) >= r.distance - TOL
 
 
+@pytest.mark.slow
 def test_a_point_cloud_at_the_nearest_elbow_against_dense_sampling(arm):
     """A cloud's forbidden arcs have a closed form where a path is certified; the planner
     queries certify one lower envelope of all obstacles instead, which samples clouds too."""

@@ -194,6 +194,7 @@ def test_batch_equals_the_single_pose_answers(arm, kind):
         assert arm.within_limits(b.q[i], -TOL)
 
 
+@pytest.mark.slow
 def test_a_scene_in_the_user_frame_is_cleared(arm):
     """Spheres at the elbows of the answers without obstacles (user's base frame) move the
     answers; each stays clear by the margin, and no dense sample that clears it is nearer."""

@@ -161,6 +161,7 @@ def test_box_qp_matches_scipy_bounded_least_squares(seed, active):
     assert (grad[(x >= upper - 1e-12) & box] <= 1e-8).all()
 
 
+@pytest.mark.slow
 def test_box_qp_leaves_a_long_pressed_stretch_at_once():
     """A smoothness-like P (squared second differences, nearly singular) with x = 0 on the
     upper bound over a long stretch, most of which the gradient pushes against while the

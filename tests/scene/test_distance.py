@@ -432,6 +432,7 @@ def test_fcl_agrees_with_closed_forms_on_separated_pairs(kind):
         assert err.max() <= TOL
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["cylinder", "mesh"])
 def test_exact_backends_where_python_fcl_erred_by_centimetres(kind):
     """Formerly a strict xfail of python-fcl (capsule–cylinder and capsule–convex-mesh errors of

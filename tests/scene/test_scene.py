@@ -381,6 +381,7 @@ def certified():
     return cases
 
 
+@pytest.mark.slow
 def test_free_arcs_are_clear_and_forbidden_arcs_collide(certified):
     rng = np.random.default_rng(7)
     checked = partial = arcs_checked = 0
@@ -419,6 +420,7 @@ def test_free_arcs_are_clear_and_forbidden_arcs_collide(certified):
     assert arcs_checked >= 1000
 
 
+@pytest.mark.slow
 def test_hinted_certification_is_as_sound_as_without(certified):
     """A hint from a nearby pose (the previous waypoint of a path) only moves the samples: the
     free arcs stay clear on dense sampling, every forbidden arc still holds a collision, and
@@ -442,6 +444,7 @@ def test_hinted_certification_is_as_sound_as_without(certified):
     assert checked >= 150
 
 
+@pytest.mark.slow
 def test_free_within_a_set_is_the_certificate_restricted_to_it(certified):
     """pose_view(arm, T).free_within(margin, within): the free α lie in ``within`` and are
     clear on dense sampling, a clear sample of ``within`` left out has a colliding α within
@@ -631,6 +634,7 @@ def test_forbidden_by_breaks_the_forbidden_set_down_per_obstacle(certified):
     assert checked >= 250
 
 
+@pytest.mark.slow
 def test_certified_arcs_with_cylinder_and_convex_mesh():
     """A cylinder (exact distances, certified through its enveloping capsule) and a convex
     box-shaped mesh (coal), checked against the reference distances (line searches to the

@@ -136,6 +136,7 @@ def test_tables_need_one_template(tmp_path, capsys):
     assert "path tables need exactly one template problem file, got 0" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_sigint_then_restart_completes(tmp_path):
     count = 24
     table = write_table(tmp_path / "lines.npz", paths(count))
