@@ -218,7 +218,12 @@ class SmoothingQP:
         if c.lam:
             diag += 2.0 * c.lam
             lin += 2.0 * c.lam * (alpha - c.targets)
-        diag += 1e-15 * max(1.0, float(diag.max()))  # P stays definite where q is flat in α
+        # P stays definite where q is flat in α, by a shift of 1e-12 of the diagonal, but below
+        # the centering term's 2λ (down to 1e-15 of it): on short time steps λ, which scales
+        # with their fourth power, is far smaller, and 1e-12 made the flat profile direction
+        # ten times too stiff, so the SQP crawled along it.
+        top = max(1.0, float(diag.max()))
+        diag += 1e-12 * top if not c.lam else min(1e-12 * top, max(0.2 * c.lam, 1e-15 * top))
 
         dq0 = np.diff(q, axis=0)
         vlim = self.vmax[None, :] * c.dt[:, None] - tighten[: self._m_vel].reshape(N - 1, 7)
@@ -315,7 +320,7 @@ def _box_qp(diag, off1, off2, lin, lower, upper):
     return step
 
 
-def _primal_active_set(diag, off1, off2, lin, lower, upper, max_rounds: int = 25):
+def _primal_active_set(diag, off1, off2, lin, lower, upper, max_rounds: int = 50):
     """:func:`_box_qp` by a primal active-set method: variables at a bound are fixed, the rest
     solve the banded system, violated bounds join the set and bounds whose multiplier has the
     wrong sign leave it. Exact when it terminates; None if it does not within ``max_rounds``
