@@ -334,18 +334,9 @@ def _primal_active_set(diag, off1, off2, lin, lower, upper, max_rounds: int = 50
 
     for _ in range(max_rounds):
         fixed = at_lower | at_upper
-        x_fixed = np.where(at_lower, lower, np.where(at_upper, upper, 0.0))
-        # Reduced system: fixed variables become identity rows, their coupling moves right.
-        rhs = -lin - product(x_fixed)
-        d, o1, o2 = diag.copy(), off1.copy(), off2.copy()
-        d[fixed] = 1.0
-        rhs[fixed] = 0.0
-        o1[fixed[:-1] | fixed[1:]] = 0.0
-        o2[fixed[:-2] | fixed[2:]] = 0.0
-        free = _banded_solve(d, o1, o2, rhs)
-        if free is None:
+        x = _solve_with_fixed(diag, off1, off2, lin, lower, upper, at_lower, at_upper)
+        if x is None:
             return None
-        x = np.where(fixed, x_fixed, free)
         low = ~fixed & (x < lower - 1e-13)
         high = ~fixed & (x > upper + 1e-13)
         if low.any() or high.any():
@@ -394,20 +385,27 @@ def _primal_dual_active_set(diag, off1, off2, lin, lower, upper, max_rounds: int
                 return np.clip(x, lower, upper)
             previous = key
             fixed = at_lower | at_upper
-            x_fixed = np.where(at_lower, lower, np.where(at_upper, upper, 0.0))
-            # Reduced system: fixed variables become identity rows, their coupling moves right.
-            rhs = -lin - product(x_fixed)
-            d, o1, o2 = diag.copy(), off1.copy(), off2.copy()
-            d[fixed] = 1.0
-            rhs[fixed] = 0.0
-            o1[fixed[:-1] | fixed[1:]] = 0.0
-            o2[fixed[:-2] | fixed[2:]] = 0.0
-            free = _banded_solve(d, o1, o2, rhs)
-            if free is None:
+            x = _solve_with_fixed(diag, off1, off2, lin, lower, upper, at_lower, at_upper)
+            if x is None:
                 break
-            x = np.where(fixed, x_fixed, free)
             multiplier = np.where(fixed, -(product(x) + lin), 0.0)
     return None
+
+
+def _solve_with_fixed(diag, off1, off2, lin, lower, upper, at_lower, at_upper):
+    """The minimiser of ½ xᵀPx + linᵀx with the variables ``at_lower`` / ``at_upper`` held at
+    their bounds, or None if the reduced system is not positive definite."""
+    fixed = at_lower | at_upper
+    x_fixed = np.where(at_lower, lower, np.where(at_upper, upper, 0.0))
+    # Reduced system: fixed variables become identity rows, their coupling moves right.
+    rhs = -lin - _pentadiagonal_times(diag, off1, off2, x_fixed)
+    d, o1, o2 = diag.copy(), off1.copy(), off2.copy()
+    d[fixed] = 1.0
+    rhs[fixed] = 0.0
+    o1[fixed[:-1] | fixed[1:]] = 0.0
+    o2[fixed[:-2] | fixed[2:]] = 0.0
+    free = _banded_solve(d, o1, o2, rhs)
+    return None if free is None else np.where(fixed, x_fixed, free)
 
 
 def _pentadiagonal_times(diag, off1, off2, x: np.ndarray) -> np.ndarray:
