@@ -89,13 +89,20 @@ def test_every_curated_problem_through_http_equals_in_process(client, path):
 
 
 def test_wait_mode_runs_a_job_and_reports_progress(client):
-    doc = line_document(samples=300)
+    doc = line_document(samples=1500)
+    # Certifying the obstacle arcs makes the feasibility stage the long one (hundreds of ms):
+    # the job keeps only its latest report, so polling sees a stage only if it lasts.
+    doc["scene"] = [
+        {"type": "box", "name": "table", "size": [0.8, 1.4, 0.05],
+         "pose": {"position": [0.6, 0.0, 0.2], "rpy_deg": [0, 0, 0]}},
+    ]  # fmt: skip
     stages = []
     remote = client.resolve(doc, wait=True, progress=lambda *s: stages.append(s), poll=0.02)
     res = rs.parse_problem(doc).solve()
     assert same(remote.q, res.q) and remote.status is res.status
     # Polled, so some reports are missed; the long stage is seen.
-    assert any(stage.startswith("feasibility") and total == 300 for stage, _, total in stages)
+    assert any(stage.startswith("feasibility") and total > 0 for stage, _, total in stages)
+    assert all(0 <= done <= total for _, done, total in stages if total)
 
 
 def test_a_full_request_queue_gives_503_with_retry_after(tmp_path):
