@@ -136,6 +136,34 @@ def test_tables_need_one_template(tmp_path, capsys):
     assert "path tables need exactly one template problem file, got 0" in capsys.readouterr().err
 
 
+def test_ctrl_c_inside_a_write_leaves_no_partial_file(tmp_path, capsys, monkeypatch):
+    """Ctrl-C that lands between a result's temporary file and its rename (the window the
+    SIGINT test below hits only now and then): exit 130, no temporary file left, and the
+    next run finishes the path."""
+    from resolver.tools.batch import runner
+
+    folder = tmp_path / "problems"
+    folder.mkdir()
+    (folder / "fig8.yaml").write_bytes(
+        (ROOT / "problems" / "fig8_wrist_vertical.yaml").read_bytes()
+    )
+    out = tmp_path / "out"
+    args = ["batch", str(folder), "-o", str(out), "--workers", "1", "--quiet"]
+    real = runner.write_result
+
+    def interrupted(res, path, arm=None):
+        real(res, path, arm=arm)  # the temporary file is on disk
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(runner, "write_result", interrupted)
+    assert main(args) == 130
+    assert not [p for p in out.rglob("*") if ".tmp-" in p.name]
+    monkeypatch.setattr(runner, "write_result", real)
+    assert main(args) == 0
+    assert [r["key"] for r in summary(out)] == ["fig8"]
+    capsys.readouterr()
+
+
 @pytest.mark.slow
 def test_sigint_then_restart_completes(tmp_path):
     count = 24

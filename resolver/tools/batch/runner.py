@@ -190,6 +190,13 @@ class _Inputs:
 # ---------------------------------------------------------------- outputs
 
 
+def _remove_partial_writes(*folders: Path) -> None:
+    """Delete the temporary files of writes that never reached their rename."""
+    for folder in folders:
+        for stale in folder.glob(".*.tmp-*"):
+            stale.unlink(missing_ok=True)
+
+
 def _atomic_json(path: Path, data: dict) -> None:
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     tmp.write_text(json.dumps(data, allow_nan=False) + "\n", encoding="utf-8")
@@ -300,9 +307,7 @@ def run(args: argparse.Namespace) -> int:
     outdir = Path(args.output_dir)
     state = outdir / STATE_DIR
     state.mkdir(parents=True, exist_ok=True)
-    for folder in (outdir, state):  # temporary files of a run that was killed mid-write
-        for stale in folder.glob(".*.tmp-*"):
-            stale.unlink(missing_ok=True)
+    _remove_partial_writes(outdir, state)  # of a run that was killed mid-write
     engine = _engine(args)
     suffix = f".{args.format}"
     rows: dict[str, dict[str, Any]] = {}
@@ -354,6 +359,8 @@ def run(args: argparse.Namespace) -> int:
                 bar.advance(failed=row["status"] != "solved")
     except KeyboardInterrupt:
         interrupted = True
+        # Ctrl-C can land inside a write: its temporary file goes, the result is redone next run.
+        _remove_partial_writes(outdir, state)
     finally:
         if args.scheduler and engine is not None:
             engine.close()
