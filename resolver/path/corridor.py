@@ -207,23 +207,19 @@ def preference_targets(arm, P, e1, corridor, options):
 
 
 def initial_alpha(
-    corridor: Corridor, targets: np.ndarray | None, alpha_start: float | None, hold: bool = False
+    corridor: Corridor, targets: np.ndarray | None, alpha_start: float | None
 ) -> np.ndarray:
-    """A start inside the corridor: the targets (or the corridor's middle) clamped into it,
-    from ``alpha_start`` at the first waypoint when given. With ``hold``, the start α held and
-    clamped into each interval instead: slower to smooth, but without the jump at waypoint 1
-    that a far target makes (it breaks the speed limits there)."""
-    if hold and alpha_start is not None:
+    """A start inside the corridor: the targets (or the corridor's middle) clamped into it or,
+    from a given ``alpha_start``, that α held and clamped into each interval, so that no jump
+    at waypoint 1 towards a far target breaks the speed limits there."""
+    if alpha_start is not None:
         alpha = np.empty(corridor.lo.size)
         previous = alpha_start
         for k in range(alpha.size):
             alpha[k] = previous = min(max(previous, corridor.lo[k]), corridor.hi[k])
         return alpha
     wish = targets if targets is not None else 0.5 * (corridor.lo + corridor.hi)
-    alpha = np.clip(wish, corridor.lo, corridor.hi)
-    if alpha_start is not None:
-        alpha[0] = alpha_start
-    return alpha
+    return np.clip(wish, corridor.lo, corridor.hi)
 
 
 def corridor_around(feasibility: FeasibilityMap, alpha: np.ndarray) -> Corridor:

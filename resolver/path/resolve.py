@@ -23,13 +23,12 @@ solver failure and says so, with the backend's own status.
 
 With ``config="auto"`` the configurations are ranked by the room their joint limits leave for
 α at sampled waypoints (the total feasible measure; those with a sampled waypoint without any
-go last and need no map), and the first one in that order
-that solves is returned. The rule rests on one fact: for the same α, the 8 configurations'
-joint values differ only by constant half turns and signs (the two solutions of each spherical
-joint, and the elbow's sign), so an α path costs the same smoothness in every configuration
-that admits it, and what tells them apart is how much room their limits leave. After a speed
-failure, the grid DP over every configuration at once (a relaxation) decides whether any other
-configuration is worth trying.
+go last and need no map), and the first one in that order that solves is returned. The rule
+rests on one fact: for the same α, the 8 configurations' joint values differ only by constant
+half turns and signs (the two solutions of each spherical joint, and the elbow's sign), so an
+α path costs the same smoothness in every configuration that admits it, and what tells them
+apart is how much room their limits leave. After a speed failure, the grid DP over every
+configuration at once (a relaxation) decides whether any other configuration is worth trying.
 """
 
 from __future__ import annotations

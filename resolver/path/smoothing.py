@@ -91,7 +91,7 @@ def smooth_context(
     arm, options = ctx.frame.arm, ctx.options
     alpha_start = ctx.frame.alpha_start
     lo, hi = _bounds(corridor, alpha_start)
-    alpha0 = initial_alpha(corridor, ctx.targets, lo[0] if alpha_start is not None else None, True)
+    alpha0 = initial_alpha(corridor, ctx.targets, lo[0] if alpha_start is not None else None)
     backends: list[BackendReport] = []
     notes: list[str] = []
 

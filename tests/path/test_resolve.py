@@ -120,22 +120,37 @@ def test_the_exact_check_itself_catches_broken_trajectories():
         check_trajectory(limits, res, poses, t)
 
 
-def test_auto_returns_the_first_ranked_configuration_that_solves():
+def _reversed_ranking(frame):
+    return _rank_configs(frame)[::-1]
+
+
+def test_auto_returns_the_first_ranked_configuration_that_solves(monkeypatch):
     """config="auto" against each configuration solved on its own: the one returned is the
     first in the ranking that solves, every one ranked before it fails, and it is the same
-    trajectory as asking for that configuration."""
+    trajectory as asking for that configuration. The ranking is also turned around, so that
+    configurations which fail come first and auto must pass over them."""
+    from resolver.path import resolve as resolve_module
+
     limits = iiwa_with_limits("narrow", IIWA.lower, np.radians([170, 120, 170, 120, 170, 40, 175]))
-    for arm in (IIWA, limits):
+    passed_over = 0
+    for arm, reverse in ((IIWA, False), (limits, False), (limits, True)):
+        if reverse:
+            monkeypatch.setattr(resolve_module, "_rank_configs", _reversed_ranking)
         poses, t = line_path(arm, 30, 3.0)
         auto = rs.resolve(arm, poses, t)
         check_trajectory(arm, auto, poses, t)
-        ranked = [cfg for cfg, _ in _rank_configs(path_frame(arm, poses, t, None, None, None))]
+        ranked = [
+            cfg
+            for cfg, _ in resolve_module._rank_configs(path_frame(arm, poses, t, None, None, None))
+        ]
         position = ranked.index(auto.config)
         for cfg in ranked[:position]:
             assert not rs.resolve(arm, poses, t, config=cfg).ok
+        passed_over += position
         alone = rs.resolve(arm, poses, t, config=auto.config)
         assert alone.cost == pytest.approx(auto.cost, rel=1e-12)
         np.testing.assert_allclose(alone.q, auto.q, atol=1e-12)
+    assert passed_over > 0  # some configuration that fails was ranked first
 
 
 def test_an_alpha_path_costs_the_same_in_every_configuration():
