@@ -29,7 +29,7 @@ from .corridor import (
     reference_offsets,
 )
 from .cost import PathCost
-from .feasibility import FeasibilityMap, build_feasibility, check_path_inputs
+from .feasibility import DeferredWaypoints, FeasibilityMap, build_feasibility, check_path_inputs
 from .mount import Mount
 from .options import Progress, ResolveOptions
 
@@ -201,16 +201,19 @@ class PathContext:
 
 
 def build_context(
-    frame: PathFrame, config: Config | int, progress: Progress | None = None
+    frame: PathFrame,
+    config: Config | int,
+    progress: Progress | None = None,
+    certified: np.ndarray | None = None,
 ) -> PathContext:
-    """The feasibility map, corridor and cost of one configuration (see :class:`PathContext`)."""
+    """The feasibility map, corridor and cost of one configuration (see :class:`PathContext`).
+
+    ``certified``: an (N,) mask of the waypoints whose obstacle arcs the map must hold (the
+    others hold their joint-limit arcs only: a relaxation), or None for all of them.
+    """
     cfg = as_config(config, "config")
     arm, options = frame.arm, frame.options
-    reword = None if frame.mount.plain else frame.mount.joint_reason
-    feasibility = build_feasibility(
-        arm, frame.poses, cfg, frame.e1, frame.scene, options, frame.offsets, progress,
-        frame.obstacle_arcs, reword,
-    )  # fmt: skip
+    feasibility = feasibility_map(frame, cfg, progress, certified)
     functions = path_functions(arm, frame.poses, cfg, frame.e1)
     corridor = None
     corridor_break = None
@@ -224,6 +227,27 @@ def build_context(
         targets = preference_targets(arm, frame.poses, frame.e1, corridor, options)
     cost = PathCost(frame.times, options.cost_weights(frame.times), targets)
     return PathContext(frame, cfg, feasibility, functions, corridor, corridor_break, cost)
+
+
+def feasibility_map(
+    frame: PathFrame,
+    config: Config,
+    progress: Progress | None = None,
+    certified: np.ndarray | None = None,
+) -> FeasibilityMap:
+    """The feasibility map of one configuration along the frame's path, obstacle arcs certified
+    at the ``certified`` waypoints (all when None) and kept in ``frame.obstacle_arcs``."""
+    reword = None if frame.mount.plain else frame.mount.joint_reason
+    return build_feasibility(
+        frame.arm, frame.poses, config, frame.e1, frame.scene, frame.options, frame.offsets,
+        progress, frame.obstacle_arcs, reword, certified,
+    )  # fmt: skip
+
+
+def deferred_map(frame: PathFrame, config: Config) -> FeasibilityMap:
+    """The whole feasibility map of one configuration, certified on first read."""
+    waypoints = DeferredWaypoints(lambda: tuple(feasibility_map(frame, config).waypoints))
+    return FeasibilityMap(config, waypoints, frame.e1)
 
 
 def _wrap(a: float) -> float:

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+import threading
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -70,15 +71,47 @@ class Waypoint:
     reason: str
 
 
+class DeferredWaypoints(Sequence):
+    """The waypoints of a map built on first use: a resolve that certified obstacle arcs only
+    near its trajectory (see :mod:`resolver.path.lazy_obstacles`) hands its caller the whole
+    map, finished only if the caller reads it."""
+
+    def __init__(self, build: Callable[[], tuple[Waypoint, ...]]) -> None:
+        self._build: Callable[[], tuple[Waypoint, ...]] | None = build
+        self._built: tuple[Waypoint, ...] = ()
+        self._lock = threading.Lock()
+
+    def _waypoints(self) -> tuple[Waypoint, ...]:
+        with self._lock:  # two threads reading one result certify it once
+            if self._build is not None:
+                self._built = self._build()
+                self._build = None
+        return self._built
+
+    def __getitem__(self, index):
+        return self._waypoints()[index]
+
+    def __len__(self) -> int:
+        return len(self._waypoints())
+
+    def __iter__(self) -> Iterator[Waypoint]:
+        return iter(self._waypoints())
+
+    def __repr__(self) -> str:
+        state = "not built yet" if self._build is not None else f"{len(self._built)} waypoints"
+        return f"DeferredWaypoints({state})"
+
+
 @dataclass(frozen=True)
 class FeasibilityMap:
     """Per waypoint, the feasible α and the causes of the forbidden ones, for one configuration.
 
-    α is measured from the transported reference ``e1`` (N, 3).
+    α is measured from the transported reference ``e1`` (N, 3). ``waypoints`` is a tuple, or
+    for a resolve result a :class:`DeferredWaypoints` that finishes certifying on first read.
     """
 
     config: Config
-    waypoints: tuple[Waypoint, ...]
+    waypoints: Sequence[Waypoint]
     e1: np.ndarray
 
     def __len__(self) -> int:
@@ -149,11 +182,16 @@ def build_feasibility(
     progress: Progress | None = None,
     obstacle_cache: dict[int, ObstacleArcs] | None = None,
     reword: Callable[[np.ndarray, Config, float], str] | None = None,
+    certified: np.ndarray | None = None,
 ) -> FeasibilityMap:
     """Joint-limit arcs ∩ certified obstacle arcs at every waypoint, in transported α.
 
     ``obstacle_cache`` holds the certified obstacle arcs per waypoint across calls: they do not
     depend on the configuration, so the other configurations of a path reuse them.
+
+    ``certified``, when given, is an (N,) boolean mask of the waypoints whose obstacle arcs
+    are needed; elsewhere the map holds the joint-limit arcs and whatever the cache already
+    has: a relaxation, for the lazy rounds of :mod:`resolver.path.lazy_obstacles`.
 
     ``reword(pose, config, margin)``, when given, words the reason of a waypoint whose joint
     limits leave no α (for an arm solved in its model frame: in the caller's joint values, see
@@ -180,7 +218,9 @@ def build_feasibility(
         todo = [
             k
             for k, breakdown in enumerate(joints)
-            if not breakdown.arcs.is_empty and k not in obstacle_arcs
+            if not breakdown.arcs.is_empty
+            and k not in obstacle_arcs
+            and (certified is None or certified[k])
         ]
         for start in range(0, len(todo), OBSTACLE_CHUNK):
             if progress is not None:

@@ -6,7 +6,8 @@
    transport, so a smooth α is a smooth elbow and no waypoint is singular
    (:mod:`resolver.path.context`).
 2. Feasibility map: per waypoint, the exact joint-limit arcs (with the joint margin)
-   intersected with the certified obstacle-free arcs (with the obstacle margin).
+   intersected with the certified obstacle-free arcs (with the obstacle margin), certified
+   first only where the trajectory comes close (:mod:`resolver.path.lazy_obstacles`).
 3. Corridor: the feasible arcs form channels over (waypoint, α); a dynamic program over arcs
    picks the channel with the widest bottleneck (:mod:`resolver.path.corridor`).
 4. Smoothing: the SQP in stages, with the grid DP as the fallback that enumerates
@@ -47,6 +48,7 @@ from ..validate import brief
 from .check import check_alpha
 from .context import PathContext, PathFrame, build_context, path_frame, start_joints
 from .grid import grid_alpha
+from .lazy_obstacles import resolve_lazily
 from .options import SOLVERS, Progress, ResolveOptions
 from .result import CHECK_TOL, Resolution, Status, failure_resolution
 from .smoothing import GRID_BINS, Smoothed, smooth_context, speed_ratio
@@ -130,7 +132,12 @@ def resolve(
             # A sampled waypoint has no feasible α (exact): no map needed to say so.
             attempts.append(_blocked(frame, cfg, blocked, timings))
             continue
-        attempt, ctx = _resolve_config(frame, cfg, solver, timings, progress)
+        attempt, ctx = resolve_lazily(
+            frame,
+            lambda certified, cfg=cfg: _resolve_config(
+                frame, cfg, solver, timings, progress, certified
+            ),
+        )
         attempts.append(attempt)
         if attempt.ok:
             break
@@ -196,11 +203,13 @@ def _resolve_config(
     solver: str,
     timings: dict,
     progress: Progress | None,
+    certified: np.ndarray | None = None,
 ) -> tuple[Resolution, PathContext]:
-    """One configuration's resolution and its context."""
+    """One configuration's resolution and its context, on the map certified at the waypoints
+    of the mask ``certified`` (all when None; see :mod:`resolver.path.lazy_obstacles`)."""
     arm, P, t = frame.arm, frame.poses, frame.times
     stage = time.perf_counter()
-    ctx = build_context(frame, cfg, progress)
+    ctx = build_context(frame, cfg, progress, certified)
     _add(timings, "feasibility", stage)
     feasibility = ctx.feasibility
     empty = ctx.empty_waypoints

@@ -1,0 +1,124 @@
+"""Lazy obstacle certification: resolve certifies obstacle arcs only where its trajectory
+comes close, and its results match those of the whole map."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import resolver as rs
+from resolver.path import lazy_obstacles
+from resolver.path import resolve as resolve_module
+from resolver.path.context import build_context, path_frame
+from resolver.path.feasibility import DeferredWaypoints
+from resolver.path.resolve import _resolve_config
+from resolver.scene.certify import ARC_TOL
+from resolver.tools.bench import line_path
+
+MARGIN = rs.ResolveOptions().obstacle_margin
+
+
+@pytest.fixture(scope="module")
+def line():
+    arm = rs.Arm.iiwa14()
+    poses, times = line_path(arm, 120, 6.0)
+    blind = rs.resolve(arm, poses, times, config=0)
+    assert blind.ok
+    return arm, poses, times, blind
+
+
+def _sphere_on_elbow(blind: rs.Resolution, k: int, radius: float = 0.06) -> rs.Scene:
+    """A ball where the obstacle-blind trajectory's elbow passes at waypoint k."""
+    return rs.Scene([rs.Sphere(name="ball", radius=radius, center=blind.elbow[k])])
+
+
+def _whole_map_resolution(arm, poses, times, scene):
+    """The same configuration solved on the whole map, certified at every waypoint first."""
+    frame = path_frame(arm, poses, times, scene)
+    timings: dict[str, float] = {}
+    return _resolve_config(frame, rs.Config.from_index(0), "osqp", timings, None, None)[0]
+
+
+def test_a_far_obstacle_is_never_certified_and_changes_nothing(line, monkeypatch):
+    arm, poses, times, blind = line
+    far = rs.Scene([rs.Sphere(name="far", radius=0.05, center=[-0.6, 0.0, 0.3])])
+    certified = []
+    original = lazy_obstacles.resolve_lazily
+
+    def spy(frame, solve):
+        result = original(frame, solve)
+        certified.append(len(frame.obstacle_arcs))
+        return result
+
+    monkeypatch.setattr(resolve_module, "resolve_lazily", spy)
+    r = rs.resolve(arm, poses, times, scene=far, config=0)
+    assert r.ok
+    assert certified == [0]
+    np.testing.assert_allclose(r.q, blind.q, atol=1e-12)
+    # Clearance from FK, independent of any arc.
+    assert far.clearance_along(arm, r.q).min() >= MARGIN
+
+
+def test_an_obstacle_on_the_blind_trajectory_is_avoided(line):
+    arm, poses, times, blind = line
+    scene = _sphere_on_elbow(blind, 60)
+    assert scene.clearance_along(arm, blind.q).min() < MARGIN  # the blind path collides
+    r = rs.resolve(arm, poses, times, scene=scene, config=0)
+    assert r.ok, r.report
+    assert scene.clearance_along(arm, r.q).min() >= MARGIN - 1e-9
+    whole = _whole_map_resolution(arm, poses, times, scene)
+    assert whole.ok
+    # The lazy rounds reach the optimum of the whole map, or one at least as smooth.
+    assert r.cost <= whole.cost * (1 + 1e-6)
+
+
+def test_the_map_of_a_lazy_result_is_the_whole_map(line):
+    arm, poses, times, blind = line
+    scene = _sphere_on_elbow(blind, 60)
+    r = rs.resolve(arm, poses, times, scene=scene, config=0)
+    assert isinstance(r.feasibility.waypoints, DeferredWaypoints)
+    frame = path_frame(arm, poses, times, scene)
+    whole = build_context(frame, rs.Config.from_index(0)).feasibility
+    assert len(r.feasibility.waypoints) == len(whole.waypoints) == len(poses)
+    for lazy, full in zip(r.feasibility.waypoints, whole.waypoints, strict=True):
+        # Certified in other batches, the arcs' ends may differ within the certifier's
+        # tolerance (its cutoffs depend on the batch), not more.
+        np.testing.assert_allclose(
+            np.reshape(lazy.arcs.intervals, (-1, 2)),
+            np.reshape(full.arcs.intervals, (-1, 2)),
+            atol=10 * ARC_TOL,
+        )
+        assert set(lazy.forbidden_by) == set(full.forbidden_by)
+    # Read cause by cause, the ball forbids α somewhere: the map holds its arcs.
+    assert any("ball" in w.forbidden_by for w in r.feasibility.waypoints)
+
+
+def test_infeasible_verdicts_come_from_the_whole_map(line):
+    arm, poses, times, _ = line
+    k = 60
+    # Balls all round the elbow circle of waypoint k: no α is clear there.
+    circle = arm.circle(poses[k])
+    centers = circle.elbow(np.linspace(-np.pi, np.pi, 16, endpoint=False))
+    ring = rs.Scene(
+        [rs.Sphere(name=f"ball {i}", radius=0.05, center=c) for i, c in enumerate(centers)]
+    )
+    r = rs.resolve(arm, poses, times, scene=ring, config=0)
+    assert r.status is rs.Status.NO_FEASIBLE_ALPHA
+    assert "ball" in r.report
+    # The verdict's map is the whole one, built before the verdict (no deferred part).
+    assert isinstance(r.feasibility.waypoints, tuple)
+    assert r.feasibility.waypoints[k].arcs.is_empty
+    # Independently, by dense sampling: every α at waypoint k is too close.
+    for alpha in np.linspace(-np.pi, np.pi, 721):
+        q = arm.ik(poses[k], alpha, 0)
+        assert ring.clearance_along(arm, q[None])[0] < MARGIN
+
+
+@pytest.mark.parametrize("width", [0, 1, 3, 10])
+def test_spread_widens_a_mask_like_a_loop(width):
+    rng = np.random.default_rng(width)
+    mask = rng.random(40) < 0.1
+    expected = np.zeros_like(mask)
+    for k in np.flatnonzero(mask):
+        expected[max(k - width, 0) : k + width + 1] = True
+    np.testing.assert_array_equal(lazy_obstacles._spread(mask, width), expected)
