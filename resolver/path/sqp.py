@@ -140,9 +140,7 @@ class SmoothingQP:
         self._a_structure = _csc_structure(self._a_rows, self._a_cols, (self.m, N))
         self.backend = backend
         self.capped = 0  # subproblems that stopped at the backend's iteration cap
-        # Once a banded step broke a row, or no model had an exact banded step, the backend
-        # solves the rest: the next α is near, and failed box QPs cost as much as it.
-        self.backend_only = False
+        self.rows_bind = False  # once a banded step broke a row, the backend solves the rest
 
     def solve(
         self,
@@ -260,17 +258,15 @@ class SmoothingQP:
                 diag + np.maximum(curvature, 0.0),
             ]
         )
-        for model in models if not self.backend_only else ():
+        for model in models if not self.rows_bind else ():
             step = _box_qp(model, off1, off2, lin, lower[:N], upper[:N])
             if step is not None:
                 rows = self._rows_times(a_data, step)
                 if (rows >= lower - 1e-12).all() and (rows <= upper + 1e-12).all():
                     return step, BANDED
                 # Speed or acceleration rows bind: the QP backend takes the next steps too.
-                self.backend_only = True
+                self.rows_bind = True
                 break
-        else:
-            self.backend_only = True
         diag = models[-1]
         p_data = np.concatenate([diag, off1, off2])[self._p_perm]
         a_data = np.concatenate(a_data)[self._a_perm]
