@@ -141,6 +141,7 @@ class SmoothingQP:
         self.backend = backend
         self.capped = 0  # subproblems that stopped at the backend's iteration cap
         self.rows_bind = False  # once a banded step broke a row, the backend solves the rest
+        self.dual_failures = 0  # primal-dual active sets that did not settle, this run
 
     def solve(
         self,
@@ -259,7 +260,9 @@ class SmoothingQP:
             ]
         )
         for model in models if not self.rows_bind else ():
-            step = _box_qp(model, off1, off2, lin, lower[:N], upper[:N])
+            dual = self.dual_failures < DUAL_FAILURES
+            step = _box_qp(model, off1, off2, lin, lower[:N], upper[:N], dual)
+            self.dual_failures += dual and step is None
             if step is not None:
                 rows = self._rows_times(a_data, step)
                 if (rows >= lower - 1e-12).all() and (rows <= upper + 1e-12).all():
@@ -309,13 +312,19 @@ def _banded_solve(diag, off1, off2, rhs):
         return None
 
 
-def _box_qp(diag, off1, off2, lin, lower, upper):
+DUAL_FAILURES = 2
+"""Primal-dual active sets that may fail to settle in one SQP run before its later steps skip
+them: where they failed, they mostly fail again, each time at the cost of a backend solve
+(62 failures made 0.62 s of a 1.1 s resolve at N = 219)."""
+
+
+def _box_qp(diag, off1, off2, lin, lower, upper, dual: bool = True):
     """min ½ xᵀPx + linᵀx subject to lower ≤ x ≤ upper, P pentadiagonal: by primal active
-    sets, which settle in a few banded solves when few bounds bind, else by primal-dual ones,
-    which leave a long stretch pressed on a bound at once (the primal sets peel it two
-    variables a round). Exact when either settles; None if neither does."""
+    sets, which settle in a few banded solves when few bounds bind, else (when ``dual``) by
+    primal-dual ones, which leave a long stretch pressed on a bound at once (the primal sets
+    peel it two variables a round). Exact when either settles; None if neither does."""
     step = _primal_active_set(diag, off1, off2, lin, lower, upper)
-    if step is None:
+    if step is None and dual:
         step = _primal_dual_active_set(diag, off1, off2, lin, lower, upper)
     return step
 
@@ -352,6 +361,13 @@ def _primal_active_set(diag, off1, off2, lin, lower, upper, max_rounds: int = 50
     return None
 
 
+QUICK_ROUNDS = 5
+"""Rounds the primal-dual active sets first give the start the gradient pushes against."""
+PDAS_WORK = 20_000
+"""Rounds × variables each later start of the primal-dual active sets may spend (at most
+``max_rounds`` rounds, at least ``QUICK_ROUNDS``)."""
+
+
 def _primal_dual_active_set(diag, off1, off2, lin, lower, upper, max_rounds: int = 50):
     """:func:`_box_qp` by a primal-dual active-set method (a semismooth Newton method on the
     KKT conditions): from x and the multipliers μ = −(Px + lin) of the fixed variables, a
@@ -360,11 +376,13 @@ def _primal_dual_active_set(diag, off1, off2, lin, lower, upper, max_rounds: int
     banded system with the active ones fixed. Where the sets repeat, x and μ satisfy the KKT
     conditions exactly.
 
-    It starts from the unconstrained minimum, whose violated bounds are the first active set;
-    where P is not positive definite on the whole, from that of P stiffened by 1e-10 of its
-    largest diagonal; and last from the bounds at x = 0 that the gradient pushes against.
-    None if the sets do not settle within ``max_rounds`` or a reduced system is not positive
-    definite.
+    It first tries, for ``QUICK_ROUNDS`` rounds, the bounds at x = 0 that the gradient pushes
+    against: an SQP step near convergence keeps the previous step's active set, and this start
+    then settles at once where the others take dozens of rounds. Then the unconstrained
+    minimum, whose violated bounds are the first active set; where P is not positive definite
+    on the whole, that of P stiffened by 1e-10 of its largest diagonal; and last the gradient's
+    start again. Each of these gets ``max_rounds`` rounds, fewer on long paths (``PDAS_WORK``).
+    None if the sets do not settle in time or a reduced system is not positive definite.
     """
 
     def product(x):
@@ -374,10 +392,15 @@ def _primal_dual_active_set(diag, off1, off2, lin, lower, upper, max_rounds: int
     # Where P is nearly singular on the whole, a slightly stiffened unconstrained minimum
     # still says which bounds it crosses.
     stiff = _banded_solve(diag + 1e-10 * float(diag.max()), off1, off2, -lin)
-    starts = [(zero, zero)] + ([] if stiff is None else [(stiff, zero)]) + [(zero, -lin)]
-    for x, multiplier in starts:
+    # Past a budget of banded work the QP backend is the cheaper route (a round costs one
+    # banded solve, about N): on N = 1,936, 170 rounds cost 40 ms and settled nothing.
+    rounds = min(max_rounds, max(QUICK_ROUNDS, PDAS_WORK // diag.size))
+    starts = [(zero, -lin, QUICK_ROUNDS), (zero, zero, rounds)]
+    starts += [] if stiff is None else [(stiff, zero, rounds)]
+    starts += [(zero, -lin, rounds)]
+    for x, multiplier, rounds in starts:
         previous = None
-        for _ in range(max_rounds):
+        for _ in range(rounds):
             at_lower = multiplier + diag * (x - lower) < 0.0
             at_upper = (multiplier + diag * (x - upper) > 0.0) & ~at_lower
             key = (at_lower.tobytes(), at_upper.tobytes())
