@@ -33,7 +33,7 @@ from .result import CHECK_TOL, Resolution
 
 LAZY_ROUNDS = 3
 """Solves on a relaxation before every waypoint is certified."""
-LAZY_SLACK = 0.05
+LAZY_SLACK = 0.02
 """m: waypoints whose clearance came within this of the obstacle margin get certified."""
 LAZY_SPREAD = 0.02
 """Each certified waypoint brings this fraction of the path's waypoints on either side (at

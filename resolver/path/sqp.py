@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.linalg.lapack import dpbsv
 
 from ..errors import InvalidInput
 from ..model.joint_functions import PathFunctions
@@ -299,17 +300,15 @@ class SmoothingQP:
 
 def _banded_solve(diag, off1, off2, rhs):
     """Solve the symmetric pentadiagonal system, or None if it is not positive definite."""
-    from scipy.linalg import LinAlgError, solveh_banded
-
     N = diag.size
     bands = np.zeros((3, N))
     bands[0, 2:] = off2
     bands[1, 1:] = off1
     bands[2] = diag
-    try:
-        return solveh_banded(bands, rhs, check_finite=False)
-    except (LinAlgError, ValueError):
-        return None
+    # LAPACK's banded Cholesky solve itself: the active sets call it hundreds of times on
+    # short paths, where scipy's checking wrapper cost three times the solve.
+    _, x, info = dpbsv(bands, rhs, lower=0, overwrite_ab=1)
+    return x if info == 0 else None
 
 
 DUAL_FAILURES = 2
