@@ -97,6 +97,11 @@ class DeferredWaypoints(Sequence):
     def __iter__(self) -> Iterator[Waypoint]:
         return iter(self._waypoints())
 
+    def __reduce__(self):
+        # Pickled (a batch worker's result, a copy) as the finished tuple: the builder holds
+        # the path's scene, which does not travel.
+        return (tuple, (self._waypoints(),))
+
     def __repr__(self) -> str:
         state = "not built yet" if self._build is not None else f"{len(self._built)} waypoints"
         return f"DeferredWaypoints({state})"

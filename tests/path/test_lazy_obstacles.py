@@ -3,6 +3,8 @@ comes close, and its results match those of the whole map."""
 
 from __future__ import annotations
 
+import pickle
+
 import numpy as np
 import pytest
 
@@ -91,6 +93,19 @@ def test_the_map_of_a_lazy_result_is_the_whole_map(line):
         assert set(lazy.forbidden_by) == set(full.forbidden_by)
     # Read cause by cause, the ball forbids α somewhere: the map holds its arcs.
     assert any("ball" in w.forbidden_by for w in r.feasibility.waypoints)
+
+
+def test_a_lazy_result_pickles_with_its_whole_map(line):
+    """Batch workers send results back pickled: the deferred map travels finished."""
+    arm, poses, times, blind = line
+    scene = _sphere_on_elbow(blind, 60)
+    r = rs.resolve(arm, poses, times, scene=scene, config=0)
+    copy = pickle.loads(pickle.dumps(r))
+    assert isinstance(copy.feasibility.waypoints, tuple)
+    assert len(copy.feasibility.waypoints) == len(poses)
+    for a, b in zip(copy.feasibility.waypoints, r.feasibility.waypoints, strict=True):
+        assert a.arcs.intervals == b.arcs.intervals
+    np.testing.assert_array_equal(copy.q, r.q)
 
 
 def test_infeasible_verdicts_come_from_the_whole_map(line):
