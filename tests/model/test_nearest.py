@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from marks import quick_first
 
 import resolver as rs
 
@@ -165,7 +166,10 @@ def test_a_point_cloud_at_the_nearest_elbow_against_dense_sampling(arm):
 
 
 @pytest.mark.parametrize(
-    ("kind", "trial"), [("linf", None), ("l2", None), ("linf", (1.0, 0.0)), ("l2", (0.7, 0.0))]
+    ("kind", "trial"),
+    quick_first(
+        [("linf", None), ("l2", None), ("linf", (1.0, 0.0)), ("l2", (0.7, 0.0))], unpack=True
+    ),
 )
 def test_cluttered_scenes_against_dense_sampling_of_the_clearance(arm, kind, trial, monkeypatch):
     """ik_nearest with a scene certifies the arcs lazily (the level sets near the answer

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from marks import quick_first
 
 import resolver as rs
 from resolver.scene.certify import ARC_TOL, certify
@@ -46,7 +47,7 @@ def _per_point_distances(points, fixed_end, c):
     return segment_point_distance(a, b, P).reshape(len(points), ALPHAS.size)
 
 
-@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("seed", quick_first(range(6), keep=2))
 def test_each_sphere_arc_is_where_the_link_comes_within_reach(seed):
     rng = np.random.default_rng(seed)
     arm, _, c = _circle(rng)
@@ -128,7 +129,7 @@ class _Sampled(BatchEvaluator):
         return {}
 
 
-@pytest.mark.parametrize("seed", range(5))
+@pytest.mark.parametrize("seed", quick_first(range(5)))
 def test_cloud_arcs_match_lipschitz_certificates_and_dense_sampling(seed):
     rng = np.random.default_rng(200 + seed)
     arm, T, c = _circle(rng)

@@ -113,6 +113,7 @@ def test_bad_engine_is_rejected(engine):
         next(resolve_many([], engine=engine))
 
 
+@pytest.mark.slow
 def test_local_worker_killed_by_its_path_is_retried(template, serial, tmp_path):
     items = jobs(template, COUNT, bad_at=BAD)
     marker = str(tmp_path / "killed")
@@ -126,6 +127,7 @@ def test_local_worker_killed_by_its_path_is_retried(template, serial, tmp_path):
     assert_same(results, serial)
 
 
+@pytest.mark.slow
 def test_path_that_always_kills_is_reported_once(template, serial):
     items = [*jobs(template, 3), ("poison", KillAlways())]
     results = {}
@@ -144,6 +146,7 @@ def _workers_of_this_process() -> list[psutil.Process]:
     return [p for p in psutil.Process(me).children(recursive=True) if p.ppid() != me]
 
 
+@pytest.mark.slow
 def test_local_worker_killed_from_outside(template, serial):
     results = {}
     killed = []

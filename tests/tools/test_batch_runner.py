@@ -35,6 +35,7 @@ def outputs(outdir: Path) -> list[str]:
     )
 
 
+@pytest.mark.slow
 def test_path_set_with_an_unreachable_path(tmp_path, capsys):
     data = paths(5)
     key, poses, times = data[2]
@@ -216,6 +217,7 @@ def test_sigint_then_restart_completes(tmp_path):
     assert len([p for p in out.iterdir() if p.suffix == ".json"]) == count
 
 
+@pytest.mark.slow
 def test_other_format_replaces_the_outputs(tmp_path, capsys):
     data = paths(3)
     table = write_table(tmp_path / "lines.npz", data)

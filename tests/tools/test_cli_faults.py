@@ -125,6 +125,7 @@ def test_data_outside_the_folder_needs_the_flag(tmp_path, capsys):
     assert main(["check", "--allow-data-outside", str(problem)]) == 0
 
 
+@pytest.mark.slow
 def test_an_ascii_terminal_gets_no_traceback(tmp_path):
     done = cli("solve", str(small(tmp_path)), env={"PYTHONIOENCODING": "ascii"})
     assert done.returncode == 0, done.stderr
@@ -148,6 +149,7 @@ def test_a_closed_pipe_is_one_line_and_exit_3():
     assert b"Traceback" not in err
 
 
+@pytest.mark.slow
 def test_a_closed_pipe_during_a_long_print(tmp_path):
     lines = "".join(
         f"  - {{t: {k * 0.05}, position: [0.5, {-0.2 + 0.0004 * k}, 0.4], rpy_deg: [180, 0, 0]}}\n"

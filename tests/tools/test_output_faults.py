@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from marks import quick_first
 
 import resolver as rs
 from resolver.errors import InvalidInput
@@ -183,7 +184,7 @@ def _kill_during_writes(solved, tmp_path, suffix, kills, rng):
     return seen
 
 
-@pytest.mark.parametrize("suffix", FORMATS)
+@pytest.mark.parametrize("suffix", quick_first(FORMATS))
 def test_sigkill_during_a_write_leaves_the_old_or_the_new_file(solved, tmp_path, suffix):
     _kill_during_writes(solved, tmp_path, suffix, 2, np.random.default_rng(5))
 

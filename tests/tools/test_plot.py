@@ -305,6 +305,7 @@ def test_summary_without_path_or_scene(arm, path):
     assert isinstance(summary_figure(res, arm), Figure)
 
 
+@pytest.mark.slow
 def test_summary_of_a_failed_result(failed, arm, tmp_path):
     out = tmp_path / "failed.png"
     fig = summary_figure(failed, arm, scene=workcell(), path=out)

@@ -309,6 +309,7 @@ def test_finished_jobs_cannot_be_cancelled(client):
 # ---------------------------------------------------------------- time limit, queue, token
 
 
+@pytest.mark.slow
 def test_time_limit_gives_504_and_frees_the_worker(tight):
     doc = line_document(samples=LONG)
     started = time.monotonic()

@@ -18,6 +18,10 @@ import resolver as rs
 pytest.importorskip("uvicorn")
 from resolver.client import Client, ServiceError
 
+# A live server per test module: the quick loop keeps the in-process service tests
+# (test_service.py) and leaves these to the whole suite.
+pytestmark = pytest.mark.slow
+
 TOKEN = "e2e-token"
 # The client sends CSV tasks inline; arms from URDF files and mesh or point-cloud files are not
 # inlined yet, and the service refuses any file a request names, so those problems stay local.
@@ -77,7 +81,6 @@ def test_invalid_problems_raise_problem_error_with_paths(client):
     assert err.value.errors[0][0] == "task.line.samples"
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("path", CURATED, ids=[p.stem for p in CURATED])
 def test_every_curated_problem_through_http_equals_in_process(client, path):
     res = rs.load_problem(path).solve()
@@ -120,7 +123,6 @@ def test_a_full_request_queue_gives_503_with_retry_after(tmp_path):
     assert busy.headers["Retry-After"].isdigit() and busy.json()["error"] == "busy"
 
 
-@pytest.mark.slow
 def test_jobs_survive_a_sigkill_and_finish_equal_to_in_process(tmp_path):
     docs = [line_document(samples=200, y_end=0.1 + 0.01 * k, name=f"job{k}") for k in range(20)]
     server = Server(tmp_path, "--workers", "2").start()

@@ -11,6 +11,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from service_helpers import Server
 
+# A live server per test module: the quick loop keeps the in-process service tests
+# (test_service.py) and leaves these to the whole suite.
+pytestmark = pytest.mark.slow
+
 schemathesis = pytest.importorskip("schemathesis")
 pytest.importorskip("uvicorn")
 from schemathesis.checks import (  # noqa: E402
@@ -61,7 +65,6 @@ CASES = [
 ]
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize(("label", "mode"), CASES, ids=[f"{lb}-{m.value}" for lb, m in CASES])
 def test_no_server_errors_and_responses_match_the_schema(api_schema, label, mode):
     operation = api_schema.find_operation_by_label(label)
@@ -121,7 +124,6 @@ lines = st.builds(
 )
 
 
-@pytest.mark.slow
 def test_valid_problems_get_a_resolution_that_matches_the_schema(api_schema):
     """Schema-driven bodies are mostly invalid (their rules are not all expressible in JSON
     Schema); valid ones come from this strategy: random lines, reachable or not."""
