@@ -7,8 +7,9 @@ below ``(d_a + d_b + R·|b − a|) / 2``; intervals are split until one of those
 them, so every returned free arc is proven clear and every forbidden arc holds a sampled α
 that is too close.
 
-Point clouds need no sampling: each point's forbidden α for a link is one arc in closed form
-(:mod:`resolver.scene.sphere_arcs`), so their forbidden arcs come exact from the evaluator.
+Spheres and point clouds need no sampling: each sphere's (each point's) forbidden α for a link
+is one arc in closed form (:mod:`resolver.scene.sphere_arcs`), so their forbidden arcs come
+exact from the evaluator.
 """
 
 from __future__ import annotations
@@ -62,7 +63,7 @@ def certify(
     if count == 0:
         return []
     found: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
-    # Functions with exact forbidden arcs in closed form (point clouds) skip the sampling.
+    # Functions with exact forbidden arcs in closed form (spheres, clouds) skip the sampling.
     closed = evaluator.closed_arcs(margin)
     for f, arcs in closed.items():
         pieces = np.array(arcs, dtype=float).reshape(-1, 2)

@@ -12,6 +12,7 @@ from ..model.collision import MOVING_LINKS
 from . import distance as dist
 from .link_history import LinkHistory
 from .obstacles import Capsule, Cylinder, PointCloud, Sphere
+from .sphere_arcs import PAD, sphere_arcs, union_per_owner
 from .stacked import stacked_distances
 from .table import SceneView
 
@@ -49,9 +50,10 @@ class BatchEvaluator:
     fixed links of the self pairs) shares one vectorised segment-segment call per evaluation;
     spheres, boxes and planes get one call per kind, and meshes one backend call per
     (obstacle, moving link) for the rows whose minimum over the links is not already settled
-    by bounds (see ``_backend_links``). Point clouds need no samples: :meth:`closed_arcs` gives
-    their forbidden arcs exactly. Every value is exact, or (above the caller's ``cutoff``) a
-    lower bound that is itself above the cutoff: no padding anywhere.
+    by bounds (see ``_backend_links``). Every value is exact, or (above the caller's
+    ``cutoff``) a lower bound that is itself above the cutoff: no padding. Spheres and point
+    clouds need no samples in certify: :meth:`closed_arcs` gives their forbidden arcs exactly
+    (widened by 1e-12 m against rounding).
 
     Attributes:
         names: per function, the obstacle's (or self pair's) name.
@@ -89,7 +91,8 @@ class BatchEvaluator:
                 ends[f] = o.axis_segment()
                 reach[f] = o.radius
             elif isinstance(o, Sphere):
-                # A sphere is a capsule of zero length: one call fewer per evaluation.
+                # A capsule of zero length for the distances; certify takes its forbidden
+                # arcs in closed form (see closed_arcs).
                 kinds.append("segment")
                 ends[f] = (o.center, o.center)
                 reach[f] = o.radius
@@ -97,6 +100,9 @@ class BatchEvaluator:
                 kinds.append("arcs")  # forbidden arcs in closed form: see closed_arcs
             else:
                 kinds.append(o.kind if o.closed_form else "backend")
+        self.sphere = np.array(
+            [isinstance(o, Sphere) for o in obstacles] + [False] * len(self_pairs)
+        )
         pose = list(np.asarray(pose, dtype=np.int64))
         for name, moving, (q0, q1, rq) in self_pairs:
             self.names.append(name)
@@ -120,10 +126,11 @@ class BatchEvaluator:
 
     def closed_arcs(self, margin: float) -> dict[int, list[tuple[float, float]]]:
         """The forbidden intervals (rad, sorted, disjoint, within [−π, π]) of the functions
-        whose forbidden set has a closed form, keyed by function id: point clouds, where each
-        point's forbidden α for a link is one arc (:mod:`resolver.scene.sphere_arcs`). They are
-        exact, so those functions need no sampling; ``margin`` in m."""
-        out: dict[int, list[tuple[float, float]]] = {}
+        whose forbidden set has a closed form, keyed by function id: spheres and point clouds,
+        where each sphere's (each point's) forbidden α for a link is one arc
+        (:mod:`resolver.scene.sphere_arcs`). They are exact, so those functions need no
+        sampling; ``margin`` in m."""
+        out = self._sphere_arcs(margin)
         if "arcs" not in self.kind_names:
             return out
         c = self.circles
@@ -135,6 +142,30 @@ class BatchEvaluator:
                 links, c.center[k], c.re1[k], c.re2[k], margin
             )
             self.queries[k] += tests
+        return out
+
+    def _sphere_arcs(self, margin: float) -> dict[int, list[tuple[float, float]]]:
+        """The forbidden intervals of every sphere function, all poses at once: per moving
+        link one arc where its capsule comes within ``margin`` (m) of the sphere."""
+        fids = np.flatnonzero(self.sphere)
+        if not fids.size:
+            return {}
+        c, k = self.circles, self.pose[fids]
+        rows = np.concatenate([k, k])  # upper arms, then forearms
+        reach = margin + PAD + self.reach[fids]
+        index, lo, hi = sphere_arcs(
+            np.tile(self.ends[fids, 0], (2, 1)),
+            np.concatenate([reach + self.radii[0], reach + self.radii[1]]),
+            np.concatenate([c.shoulder[k], c.wrist[k]]),
+            c.center[rows],
+            c.re1[rows],
+            c.re2[rows],
+        )
+        self.queries += 2 * np.bincount(k, minlength=self.poses)
+        owners, starts, ends = union_per_owner(np.tile(np.arange(fids.size), 2)[index], lo, hi)
+        out: dict[int, list[tuple[float, float]]] = {int(f): [] for f in fids}
+        for j, a, b in zip(owners.tolist(), starts.tolist(), ends.tolist(), strict=True):
+            out[int(fids[j])].append((a, b))
         return out
 
     def lower_bounds(

@@ -56,8 +56,9 @@ def sphere_arcs(
         reach: (n,) distances, m; a point with reach ≤ 0 has no arc.
         fixed_end: (n, 3) or (3,) the end of each point's link that does not move with α
             (F), m.
-        center, re1, re2: (3,) the circle's centre M and its radius times e1 and e2, m, so
-            that E(α) = M + cos α·re1 + sin α·re2.
+        center, re1, re2: the circle's centre M and its radius times e1 and e2, m, so
+            that E(α) = M + cos α·re1 + sin α·re2: (3,) each, or (n, 3), one circle per
+            point.
 
     Returns:
         ``(index, lo, hi)``: for each point that has an arc, its row in ``centres`` and the
@@ -65,12 +66,13 @@ def sphere_arcs(
         circle as (−π, π)); not yet wrapped into [−π, π] (see :func:`union`).
     """
     axis = center - fixed_end
-    l2 = np.einsum("...i,...i->...", axis, axis) + float(re1 @ re1)  # |E(α) − F|², any α
+    # |E(α) − F|², the same for every α (F lies on the circle's axis).
+    l2 = np.einsum("...i,...i->...", axis, axis) + np.einsum("...i,...i->...", re1, re1)
     length = np.sqrt(l2)
     v = centres - fixed_end
     C = np.einsum("ij,ij->i", v, np.broadcast_to(axis, v.shape)) / length
-    A = (v @ re1) / length
-    B = (v @ re2) / length
+    A = np.einsum("ij,ij->i", v, np.broadcast_to(re1, v.shape)) / length
+    B = np.einsum("ij,ij->i", v, np.broadcast_to(re2, v.shape)) / length
     q = np.einsum("ij,ij->i", v, v) - reach * reach
     with np.errstate(invalid="ignore"):
         tau = np.where(q <= l2, np.sqrt(q), (q + l2) / (2.0 * length))
@@ -105,6 +107,29 @@ def union(
     first = np.flatnonzero(np.r_[True, lo[1:] > reach[:-1]])
     last = np.r_[first[1:], lo.size] - 1
     return lo[first], reach[last]
+
+
+def union_per_owner(
+    owner: np.ndarray, lo: np.ndarray, hi: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`union` of the arcs of each owner (an integer per arc) at once: ``(owner, starts,
+    ends)`` of sorted disjoint intervals within [−π, π], sorted by owner then start."""
+    shift = np.where(lo < -math.pi, 2.0 * math.pi, 0.0)
+    lo, hi = lo + shift, hi + shift
+    wraps = hi > math.pi
+    owner = np.concatenate([owner, owner[wraps]])
+    lo = np.concatenate([lo, np.full(int(wraps.sum()), -math.pi)])
+    hi = np.concatenate([np.minimum(hi, math.pi), hi[wraps] - 2.0 * math.pi])
+    if lo.size == 0:
+        return owner, lo, hi
+    order = np.lexsort((lo, owner))
+    owner, lo, hi = owner[order], lo[order], hi[order]
+    # Each owner's arcs moved to a window of its own (width 8 > 2π), so one running maximum
+    # serves them all; the ends returned are the arcs' own, not the shifted ones.
+    spaced = hi + 8.0 * owner
+    reach = np.maximum.accumulate(spaced)
+    first = np.flatnonzero(np.r_[True, (lo[1:] + 8.0 * owner[1:]) > reach[:-1]])
+    return owner[first], lo[first], np.maximum.reduceat(hi, first)
 
 
 def covered(lo: np.ndarray, hi: np.ndarray, cover: tuple[np.ndarray, np.ndarray]) -> np.ndarray:

@@ -10,6 +10,7 @@ import pytest
 from marks import quick_first
 
 import resolver as rs
+from resolver.scene.certify import ARC_TOL
 
 DENSE = 8192
 TOL = 1e-9
@@ -349,7 +350,11 @@ def test_batch_with_a_scene_equals_the_single_pose_answer(arm):
             assert not b.ok[i] and b.reason[i] == f"T[{i}]: {str(err)[3:]}"
             continue
         assert b.ok[i]
-        assert b.distance[i] == pytest.approx(single.distance, abs=TOL)
+        # The batch certifies spheres in closed form, the single pose by Lipschitz sampling,
+        # whose forbidden arcs overshoot each transition by up to ARC_TOL: the batch is never
+        # farther, and nearer by at most what that overshoot costs.
+        assert b.distance[i] <= single.distance + TOL
+        assert b.distance[i] >= single.distance - 10 * ARC_TOL
         moved += single.distance > arm.ik_nearest(Ts[i], seeds[i]).distance + 1e-6
         assert float(scene.clearance(arm, Ts[i], b.alpha[i])) >= 0.02 - 1e-9
         assert np.abs(arm.fk(b.q[i]) - Ts[i]).max() <= 1e-10

@@ -12,7 +12,7 @@ from resolver.scene.certify import ARC_TOL, certify
 from resolver.scene.distance import segment_point_distance
 from resolver.scene.evaluator import BatchEvaluator, CircleBatch
 from resolver.scene.pose_context import PoseContext
-from resolver.scene.sphere_arcs import PAD, covered, sphere_arcs, union
+from resolver.scene.sphere_arcs import PAD, covered, sphere_arcs, union, union_per_owner
 
 ALPHAS = np.linspace(-np.pi, np.pi, 8192, endpoint=False)
 
@@ -158,3 +158,55 @@ def test_cloud_arcs_match_lipschitz_certificates_and_dense_sampling(seed):
     inside = free.contains(ALPHAS)
     assert not (inside & (d < margin - 1e-9)).any()
     assert not (~inside & (d > margin + 1e-9)).any()
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_sphere_obstacle_arcs_match_lipschitz_certificates_and_dense_sampling(seed):
+    """Sphere obstacles take the closed form too (one arc per moving link): against the
+    Lipschitz certificate of their exact distances and dense sampling of the clearance."""
+    rng = np.random.default_rng(300 + seed)
+    arm, T, c = _circle(rng)
+    balls = []
+    for i in range(6):  # beside the circle, on it, inside it, across the links' reach
+        alpha = rng.uniform(-np.pi, np.pi)
+        out = (c.elbow(alpha) - c.center) / c.radius
+        spot = c.elbow(alpha) + rng.uniform(-0.1, 0.25) * out + rng.uniform(-0.2, 0.2) * c.axis
+        balls.append(
+            rs.Sphere(name=f"ball {i}", radius=float(rng.uniform(0.01, 0.08)), center=spot)
+        )
+    scene = rs.Scene(balls)
+    margin = 0.02
+    near = PoseContext(scene, arm, T).near(margin)
+    args = (scene, arm.collision, CircleBatch.of(c), np.zeros(len(near), int), near)
+    closed = certify(BatchEvaluator(*args), margin)
+    sampled = certify(_Sampled(*args), margin)
+    for f in range(len(near)):
+        exact, bound = rs.ArcSet(closed[f]), rs.ArcSet(sampled[f])
+        # The sampled certificate's forbidden arcs overshoot each transition by ≤ ARC_TOL.
+        assert (exact - bound).measure <= 1e-10  # PAD (1e-12 m) widens the closed form
+        assert (bound - exact).measure <= 2 * (len(exact.intervals) + 1) * ARC_TOL
+    free = ~rs.ArcSet([iv for f in closed for iv in f])
+    assert not free.is_full
+    E = c.elbow(ALPHAS).reshape(-1, 3)
+    S, W = np.broadcast_to(c.shoulder, E.shape), np.broadcast_to(c.wrist, E.shape)
+    d = np.full(ALPHAS.size, np.inf)
+    for ball in balls:
+        for a, b, r in ((S, E, arm.collision.upper_arm), (E, W, arm.collision.forearm)):
+            far = segment_point_distance(a, b, np.broadcast_to(ball.center, a.shape))
+            d = np.minimum(d, far - ball.radius - r)
+    inside = free.contains(ALPHAS)
+    assert not (inside & (d < margin - 1e-9)).any()
+    assert not (~inside & (d > margin + 1e-9)).any()
+
+
+def test_union_per_owner_is_the_union_of_each_owners_arcs():
+    rng = np.random.default_rng(9)
+    owner = rng.integers(0, 7, 60)
+    lo = rng.uniform(-2 * np.pi, np.pi, 60)
+    hi = lo + rng.uniform(0.0, 2.5, 60)
+    owners, starts, ends = union_per_owner(owner, lo, hi)
+    for j in range(7):
+        mine = owner == j
+        expected = np.column_stack(union(lo[mine], hi[mine])) if mine.any() else np.empty((0, 2))
+        got = np.column_stack([starts[owners == j], ends[owners == j]])
+        np.testing.assert_array_equal(got, expected.reshape(-1, 2))
