@@ -60,6 +60,8 @@ class PathFrame:
         alpha_start: the start state's α in the transported reference, rad, or None.
         obstacle_arcs: per waypoint, the certified obstacle arcs found so far (they do not
             depend on the configuration, so every configuration reuses them).
+        joint_arcs: per configuration index, the joint-limit arcs of every waypoint, kept
+            for the lazy rounds (:mod:`resolver.path.lazy_obstacles`) and the deferred map.
     """
 
     arm: Arm
@@ -74,6 +76,7 @@ class PathFrame:
     q_start: np.ndarray | None = None
     alpha_start: float | None = None
     obstacle_arcs: dict[int, ObstacleArcs] = field(default_factory=dict, repr=False)
+    joint_arcs: dict[int, list] = field(default_factory=dict, repr=False)
 
 
 def path_frame(
@@ -240,7 +243,7 @@ def feasibility_map(
     reword = None if frame.mount.plain else frame.mount.joint_reason
     return build_feasibility(
         frame.arm, frame.poses, config, frame.e1, frame.scene, frame.options, frame.offsets,
-        progress, frame.obstacle_arcs, reword, certified,
+        progress, frame.obstacle_arcs, reword, certified, frame.joint_arcs,
     )  # fmt: skip
 
 

@@ -188,6 +188,7 @@ def build_feasibility(
     obstacle_cache: dict[int, ObstacleArcs] | None = None,
     reword: Callable[[np.ndarray, Config, float], str] | None = None,
     certified: np.ndarray | None = None,
+    joint_cache: dict[int, list[JointArcs]] | None = None,
 ) -> FeasibilityMap:
     """Joint-limit arcs ∩ certified obstacle arcs at every waypoint, in transported α.
 
@@ -197,6 +198,8 @@ def build_feasibility(
     ``certified``, when given, is an (N,) boolean mask of the waypoints whose obstacle arcs
     are needed; elsewhere the map holds the joint-limit arcs and whatever the cache already
     has: a relaxation, for the lazy rounds of :mod:`resolver.path.lazy_obstacles`.
+    ``joint_cache`` keeps each configuration's joint-limit arcs (keyed by its index) for the
+    later rounds and the deferred map of the same path.
 
     ``reword(pose, config, margin)``, when given, words the reason of a waypoint whose joint
     limits leave no α (for an arm solved in its model frame: in the caller's joint values, see
@@ -210,14 +213,18 @@ def build_feasibility(
     stage = f"feasibility, {config}"
     obstacles = scene is not None and len(scene) > 0
     total = 2 * N if obstacles else N
-    joints = []
-    for start in range(0, N, JOINT_CHUNK):
-        if progress is not None:
-            progress(stage, start, total)
-        end = start + JOINT_CHUNK
-        joints += joint_arcs_along(
-            arm, poses[start:end], config, options.joint_margin, e1[start:end]
-        )
+    joints = None if joint_cache is None else joint_cache.get(config.index)
+    if joints is None:
+        joints = []
+        for start in range(0, N, JOINT_CHUNK):
+            if progress is not None:
+                progress(stage, start, total)
+            end = start + JOINT_CHUNK
+            joints += joint_arcs_along(
+                arm, poses[start:end], config, options.joint_margin, e1[start:end]
+            )
+        if joint_cache is not None:
+            joint_cache[config.index] = joints
     obstacle_arcs: dict[int, ObstacleArcs] = {} if obstacle_cache is None else obstacle_cache
     if obstacles:
         todo = [
