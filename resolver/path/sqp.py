@@ -143,6 +143,7 @@ class SmoothingQP:
         self.capped = 0  # subproblems that stopped at the backend's iteration cap
         self.rows_bind = False  # once a banded step broke a row, the backend solves the rest
         self.dual_failures = 0  # primal-dual active sets that did not settle, this run
+        self.active: tuple[np.ndarray, np.ndarray] | None = None  # last box QP's bounds held
 
     def solve(
         self,
@@ -262,7 +263,9 @@ class SmoothingQP:
         )
         for model in models if not self.rows_bind else ():
             dual = self.dual_failures < DUAL_FAILURES
-            step = _box_qp(model, off1, off2, lin, lower[:N], upper[:N], dual)
+            step = _box_qp(model, off1, off2, lin, lower[:N], upper[:N], dual, self.active)
+            if step is not None:
+                self.active = (step <= lower[:N], step >= upper[:N])
             self.dual_failures += dual and step is None
             if step is not None:
                 rows = self._rows_times(a_data, step)
@@ -317,25 +320,68 @@ them: where they failed, they mostly fail again, each time at the cost of a back
 (62 failures made 0.62 s of a 1.1 s resolve at N = 219)."""
 
 
-def _box_qp(diag, off1, off2, lin, lower, upper, dual: bool = True):
-    """min ½ xᵀPx + linᵀx subject to lower ≤ x ≤ upper, P pentadiagonal: by primal active
-    sets, which settle in a few banded solves when few bounds bind, else (when ``dual``) by
-    primal-dual ones, which leave a long stretch pressed on a bound at once (the primal sets
-    peel it two variables a round). Exact when either settles; None if neither does."""
-    step = _primal_active_set(diag, off1, off2, lin, lower, upper)
+def _box_qp(diag, off1, off2, lin, lower, upper, dual: bool = True, active=None):
+    """min ½ xᵀPx + linᵀx subject to lower ≤ x ≤ upper, P pentadiagonal, by active sets.
+
+    Tried in turn, each exact when it settles:
+    1. the primal active sets started from ``active`` (the bounds the previous SQP step held,
+       (at_lower, at_upper) masks): near convergence the set changes little, and this
+       settles in one banded solve;
+    2. the primal active sets that add only the worst violation of each run of violated
+       bounds: where the unconstrained step overshoots the trust region along a long
+       stretch, the solution touches the bound at a few points only, and fixing the whole
+       stretch left it to be peeled two variables a round;
+    3. the plain primal active sets from no bound held;
+    4. when ``dual``, the primal-dual active sets, which leave a long stretch pressed on a
+       bound at once.
+
+    None if none settles.
+    """
+    step = None
+    if active is not None:
+        step = _primal_active_set(diag, off1, off2, lin, lower, upper, active=active)
+    if step is None:
+        step = _primal_active_set(
+            diag, off1, off2, lin, lower, upper, max_rounds=PEAK_ROUNDS, peaks_only=True
+        )
+    if step is None:
+        step = _primal_active_set(diag, off1, off2, lin, lower, upper)
     if step is None and dual:
         step = _primal_dual_active_set(diag, off1, off2, lin, lower, upper)
     return step
 
 
-def _primal_active_set(diag, off1, off2, lin, lower, upper, max_rounds: int = 50):
+PEAK_ROUNDS = 15
+"""Rounds the primal active sets that add one bound per violated run may take (they settle
+in two or three where they suit the QP, and rarely at all past a dozen)."""
+
+
+def _peak_of_each_run(excess: np.ndarray) -> np.ndarray:
+    """Mask of the largest ``excess`` (> 1e-13) in each run of consecutive violated rows."""
+    violated = np.flatnonzero(excess > 1e-13)
+    out = np.zeros(excess.size, dtype=bool)
+    if not violated.size:
+        return out
+    starts = np.concatenate([[0], np.flatnonzero(np.diff(violated) > 1) + 1])
+    values = excess[violated]
+    peaks = np.maximum.reduceat(values, starts)
+    run = np.repeat(np.arange(starts.size), np.diff(np.append(starts, violated.size)))
+    out[violated[values == peaks[run]]] = True
+    return out
+
+
+def _primal_active_set(
+    diag, off1, off2, lin, lower, upper, max_rounds: int = 50, active=None, peaks_only=False
+):
     """:func:`_box_qp` by a primal active-set method: variables at a bound are fixed, the rest
-    solve the banded system, violated bounds join the set and bounds whose multiplier has the
-    wrong sign leave it. Exact when it terminates; None if it does not within ``max_rounds``
-    or the full system is not positive definite."""
+    solve the banded system, violated bounds join the set (all of them, or with
+    ``peaks_only`` the worst of each run) and bounds whose multiplier has the wrong sign leave
+    it. ``active`` = (at_lower, at_upper) is the first set held. Exact when it terminates;
+    None if it does not within ``max_rounds`` or a reduced system is not positive
+    definite."""
     N = diag.size
-    at_lower = np.zeros(N, dtype=bool)
-    at_upper = np.zeros(N, dtype=bool)
+    at_lower = np.zeros(N, dtype=bool) if active is None else active[0].copy()
+    at_upper = np.zeros(N, dtype=bool) if active is None else active[1] & ~active[0]
 
     def product(x):
         return _pentadiagonal_times(diag, off1, off2, x)
@@ -345,8 +391,12 @@ def _primal_active_set(diag, off1, off2, lin, lower, upper, max_rounds: int = 50
         x = _solve_with_fixed(diag, off1, off2, lin, lower, upper, at_lower, at_upper)
         if x is None:
             return None
-        low = ~fixed & (x < lower - 1e-13)
-        high = ~fixed & (x > upper + 1e-13)
+        if peaks_only:
+            low = _peak_of_each_run(np.where(fixed, 0.0, lower - x))
+            high = _peak_of_each_run(np.where(fixed, 0.0, x - upper))
+        else:
+            low = ~fixed & (x < lower - 1e-13)
+            high = ~fixed & (x > upper + 1e-13)
         if low.any() or high.any():
             at_lower |= low
             at_upper |= high

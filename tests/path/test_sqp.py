@@ -161,6 +161,90 @@ def test_box_qp_matches_scipy_bounded_least_squares(seed, active):
     assert (grad[(x >= upper - 1e-12) & box] <= 1e-8).all()
 
 
+def _bvls_reference(A, b, lower, upper):
+    """The box-constrained least squares min ‖Ax − b‖² by scipy's BVLS (which wants
+    lower < upper: variables whose bounds coincide are substituted)."""
+    fixed = lower == upper
+    reference = lower.copy()
+    if (~fixed).any():
+        rest = lsq_linear(
+            A[:, ~fixed],
+            b - A[:, fixed] @ lower[fixed],
+            bounds=(lower[~fixed], upper[~fixed]),
+            method="bvls",
+            tol=1e-15,
+        )
+        reference[~fixed] = rest.x
+    return reference
+
+
+@pytest.mark.parametrize("seed", range(8))
+@pytest.mark.parametrize("start", ["warm", "peaks"])
+def test_each_primal_active_set_start_is_exact_where_it_settles(seed, start):
+    """The warm start (from a random guess of the active set) and the peaks-only additions
+    each reach BVLS's solution whenever they settle, and most do."""
+    rng = np.random.default_rng(300 + seed)
+    settled = 0
+    for _ in range(6):
+        N = int(rng.integers(5, 60))
+        A, b, P, lin, lower, upper = _pentadiagonal_problem(rng, N, "mixed")
+        bands = np.diag(P).copy(), np.diag(P, 1).copy(), np.diag(P, 2).copy()
+        if start == "warm":
+            guess_lower = rng.random(N) < 0.2
+            guess = (guess_lower, ~guess_lower & (rng.random(N) < 0.2))
+            x = qp._primal_active_set(*bands, lin, lower, upper, active=guess)
+        else:
+            x = qp._primal_active_set(*bands, lin, lower, upper, peaks_only=True)
+        if x is None:
+            continue
+        settled += 1
+        np.testing.assert_allclose(x, _bvls_reference(A, b, lower, upper), atol=1e-8)
+    assert settled >= 4
+
+
+def test_peaks_only_settles_a_trust_region_overshoot_in_a_few_rounds(monkeypatch):
+    """A smoothness-like P whose unconstrained minimum is a wide bump far past the upper
+    bound (a trust region the Newton step overshoots along 100 variables): the optimum
+    touches the bound at a few points, which adding the worst violation of each run finds in
+    a few banded solves, where adding every violated bound peels the stretch two variables a
+    round."""
+    N = 150
+    D = np.zeros((N - 2, N))
+    for k in range(N - 2):
+        D[k, k : k + 3] = [1.0, -2.0, 1.0]
+    A = np.vstack([D, 1e-3 * np.eye(N)])
+    P = A.T @ A
+    s = np.linspace(0.0, 1.0, N)
+    bump = 3.0 * np.exp(-(((s - 0.5) / 0.25) ** 2))
+    b = A @ bump  # the unconstrained minimum is the bump itself
+    lin = -A.T @ b
+    lower, upper = np.full(N, -0.5), np.full(N, 0.5)
+    assert (bump > upper).sum() >= 80
+    calls = []
+    solve = qp._solve_with_fixed
+    monkeypatch.setattr(qp, "_solve_with_fixed", lambda *a: calls.append(1) or solve(*a))
+    bands = np.diag(P).copy(), np.diag(P, 1).copy(), np.diag(P, 2).copy()
+    x = qp._primal_active_set(*bands, lin, lower, upper, peaks_only=True)
+    assert x is not None and len(calls) <= 6
+    # KKT, the certificate of a convex QP's optimum (BVLS itself stops short on a P this
+    # ill-conditioned, cond ~ 1e7): the gradient vanishes where x is free and pushes outward
+    # where it is held.
+    grad = P @ x + lin
+    held = x >= upper - 1e-12
+    assert np.abs(grad[~held]).max() <= 1e-12 and (grad[held] <= 0.0).all()
+    assert (x >= lower).all() and 1 <= held.sum() <= 10  # it touches the bound at points
+    calls.clear()
+    assert qp._primal_active_set(*bands, lin, lower, upper, max_rounds=20) is None
+    assert len(calls) == 20  # the plain additions were still peeling
+
+
+def test_peak_of_each_run_marks_one_maximum_per_run():
+    excess = np.array([0.0, 0.2, 0.5, 0.1, 0.0, 0.0, 0.3, 0.0, 0.1, 0.4, 0.4, 1e-14])
+    marked = qp._peak_of_each_run(excess)
+    assert np.flatnonzero(marked).tolist() == [2, 6, 9, 10]  # ties mark both
+    assert not qp._peak_of_each_run(np.zeros(5)).any()
+
+
 @pytest.mark.slow
 def test_box_qp_leaves_a_long_pressed_stretch_at_once():
     """A smoothness-like P (squared second differences, nearly singular) with x = 0 on the
