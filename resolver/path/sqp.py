@@ -22,10 +22,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.linalg.lapack import dpbsv
 
 from ..errors import InvalidInput
 from ..model.joint_functions import PathFunctions
+from .box_qp import box_qp
 from .cost import PathCost, unwrap_q
 from .qp_backends import QPBackend, QPProblem, make_backend
 from .result import BackendStatus
@@ -142,7 +142,6 @@ class SmoothingQP:
         self.backend = backend
         self.capped = 0  # subproblems that stopped at the backend's iteration cap
         self.rows_bind = False  # once a banded step broke a row, the backend solves the rest
-        self.dual_failures = 0  # primal-dual active sets that did not settle, this run
         self.active: tuple[np.ndarray, np.ndarray] | None = None  # last box QP's bounds held
 
     def solve(
@@ -262,12 +261,9 @@ class SmoothingQP:
             ]
         )
         for model in models if not self.rows_bind else ():
-            dual = self.dual_failures < DUAL_FAILURES
-            step = _box_qp(model, off1, off2, lin, lower[:N], upper[:N], dual, self.active)
+            step = box_qp(model, off1, off2, lin, lower[:N], upper[:N], self.active)
             if step is not None:
                 self.active = (step <= lower[:N], step >= upper[:N])
-            self.dual_failures += dual and step is None
-            if step is not None:
                 rows = self._rows_times(a_data, step)
                 if (rows >= lower - 1e-12).all() and (rows <= upper + 1e-12).all():
                     return step, BANDED
@@ -299,196 +295,6 @@ class SmoothingQP:
         out = np.zeros(self.m)
         np.add.at(out, self._a_rows, values * x[self._a_cols])
         return out
-
-
-def _banded_solve(diag, off1, off2, rhs):
-    """Solve the symmetric pentadiagonal system, or None if it is not positive definite."""
-    N = diag.size
-    bands = np.zeros((3, N))
-    bands[0, 2:] = off2
-    bands[1, 1:] = off1
-    bands[2] = diag
-    # LAPACK's banded Cholesky solve itself: the active sets call it hundreds of times on
-    # short paths, where scipy's checking wrapper cost three times the solve.
-    _, x, info = dpbsv(bands, rhs, lower=0, overwrite_ab=1)
-    return x if info == 0 else None
-
-
-DUAL_FAILURES = 2
-"""Primal-dual active sets that may fail to settle in one SQP run before its later steps skip
-them: where they failed, they mostly fail again, each time at the cost of a backend solve
-(62 failures made 0.62 s of a 1.1 s resolve at N = 219)."""
-
-
-def _box_qp(diag, off1, off2, lin, lower, upper, dual: bool = True, active=None):
-    """min ½ xᵀPx + linᵀx subject to lower ≤ x ≤ upper, P pentadiagonal, by active sets.
-
-    Tried in turn, each exact when it settles:
-    1. the primal active sets started from ``active`` (the bounds the previous SQP step held,
-       (at_lower, at_upper) masks): near convergence the set changes little, and this
-       settles in one banded solve;
-    2. the primal active sets that add only the worst violation of each run of violated
-       bounds: where the unconstrained step overshoots the trust region along a long
-       stretch, the solution touches the bound at a few points only, and fixing the whole
-       stretch left it to be peeled two variables a round;
-    3. the plain primal active sets from no bound held;
-    4. when ``dual``, the primal-dual active sets, which leave a long stretch pressed on a
-       bound at once.
-
-    None if none settles.
-    """
-    step = None
-    if active is not None:
-        step = _primal_active_set(diag, off1, off2, lin, lower, upper, active=active)
-    if step is None:
-        step = _primal_active_set(
-            diag, off1, off2, lin, lower, upper, max_rounds=PEAK_ROUNDS, peaks_only=True
-        )
-    if step is None:
-        step = _primal_active_set(diag, off1, off2, lin, lower, upper)
-    if step is None and dual:
-        step = _primal_dual_active_set(diag, off1, off2, lin, lower, upper)
-    return step
-
-
-PEAK_ROUNDS = 15
-"""Rounds the primal active sets that add one bound per violated run may take (they settle
-in two or three where they suit the QP, and rarely at all past a dozen)."""
-
-
-def _peak_of_each_run(excess: np.ndarray) -> np.ndarray:
-    """Mask of the largest ``excess`` (> 1e-13) in each run of consecutive violated rows."""
-    violated = np.flatnonzero(excess > 1e-13)
-    out = np.zeros(excess.size, dtype=bool)
-    if not violated.size:
-        return out
-    starts = np.concatenate([[0], np.flatnonzero(np.diff(violated) > 1) + 1])
-    values = excess[violated]
-    peaks = np.maximum.reduceat(values, starts)
-    run = np.repeat(np.arange(starts.size), np.diff(np.append(starts, violated.size)))
-    out[violated[values == peaks[run]]] = True
-    return out
-
-
-def _primal_active_set(
-    diag, off1, off2, lin, lower, upper, max_rounds: int = 50, active=None, peaks_only=False
-):
-    """:func:`_box_qp` by a primal active-set method: variables at a bound are fixed, the rest
-    solve the banded system, violated bounds join the set (all of them, or with
-    ``peaks_only`` the worst of each run) and bounds whose multiplier has the wrong sign leave
-    it. ``active`` = (at_lower, at_upper) is the first set held. Exact when it terminates;
-    None if it does not within ``max_rounds`` or a reduced system is not positive
-    definite."""
-    N = diag.size
-    at_lower = np.zeros(N, dtype=bool) if active is None else active[0].copy()
-    at_upper = np.zeros(N, dtype=bool) if active is None else active[1] & ~active[0]
-
-    def product(x):
-        return _pentadiagonal_times(diag, off1, off2, x)
-
-    for _ in range(max_rounds):
-        fixed = at_lower | at_upper
-        x = _solve_with_fixed(diag, off1, off2, lin, lower, upper, at_lower, at_upper)
-        if x is None:
-            return None
-        if peaks_only:
-            low = _peak_of_each_run(np.where(fixed, 0.0, lower - x))
-            high = _peak_of_each_run(np.where(fixed, 0.0, x - upper))
-        else:
-            low = ~fixed & (x < lower - 1e-13)
-            high = ~fixed & (x > upper + 1e-13)
-        if low.any() or high.any():
-            at_lower |= low
-            at_upper |= high
-            continue
-        grad = product(x) + lin  # multipliers of the active bounds
-        release = (at_lower & (grad < -1e-12)) | (at_upper & (grad > 1e-12))
-        if not release.any():
-            return np.clip(x, lower, upper)
-        at_lower &= ~release
-        at_upper &= ~release
-    return None
-
-
-QUICK_ROUNDS = 5
-"""Rounds the primal-dual active sets first give the start the gradient pushes against."""
-PDAS_WORK = 20_000
-"""Rounds × variables each later start of the primal-dual active sets may spend (at most
-``max_rounds`` rounds, at least ``QUICK_ROUNDS``)."""
-
-
-def _primal_dual_active_set(diag, off1, off2, lin, lower, upper, max_rounds: int = 50):
-    """:func:`_box_qp` by a primal-dual active-set method (a semismooth Newton method on the
-    KKT conditions): from x and the multipliers μ = −(Px + lin) of the fixed variables, a
-    bound is active where μ + d (x − bound) points past it (below the lower bound, above the
-    upper; d, P's diagonal, puts both terms in one unit); the free variables then solve the
-    banded system with the active ones fixed. Where the sets repeat, x and μ satisfy the KKT
-    conditions exactly.
-
-    It first tries, for ``QUICK_ROUNDS`` rounds, the bounds at x = 0 that the gradient pushes
-    against: an SQP step near convergence keeps the previous step's active set, and this start
-    then settles at once where the others take dozens of rounds. Then the unconstrained
-    minimum, whose violated bounds are the first active set; where P is not positive definite
-    on the whole, that of P stiffened by 1e-10 of its largest diagonal; and last the gradient's
-    start again. Each of these gets ``max_rounds`` rounds, fewer on long paths (``PDAS_WORK``).
-    None if the sets do not settle in time or a reduced system is not positive definite.
-    """
-
-    def product(x):
-        return _pentadiagonal_times(diag, off1, off2, x)
-
-    zero = np.zeros(diag.size)
-    # Where P is nearly singular on the whole, a slightly stiffened unconstrained minimum
-    # still says which bounds it crosses.
-    stiff = _banded_solve(diag + 1e-10 * float(diag.max()), off1, off2, -lin)
-    # Past a budget of banded work the QP backend is the cheaper route (a round costs one
-    # banded solve, about N): on N = 1,936, 170 rounds cost 40 ms and settled nothing.
-    rounds = min(max_rounds, max(QUICK_ROUNDS, PDAS_WORK // diag.size))
-    starts = [(zero, -lin, QUICK_ROUNDS), (zero, zero, rounds)]
-    starts += [] if stiff is None else [(stiff, zero, rounds)]
-    starts += [(zero, -lin, rounds)]
-    for x, multiplier, rounds in starts:
-        previous = None
-        for _ in range(rounds):
-            at_lower = multiplier + diag * (x - lower) < 0.0
-            at_upper = (multiplier + diag * (x - upper) > 0.0) & ~at_lower
-            key = (at_lower.tobytes(), at_upper.tobytes())
-            if key == previous:
-                return np.clip(x, lower, upper)
-            previous = key
-            fixed = at_lower | at_upper
-            x = _solve_with_fixed(diag, off1, off2, lin, lower, upper, at_lower, at_upper)
-            if x is None:
-                break
-            multiplier = np.where(fixed, -(product(x) + lin), 0.0)
-    return None
-
-
-def _solve_with_fixed(diag, off1, off2, lin, lower, upper, at_lower, at_upper):
-    """The minimiser of ½ xᵀPx + linᵀx with the variables ``at_lower`` / ``at_upper`` held at
-    their bounds, or None if the reduced system is not positive definite."""
-    fixed = at_lower | at_upper
-    x_fixed = np.where(at_lower, lower, np.where(at_upper, upper, 0.0))
-    # Reduced system: fixed variables become identity rows, their coupling moves right.
-    rhs = -lin - _pentadiagonal_times(diag, off1, off2, x_fixed)
-    d, o1, o2 = diag.copy(), off1.copy(), off2.copy()
-    d[fixed] = 1.0
-    rhs[fixed] = 0.0
-    o1[fixed[:-1] | fixed[1:]] = 0.0
-    o2[fixed[:-2] | fixed[2:]] = 0.0
-    free = _banded_solve(d, o1, o2, rhs)
-    return None if free is None else np.where(fixed, x_fixed, free)
-
-
-def _pentadiagonal_times(diag, off1, off2, x: np.ndarray) -> np.ndarray:
-    """P·x for the symmetric pentadiagonal P with diagonal ``diag`` and off-diagonals ``off1``,
-    ``off2``."""
-    y = diag * x
-    y[:-1] += off1 * x[1:]
-    y[1:] += off1 * x[:-1]
-    y[:-2] += off2 * x[2:]
-    y[2:] += off2 * x[:-2]
-    return y
 
 
 def _csc_permutation(rows: np.ndarray, cols: np.ndarray, shape) -> np.ndarray:

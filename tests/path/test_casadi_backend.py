@@ -362,5 +362,7 @@ def test_boxes_that_shape_the_corridor_are_watched_by_the_witness_loop(monkeypat
     assert sorted(o.name for o in watched.scene.obstacles) == ["left_wall", "right_wall"]
     assert seen["result"].status == "converged" and seen["result"].witness_rounds == 0
     assert solved["casadi"].ok and "IPOPT: converged" in solved["casadi"].report
-    assert solved["casadi"].cost <= solved["osqp"].cost * (1.0 + 1e-9)
+    # The same optimum to 0.1 %: IPOPT stops at its own tolerance, and the SQP, whose box
+    # steps are exact, may end a little lower (1.5189e-6 against IPOPT's 1.5194e-6 here).
+    assert solved["casadi"].cost == pytest.approx(solved["osqp"].cost, rel=1e-3)
     assert solved["casadi"].clearance.min() >= problem.options.obstacle_margin - 1e-9

@@ -10,6 +10,7 @@ from scipy.optimize import lsq_linear, minimize
 
 import resolver as rs
 from resolver.model.joint_functions import path_functions
+from resolver.path import box_qp as bq
 from resolver.path import sqp as qp
 from resolver.path.cost import CostWeights, PathCost
 from resolver.path.qp_backends import make_backend
@@ -135,7 +136,7 @@ def test_box_qp_matches_scipy_bounded_least_squares(seed, active):
     off1 = np.diag(P, 1).copy()
     off2 = np.diag(P, 2).copy()
     assert np.allclose(np.triu(P, 3), 0.0)
-    x = qp._box_qp(diag, off1, off2, lin, lower, upper)
+    x = bq.box_qp(diag, off1, off2, lin, lower, upper)
     assert x is not None
     # scipy wants lower < upper: substitute the variables whose bounds coincide.
     fixed = lower == upper
@@ -192,9 +193,9 @@ def test_each_primal_active_set_start_is_exact_where_it_settles(seed, start):
         if start == "warm":
             guess_lower = rng.random(N) < 0.2
             guess = (guess_lower, ~guess_lower & (rng.random(N) < 0.2))
-            x = qp._primal_active_set(*bands, lin, lower, upper, active=guess)
+            x = bq._primal_active_set(*bands, lin, lower, upper, active=guess)
         else:
-            x = qp._primal_active_set(*bands, lin, lower, upper, peaks_only=True)
+            x = bq._primal_active_set(*bands, lin, lower, upper, peaks_only=True)
         if x is None:
             continue
         settled += 1
@@ -221,10 +222,10 @@ def test_peaks_only_settles_a_trust_region_overshoot_in_a_few_rounds(monkeypatch
     lower, upper = np.full(N, -0.5), np.full(N, 0.5)
     assert (bump > upper).sum() >= 80
     calls = []
-    solve = qp._solve_with_fixed
-    monkeypatch.setattr(qp, "_solve_with_fixed", lambda *a: calls.append(1) or solve(*a))
+    solve = bq._solve_with_fixed
+    monkeypatch.setattr(bq, "_solve_with_fixed", lambda *a: calls.append(1) or solve(*a))
     bands = np.diag(P).copy(), np.diag(P, 1).copy(), np.diag(P, 2).copy()
-    x = qp._primal_active_set(*bands, lin, lower, upper, peaks_only=True)
+    x = bq._primal_active_set(*bands, lin, lower, upper, peaks_only=True)
     assert x is not None and len(calls) <= 6
     # KKT, the certificate of a convex QP's optimum (BVLS itself stops short on a P this
     # ill-conditioned, cond ~ 1e7): the gradient vanishes where x is free and pushes outward
@@ -234,24 +235,64 @@ def test_peaks_only_settles_a_trust_region_overshoot_in_a_few_rounds(monkeypatch
     assert np.abs(grad[~held]).max() <= 1e-12 and (grad[held] <= 0.0).all()
     assert (x >= lower).all() and 1 <= held.sum() <= 10  # it touches the bound at points
     calls.clear()
-    assert qp._primal_active_set(*bands, lin, lower, upper, max_rounds=20) is None
+    assert bq._primal_active_set(*bands, lin, lower, upper, max_rounds=20) is None
     assert len(calls) == 20  # the plain additions were still peeling
+
+
+def _assert_kkt(P, lin, lower, upper, x, tol):
+    """The KKT conditions of the box QP, the certificate of its optimum: x in the box, the
+    gradient zero where x is free and pushing outward where it is held."""
+    assert (x >= lower).all() and (x <= upper).all()
+    grad = P @ x + lin
+    tol = tol * max(1.0, float(np.abs(lin).max()))
+    at_lower, at_upper = x <= lower + 1e-12, x >= upper - 1e-12
+    free = ~at_lower & ~at_upper
+    box = upper > lower  # a pinned variable's multiplier may have either sign
+    assert np.abs(grad[free]).max(initial=0.0) <= tol
+    assert (grad[at_lower & box] >= -tol).all() and (grad[at_upper & box] <= tol).all()
+
+
+@pytest.mark.parametrize("seed", range(10))
+@pytest.mark.parametrize("active", ["mixed", "all"])
+def test_dual_active_set_settles_every_problem_at_its_optimum(seed, active):
+    """Goldfarb and Idnani's method alone, on random well-posed problems (against BVLS) and
+    on smoothness-like ill-conditioned ones (against KKT, where BVLS itself stops short)."""
+    rng = np.random.default_rng(500 + seed)
+    N = int(rng.integers(3, 80))
+    A, b, P, lin, lower, upper = _pentadiagonal_problem(rng, N, active)
+    bands = np.diag(P).copy(), np.diag(P, 1).copy(), np.diag(P, 2).copy()
+    x = bq._dual_active_set(*bands, lin, lower, upper)
+    np.testing.assert_allclose(x, _bvls_reference(A, b, lower, upper), atol=1e-8)
+    _assert_kkt(P, lin, lower, upper, x, 1e-10)
+    # Squared second differences with a tiny ridge, a random target far outside a box.
+    N = int(rng.integers(50, 400))
+    D = np.diff(np.eye(N), 2, axis=0)
+    P = D.T @ D + 10.0 ** rng.uniform(-8, -4) * np.eye(N)
+    target = np.cumsum(np.cumsum(rng.normal(0.0, 0.05, N)))
+    lin = -P @ target
+    radius = rng.uniform(0.05, 0.5)
+    lower, upper = np.full(N, -radius), np.full(N, radius)
+    lower[: int(rng.integers(0, 5))] = 0.0  # some α already on its corridor bound
+    bands = np.diag(P).copy(), np.diag(P, 1).copy(), np.diag(P, 2).copy()
+    x = bq._dual_active_set(*bands, lin, lower, upper)
+    _assert_kkt(P, lin, lower, upper, x, 1e-9)
 
 
 def test_peak_of_each_run_marks_one_maximum_per_run():
     excess = np.array([0.0, 0.2, 0.5, 0.1, 0.0, 0.0, 0.3, 0.0, 0.1, 0.4, 0.4, 1e-14])
-    marked = qp._peak_of_each_run(excess)
+    marked = bq._peak_of_each_run(excess)
     assert np.flatnonzero(marked).tolist() == [2, 6, 9, 10]  # ties mark both
-    assert not qp._peak_of_each_run(np.zeros(5)).any()
+    assert not bq._peak_of_each_run(np.zeros(5)).any()
 
 
 @pytest.mark.slow
 def test_box_qp_leaves_a_long_pressed_stretch_at_once():
     """A smoothness-like P (squared second differences, nearly singular) with x = 0 on the
     upper bound over a long stretch, most of which the gradient pushes against while the
-    optimum leaves nearly all of it: against scipy's bounded least squares. The primal-dual
-    sets may cycle on such a P (it is no M-matrix); then _box_qp says None and the SQP hands
-    the step to its QP backend, so most, not all, must settle here."""
+    optimum leaves nearly all of it. The primal sets may cycle on such a P (it is no
+    M-matrix); the dual active sets cannot, so every one settles, at its KKT point and never
+    above the objective of scipy's bounded least squares (which, on one of these, stops at
+    a point 3 % worse)."""
     N = 160
     D = np.zeros((N - 2, N))
     for k in range(N - 2):
@@ -261,7 +302,6 @@ def test_box_qp_leaves_a_long_pressed_stretch_at_once():
     lower = np.full(N, -5.0)
     upper = np.full(N, 5.0)
     upper[20:140] = 0.0
-    settled = 0
     for seed in range(12):
         rng = np.random.default_rng(seed)
         s = np.linspace(0.0, 1.0, N - 2)
@@ -269,21 +309,20 @@ def test_box_qp_leaves_a_long_pressed_stretch_at_once():
         b = np.concatenate([curve, 1e-4 * np.linspace(1.0, 3.0, N)])
         lin = -A.T @ b
         assert (lin[20:140] < 0.0).sum() >= 40  # the gradient at 0 presses on the bound
-        x = qp._box_qp(np.diag(P).copy(), np.diag(P, 1).copy(), np.diag(P, 2).copy(), lin,
-                       lower, upper)  # fmt: skip
-        if x is None:
-            continue
-        settled += 1
+        x = bq.box_qp(np.diag(P).copy(), np.diag(P, 1).copy(), np.diag(P, 2).copy(), lin,
+                      lower, upper)  # fmt: skip
+        _assert_kkt(P, lin, lower, upper, x, 1e-10)
         reference = lsq_linear(A, b, bounds=(lower, upper), method="bvls", tol=1e-15).x
-        np.testing.assert_allclose(x, reference, atol=1e-8)
+        objective = 0.5 * x @ P @ x + lin @ x
+        best = 0.5 * reference @ P @ reference + lin @ reference
+        assert objective <= best + 1e-9 * abs(best)
         assert (np.abs(x[20:140]) < 1e-12).sum() <= 5  # it left the stretch
-    assert settled >= 8
 
 
 def test_box_qp_unconstrained_is_the_banded_newton_step():
     rng = np.random.default_rng(7)
     _, _, P, lin, _, _ = _pentadiagonal_problem(rng, 25, "none")
-    x = qp._box_qp(np.diag(P).copy(), np.diag(P, 1).copy(), np.diag(P, 2).copy(), lin,
+    x = bq.box_qp(np.diag(P).copy(), np.diag(P, 1).copy(), np.diag(P, 2).copy(), lin,
                    np.full(25, -np.inf), np.full(25, np.inf))  # fmt: skip
     np.testing.assert_allclose(x, np.linalg.solve(P, -lin), atol=1e-10)
 
