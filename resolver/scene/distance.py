@@ -199,6 +199,16 @@ def segment_box(p0: np.ndarray, p1: np.ndarray, half: np.ndarray):
     return dist, on_segment, on_box
 
 
+def segment_box_slab_bound(p0: np.ndarray, p1: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """A lower bound (m) of the distance from K segments to boxes (box frame, half sizes
+    (K, 3)): the largest gap, over the three axes, between the segment's and the box's
+    extents along that axis (no point pair can be closer than along one coordinate). A few
+    array operations, against the knot sort of :func:`segment_box_distance`."""
+    below = np.minimum(p0, p1) - half
+    above = -half - np.maximum(p0, p1)
+    return np.maximum(np.maximum(below, above).max(axis=1), 0.0)
+
+
 def segment_box_distance(p0: np.ndarray, p1: np.ndarray, half: np.ndarray) -> np.ndarray:
     """Distances only from K segments to boxes (box frame, half sizes (K, 3)), 0 for segments
     that meet the box (an upper bound of their signed distance, much cheaper than the depth):

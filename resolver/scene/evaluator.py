@@ -173,7 +173,7 @@ class BatchEvaluator:
     ) -> np.ndarray:
         """Lower bounds (m) of the clearance of rows (function id, α, rad): exact values at or
         below ``cutoff`` (m; None: everywhere), and above it possibly a cheaper bound that is
-        itself above ``cutoff`` (closed forms are always exact; meshes and clouds use it)."""
+        itself above ``cutoff`` (meshes and clouds use it, and boxes their axis-gap bound)."""
         K = fid.size
         if self.poses == 1:
             pose = None
@@ -294,9 +294,13 @@ class BatchEvaluator:
                         )
                         d[pick] += r
             return d
-        # Inside a box only "≤ 0" matters for the certificates, so the depth is skipped.
+        # Inside a box only "≤ 0" matters for the certificates, so the depth is skipped; above
+        # the cutoff (less the link radius: these are axis distances) a bound will do.
         rows = self.global_index[fid]
-        return stacked_distances(kind, self.params[kind], rows, p0, p1, signed=False)
+        exact_below = None if cutoff is None else cutoff + self.radii[link]
+        return stacked_distances(
+            kind, self.params[kind], rows, p0, p1, signed=False, exact_below=exact_below
+        )
 
 
 class LowerEnvelope:

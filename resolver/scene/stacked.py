@@ -42,13 +42,21 @@ def stacked_parameters(kind: str, obstacles: list) -> dict[str, np.ndarray]:
 
 
 def stacked_distances(
-    kind: str, params, fid: np.ndarray, p0: np.ndarray, p1: np.ndarray, signed: bool = True
+    kind: str,
+    params,
+    fid: np.ndarray,
+    p0: np.ndarray,
+    p1: np.ndarray,
+    signed: bool = True,
+    exact_below: np.ndarray | None = None,
 ):
     """Signed distances from segments to the obstacle of each row (one kind), no witnesses.
 
     With ``signed=False``, cheaper values that still decide "within a margin or not": a
     segment inside a box gets 0 instead of minus its depth, and a cylinder the distance to its
-    enveloping capsule (a lower bound, off only near the flat ends).
+    enveloping capsule (a lower bound, off only near the flat ends). With ``exact_below``
+    (m, per row) too, a box row whose axis-gap lower bound exceeds it gets that bound (itself
+    above ``exact_below``) instead of the exact distance.
     """
     if kind == "sphere":
         return dist.segment_point_distance(p0, p1, params["c"][fid]) - params["r"][fid]
@@ -59,9 +67,15 @@ def stacked_distances(
         R, t = params["R"][fid], params["t"][fid]
         local0 = np.einsum("kji,kj->ki", R, p0 - t)
         local1 = np.einsum("kji,kj->ki", R, p1 - t)
-        if not signed:
-            return dist.segment_box_distance(local0, local1, params["h"][fid])
-        return dist.segment_box(local0, local1, params["h"][fid])[0]
+        half = params["h"][fid]
+        if signed:
+            return dist.segment_box(local0, local1, half)[0]
+        if exact_below is None:
+            return dist.segment_box_distance(local0, local1, half)
+        out = dist.segment_box_slab_bound(local0, local1, half)
+        near = np.flatnonzero(out <= exact_below)
+        out[near] = dist.segment_box_distance(local0[near], local1[near], half[near])
+        return out
     if kind == "plane":
         n, offset = params["n"][fid], params["d"][fid]
         h0 = np.einsum("ki,ki->k", p0, n)

@@ -184,6 +184,28 @@ def test_segment_box_separated_matches_convex_line_search():
     assert np.abs(point_box(on_seg, half) - d).max() <= 1e-12
 
 
+def test_segment_box_slab_bound_is_a_lower_bound_and_tight_off_a_face():
+    """The axis-gap bound never exceeds the line-search distance, is 0 for segments meeting
+    the box, and equals the distance for segments whose nearest points face each other
+    across one face (both ends beyond it, within the box's extent on the other axes)."""
+    rng = np.random.default_rng(14)
+    p0, p1, half = _box_cases(rng, 6000)
+    ref, _ = line_minimum(lambda x: point_box(x, half[:, None, :] if x.ndim == 3 else half), p0, p1)
+    meets = segment_meets_box(p0, p1, half)
+    ref[meets] = 0.0
+    bound = dist.segment_box_slab_bound(p0, p1, half)
+    assert (bound <= ref + 1e-12).all()
+    assert (bound[meets] == 0.0).all()
+    # Segments hovering over the +z face, inside its x-y extent.
+    K = 500
+    half = rng.uniform(0.05, 0.5, (K, 3))
+    xy = lambda: rng.uniform(-1.0, 1.0, (K, 2)) * half[:, :2]  # noqa: E731
+    height = lambda: half[:, 2:] + rng.uniform(0.01, 0.3, (K, 1))  # noqa: E731
+    p0, p1 = np.hstack([xy(), height()]), np.hstack([xy(), height()])
+    exact = dist.segment_box_distance(p0, p1, half)
+    np.testing.assert_allclose(dist.segment_box_slab_bound(p0, p1, half), exact, atol=1e-12)
+
+
 def _cylinder_cases(rng, K):
     """Segments around cylinders (radius, half-length) in the cylinder frame, a third of them
     through the solid."""
