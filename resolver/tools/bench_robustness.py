@@ -17,24 +17,35 @@ from .robustness import Audit, audit
 SSIK_MODULES = {"iiwa14": "ssik.prebuilt.kuka.iiwa14_ik", "iiwa7": "ssik.prebuilt.kuka.iiwa7_ik"}
 
 
-def ssik_tracking(case: Case, q_start: np.ndarray) -> tuple[float, bool, bool] | None:
+TIMING_REPEATS = 3
+"""Runs of the re-solve from ``r.q[0]`` and of the ssik tracking per path; their medians make
+the ratio (single runs of a few milliseconds swing by half on this machine)."""
+
+
+def ssik_tracking(
+    case: Case, q_start: np.ndarray, repeats: int = 1
+) -> tuple[float, bool, bool] | None:
     """Seeded per-waypoint IK along the case with ssik (each waypoint seeded by the previous
-    answer, one solution asked for): (seconds, broke a velocity limit, changed configuration),
-    or None without ssik or for an arm it has no module for."""
+    answer, one solution asked for): (seconds, the median of ``repeats`` runs; broke a
+    velocity limit; changed configuration), or None without ssik or for an arm it has no
+    module for."""
     name = "iiwa14" if case.arm.name.startswith("iiwa14") else case.arm.name
     try:
         module = importlib.import_module(SSIK_MODULES[name])
     except (KeyError, ImportError):
         return None
-    q = np.empty((len(case.poses), 7))
-    seed = np.asarray(q_start, dtype=float)
-    started = time.perf_counter()
-    for k, T in enumerate(case.poses):
-        solutions = module.solve(T, max_solutions=1, q_seed=seed)
-        if not solutions:
-            return time.perf_counter() - started, True, True
-        seed = q[k] = solutions[0].q
-    seconds = time.perf_counter() - started
+    times = []
+    for _ in range(max(1, repeats)):
+        q = np.empty((len(case.poses), 7))
+        seed = np.asarray(q_start, dtype=float)
+        started = time.perf_counter()
+        for k, T in enumerate(case.poses):
+            solutions = module.solve(T, max_solutions=1, q_seed=seed)
+            if not solutions:
+                return time.perf_counter() - started, True, True
+            seed = q[k] = solutions[0].q
+        times.append(time.perf_counter() - started)
+    seconds = float(np.median(times))
     speed = np.abs(np.diff(q, axis=0)) / np.diff(case.times)[:, None] / case.arm.velocity
     signs = np.where(q[:, [1, 3, 5]] < 0.0, -1, 1)
     return seconds, bool(speed.max() > 1.0 + 1e-9), bool((signs != signs[0]).any())
@@ -51,10 +62,10 @@ def suite_robustness(quick: bool = False) -> list[Row]:
     audits: list[Audit] = []
     tracking = []
     for i, case in enumerate(cases):
-        result = audit(case, seed=i)
+        result = audit(case, seed=i, timing_repeats=TIMING_REPEATS)
         audits.append(result)
         if result.start is not None:
-            tracked = ssik_tracking(case, result.start)
+            tracked = ssik_tracking(case, result.start, TIMING_REPEATS)
             if tracked is not None:
                 tracking.append((result, tracked))
         flags = [

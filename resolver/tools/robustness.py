@@ -157,9 +157,15 @@ def random_start(
 
 
 def audit(
-    case: Case, options: ResolveOptions | None = None, seed: int = 0, refute: bool = True
+    case: Case,
+    options: ResolveOptions | None = None,
+    seed: int = 0,
+    refute: bool = True,
+    timing_repeats: int = 1,
 ) -> Audit:
-    """Run every check of the module docstring on one case."""
+    """Run every check of the module docstring on one case; the re-solve from ``r.q[0]`` is
+    timed ``timing_repeats`` times (each on a fresh scene) and its median kept, the first
+    run's result checked."""
     options = options or ResolveOptions()
     arm, P, t, scene = case.arm, case.poses, case.times, case.scene
     started = time.perf_counter()
@@ -170,7 +176,12 @@ def audit(
         out.invalid += validate(arm, P, t, r.q, scene, options)
         started = time.perf_counter()
         again = resolve(arm, P, t, scene=_cold(scene), q_start=r.q[0], options=options)
-        out.q_start_seconds = time.perf_counter() - started
+        times = [time.perf_counter() - started]
+        for _ in range(timing_repeats - 1):  # for the timing only
+            started = time.perf_counter()
+            resolve(arm, P, t, scene=_cold(scene), q_start=r.q[0], options=options)
+            times.append(time.perf_counter() - started)
+        out.q_start_seconds = float(np.median(times))
         out.capped += backend_caps(again)
         if not again.ok:
             out.q_start_failures.append(f"from r.q[0]: {again.status.value}")
