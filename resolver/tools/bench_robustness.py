@@ -64,6 +64,7 @@ def suite_robustness(quick: bool = False) -> list[Row]:
     for i, case in enumerate(cases):
         result = audit(case, seed=i, timing_repeats=TIMING_REPEATS)
         audits.append(result)
+        tracked = None
         if result.start is not None:
             tracked = ssik_tracking(case, result.start, TIMING_REPEATS)
             if tracked is not None:
@@ -78,6 +79,11 @@ def suite_robustness(quick: bool = False) -> list[Row]:
         print(
             f"  {case.name:<34} N={len(case.times):>4}  {result.status:<34} "
             f"{result.seconds:6.2f} s  q_start {result.q_start_seconds:6.2f} s"
+            + (
+                f"  ssik {1e3 * tracked[0]:5.1f} ms ({result.q_start_seconds / tracked[0]:4.1f}×)"
+                if tracked is not None and math.isfinite(result.q_start_seconds)
+                else ""
+            )
             + (f"  capped {result.capped}" if result.capped else "")
             + ("".join(f"\n      ! {f}" for f in flags))
         )
