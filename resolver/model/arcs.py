@@ -293,6 +293,17 @@ class ArcSet:
     def __iter__(self) -> Iterator[tuple[float, float]]:
         return iter(self.arcs)
 
+    def turned(self, angle: float) -> ArcSet:
+        """The set turned by ``angle`` (rad): α is in it exactly where α − angle is in this
+        one. For re-measuring arcs from a reference turned by −angle."""
+        if not self._iv or self._iv == _FULL:
+            return self
+        pieces: list[Interval] = []
+        for lo, hi in self._iv:
+            _add_arc(lo + angle, hi - lo, pieces)
+        pieces.sort()
+        return _make(_normalize(pieces))
+
     # ------------------------------------------------------------------------ set algebra
 
     def __and__(self, other: ArcSet) -> ArcSet:

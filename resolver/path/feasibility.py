@@ -169,13 +169,6 @@ def check_path_inputs(arm: Arm, poses, times) -> tuple[np.ndarray, np.ndarray]:
 # ---------------------------------------------------------------- feasibility map
 
 
-def shift_arcs(arcs: ArcSet, offset: float) -> ArcSet:
-    """The set turned by −offset (re-measured from a reference turned by +offset)."""
-    if arcs.is_full or arcs.is_empty:
-        return arcs
-    return ArcSet([(lo - offset, hi - offset) for lo, hi in arcs.arcs])
-
-
 def build_feasibility(
     arm: Arm,
     poses: np.ndarray,
@@ -249,9 +242,10 @@ def build_feasibility(
         arcs = breakdown.arcs
         obstacle = obstacle_arcs.get(k)
         if obstacle is not None:
+            # The obstacles' arcs, re-measured from the reference turned by +offset.
             for name, forbidden in obstacle.forbidden_by.items():
-                causes[name] = shift_arcs(forbidden, offsets[k])
-            arcs = arcs & shift_arcs(obstacle.free, offsets[k])
+                causes[name] = forbidden.turned(-offsets[k])
+            arcs = arcs & obstacle.free.turned(-offsets[k])
             if arcs.is_empty:
                 names = ", ".join(repr(n) for n in obstacle.forbidden_by)
                 reason = obstacle.fixed_collision or (

@@ -146,6 +146,23 @@ def test_operators_match_model(raw_a, raw_b):
         assert_matches(result, expected, safe)
 
 
+@PROPS
+@given(raw_sets, st.one_of(st.floats(-7.0, 7.0), st.sampled_from(GRID)))
+def test_turned_matches_model(raw, angle):
+    """Turning by an angle is the model of the pairs turned by it, and the set the old route
+    built (the true arcs shifted, through the validating constructor)."""
+    assume(well_posed(raw))
+    turned = ArcSet(raw).turned(angle)
+    check_invariants(turned)
+    shifted = [(lo + angle, hi + angle) for lo, hi in raw]
+    assert_matches(turned, model_mask(shifted), safe_mask(shifted))
+    rebuilt = ArcSet([(lo + angle, hi + angle) for lo, hi in ArcSet(raw).arcs])
+    assert turned.measure == pytest.approx(rebuilt.measure, abs=1e-12)
+    assert len(turned.intervals) == len(rebuilt.intervals)
+    for (a, b), (c, d) in zip(turned.intervals, rebuilt.intervals, strict=True):
+        assert abs(a - c) <= 1e-12 and abs(b - d) <= 1e-12
+
+
 nudges = st.lists(st.tuples(st.floats(-0.02, 0.02), st.floats(-0.02, 0.02)), min_size=5, max_size=5)
 
 
