@@ -117,7 +117,6 @@ class SmoothingQP:
             cols.append(idx + off)
         self._p_rows = np.concatenate(rows)
         self._p_cols = np.concatenate(cols)
-        self._p_perm = _csc_permutation(self._p_rows, self._p_cols, (N, N))
         # A: identity, then 7 velocity rows per step, then 7 acceleration rows per interior k.
         k = np.arange(N - 1)
         joint = np.arange(7)
@@ -136,9 +135,7 @@ class SmoothingQP:
         self._a_rows = np.concatenate([a_rows[0], *(r + N for r in a_rows[1:])])
         self._a_cols = np.concatenate(a_cols)
         self.m = offset
-        self._a_perm = _csc_permutation(self._a_rows, self._a_cols, (self.m, N))
-        self._p_structure = _csc_structure(self._p_rows, self._p_cols, (N, N))
-        self._a_structure = _csc_structure(self._a_rows, self._a_cols, (self.m, N))
+        self._sparse: tuple | None = None  # CSC patterns, built when a backend is first needed
         self.backend = backend
         self.capped = 0  # subproblems that stopped at the backend's iteration cap
         self.rows_bind = False  # once a banded step broke a row, the backend solves the rest
@@ -271,15 +268,16 @@ class SmoothingQP:
                 self.rows_bind = True
                 break
         diag = models[-1]
-        p_data = np.concatenate([diag, off1, off2])[self._p_perm]
-        a_data = np.concatenate(a_data)[self._a_perm]
+        p_perm, a_perm, p_structure, a_structure = self._sparsity()
+        p_data = np.concatenate([diag, off1, off2])[p_perm]
+        a_data = np.concatenate(a_data)[a_perm]
         # The smoothness cost is tiny (~1e-7) against O(1) bounds: scaled to O(1), the
         # backends' tolerances mean the same on every path and none crawls to its cap.
         scale = 1.0 / max(float(np.abs(p_data).max()), 1e-300)
         problem = QPProblem(
-            P=sp.csc_matrix((p_data * scale, *self._p_structure), shape=(N, N)),
+            P=sp.csc_matrix((p_data * scale, *p_structure), shape=(N, N)),
             q=lin * scale,
-            A=sp.csc_matrix((a_data, *self._a_structure), shape=(self.m, N)),
+            A=sp.csc_matrix((a_data, *a_structure), shape=(self.m, N)),
             lower=lower,
             upper=upper,
         )
@@ -288,6 +286,19 @@ class SmoothingQP:
         if solution.x is None:
             return None, solution.status
         return solution.x, solution.detail
+
+    def _sparsity(self) -> tuple:
+        """The CSC orders and patterns of P and A, built on first use: most SQP runs take
+        only banded steps and never need them (1.5 ms of a 14 ms run at N = 150)."""
+        if self._sparse is None:
+            N, m = self.N, self.m
+            self._sparse = (
+                _csc_permutation(self._p_rows, self._p_cols, (N, N)),
+                _csc_permutation(self._a_rows, self._a_cols, (m, N)),
+                _csc_structure(self._p_rows, self._p_cols, (N, N)),
+                _csc_structure(self._a_rows, self._a_cols, (m, N)),
+            )
+        return self._sparse
 
     def _rows_times(self, a_parts, x: np.ndarray) -> np.ndarray:
         """A·x from the unpermuted COO parts of A (identity, velocity, acceleration blocks)."""
