@@ -90,13 +90,13 @@ def certify(
     fids = np.repeat(todo, sizes)
     angles = np.concatenate(knots)
     top = float(lipschitz.max())
-    values = evaluator.lower_bounds(fids, angles, _cutoff(margin, top, knots))
     # Intervals as parallel arrays: function id, ends, and the values at both ends.
     inner = np.ones(angles.size, dtype=bool)
     inner[np.cumsum(sizes) - 1] = False  # no interval from one function's π to the next
     fid = fids[inner]
     a = angles[inner]
     b = angles[1:][inner[:-1]]
+    values = evaluator.lower_bounds(fids, angles, _cutoff(margin, top, [b - a]))
     va, vb = values[inner], values[1:][inner[:-1]]
     if within is not None:
         mid = 0.5 * (a + b)
@@ -134,11 +134,11 @@ def certify(
                 else:
                     inner = _graded_points(aa, bb, vaa - inner_of, vbb - inner_of)
                 groups.append((fa, aa, bb, vaa, vbb, inner))
-        widest = [np.column_stack([g[1], g[5], g[2]]) for g in groups]
+        widths = [np.diff(np.column_stack([g[1], g[5], g[2]]), axis=1) for g in groups]
         news = evaluator.lower_bounds(
             np.concatenate([np.repeat(g[0], g[5].shape[1]) for g in groups]),
             np.concatenate([g[5].ravel() for g in groups]),
-            _cutoff(margin, top, widest),
+            _cutoff(margin, top, widths),
         )
         parts, start = [], 0
         for fa, aa, bb, vaa, vbb, inner in groups:
@@ -162,12 +162,13 @@ def certify(
     return _merge_per_function(count, found)
 
 
-def _cutoff(margin: float, lipschitz: float, knots: Sequence[np.ndarray]) -> float:
+def _cutoff(margin: float, lipschitz: float, widths: Sequence[np.ndarray]) -> float:
     """The clearance (m) above which a sample needs no exact value: one above
     ``margin + R·w/2`` proves clear every interval of width ≤ w it bounds whose other end is
     as clear, and, as the clearance is R-Lipschitz, the other end of a narrower interval can
-    then never be far enough below the margin for "too close" to be decided on a bound."""
-    widest = max((float(np.diff(k, axis=-1).max()) for k in knots if k.shape[-1] > 1), default=0)
+    then never be far enough below the margin for "too close" to be decided on a bound.
+    ``widths``: arrays of the widths (rad) of the intervals the new samples bound."""
+    widest = max((float(w.max()) for w in widths if w.size), default=0.0)
     return margin + 0.5 * lipschitz * widest
 
 
