@@ -77,12 +77,18 @@ def _objective(problem: QPProblem, x: np.ndarray) -> float:
 
 
 def suite_qp(quick: bool = False) -> list[Row]:
-    """Every backend of :data:`QP_SOLVERS` on the recorded subproblems."""
+    """Every backend of :data:`QP_SOLVERS` on the recorded subproblems (a row saying so for
+    each that is not installed)."""
     eps = 1e-6
     problems = record(8 if quick else 24, 300 if quick else 1000, eps)
     rows = [Row("recorded subproblems", len(problems), "count")]
     reference: dict[int, float] = {}
     for name in QP_SOLVERS:
+        try:
+            make_backend(name, eps)
+        except ResolverError as exc:  # a backend qpsolvers offers but this machine lacks
+            rows.append(Row(f"{name}, per subproblem", math.nan, "ms", note=str(exc)))
+            continue
         times, iterations, capped, failed, violation, gap = [], [], 0, 0, 0.0, 0.0
         for i, problem in enumerate(problems):
             backend = make_backend(name, eps)
