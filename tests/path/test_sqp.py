@@ -126,40 +126,11 @@ def _pentadiagonal_problem(rng, N, active="mixed"):
     return A, b, P, lin, lower, upper
 
 
-@pytest.mark.parametrize("seed", range(12))
-@pytest.mark.parametrize("active", ["mixed", "none", "all"])
-def test_box_qp_matches_scipy_bounded_least_squares(seed, active):
-    rng = np.random.default_rng(100 + seed)
-    N = int(rng.integers(3, 40))
-    A, b, P, lin, lower, upper = _pentadiagonal_problem(rng, N, active)
-    diag = np.diag(P).copy()
-    off1 = np.diag(P, 1).copy()
-    off2 = np.diag(P, 2).copy()
-    assert np.allclose(np.triu(P, 3), 0.0)
-    x = bq.box_qp(diag, off1, off2, lin, lower, upper)
-    assert x is not None
-    # scipy wants lower < upper: substitute the variables whose bounds coincide.
-    fixed = lower == upper
-    reference = lower.copy()
-    if (~fixed).any():
-        rest = lsq_linear(
-            A[:, ~fixed],
-            b - A[:, fixed] @ lower[fixed],
-            bounds=(lower[~fixed], upper[~fixed]),
-            method="bvls",
-            tol=1e-15,
-        )
-        reference[~fixed] = rest.x
-    np.testing.assert_allclose(x, reference, atol=1e-8)
-    assert (x >= lower).all() and (x <= upper).all()
-    # KKT from the problem itself: the gradient vanishes on free variables and points out of
-    # the box on active ones.
-    grad = P @ x + lin
-    free = (x > lower + 1e-12) & (x < upper - 1e-12)
-    assert np.abs(grad[free]).max(initial=0.0) <= 1e-8
-    box = upper > lower  # a fixed variable's multiplier may have either sign
-    assert (grad[(x <= lower + 1e-12) & box] >= -1e-8).all()
-    assert (grad[(x >= upper - 1e-12) & box] <= 1e-8).all()
+def _smoothness_least_squares(N, ridge):
+    """A = [second differences; ridge·I] (the SQP's smoothness cost, nearly singular without
+    the ridge) and P = AᵀA."""
+    A = np.vstack([np.diff(np.eye(N), 2, axis=0), ridge * np.eye(N)])
+    return A, A.T @ A
 
 
 def _bvls_reference(A, b, lower, upper):
@@ -177,6 +148,35 @@ def _bvls_reference(A, b, lower, upper):
         )
         reference[~fixed] = rest.x
     return reference
+
+
+def _assert_kkt(P, lin, lower, upper, x, tol):
+    """The KKT conditions of the box QP, the certificate of its optimum: x in the box, the
+    gradient zero where x is free and pushing outward where it is held."""
+    assert (x >= lower).all() and (x <= upper).all()
+    grad = P @ x + lin
+    tol = tol * max(1.0, float(np.abs(lin).max()))
+    at_lower, at_upper = x <= lower + 1e-12, x >= upper - 1e-12
+    free = ~at_lower & ~at_upper
+    box = upper > lower  # a pinned variable's multiplier may have either sign
+    assert np.abs(grad[free]).max(initial=0.0) <= tol
+    assert (grad[at_lower & box] >= -tol).all() and (grad[at_upper & box] <= tol).all()
+
+
+@pytest.mark.parametrize("seed", range(12))
+@pytest.mark.parametrize("active", ["mixed", "none", "all"])
+def test_box_qp_matches_scipy_bounded_least_squares(seed, active):
+    rng = np.random.default_rng(100 + seed)
+    N = int(rng.integers(3, 40))
+    A, b, P, lin, lower, upper = _pentadiagonal_problem(rng, N, active)
+    diag = np.diag(P).copy()
+    off1 = np.diag(P, 1).copy()
+    off2 = np.diag(P, 2).copy()
+    assert np.allclose(np.triu(P, 3), 0.0)
+    x = bq.box_qp(diag, off1, off2, lin, lower, upper)
+    assert x is not None
+    np.testing.assert_allclose(x, _bvls_reference(A, b, lower, upper), atol=1e-8)
+    _assert_kkt(P, lin, lower, upper, x, 1e-8)
 
 
 @pytest.mark.parametrize("seed", range(8))
@@ -210,11 +210,7 @@ def test_peaks_only_settles_a_trust_region_overshoot_in_a_few_rounds(monkeypatch
     a few banded solves, where adding every violated bound peels the stretch two variables a
     round."""
     N = 150
-    D = np.zeros((N - 2, N))
-    for k in range(N - 2):
-        D[k, k : k + 3] = [1.0, -2.0, 1.0]
-    A = np.vstack([D, 1e-3 * np.eye(N)])
-    P = A.T @ A
+    A, P = _smoothness_least_squares(N, 1e-3)
     s = np.linspace(0.0, 1.0, N)
     bump = 3.0 * np.exp(-(((s - 0.5) / 0.25) ** 2))
     b = A @ bump  # the unconstrained minimum is the bump itself
@@ -237,19 +233,6 @@ def test_peaks_only_settles_a_trust_region_overshoot_in_a_few_rounds(monkeypatch
     calls.clear()
     assert bq._primal_active_set(*bands, lin, lower, upper, max_rounds=20) is None
     assert len(calls) == 20  # the plain additions were still peeling
-
-
-def _assert_kkt(P, lin, lower, upper, x, tol):
-    """The KKT conditions of the box QP, the certificate of its optimum: x in the box, the
-    gradient zero where x is free and pushing outward where it is held."""
-    assert (x >= lower).all() and (x <= upper).all()
-    grad = P @ x + lin
-    tol = tol * max(1.0, float(np.abs(lin).max()))
-    at_lower, at_upper = x <= lower + 1e-12, x >= upper - 1e-12
-    free = ~at_lower & ~at_upper
-    box = upper > lower  # a pinned variable's multiplier may have either sign
-    assert np.abs(grad[free]).max(initial=0.0) <= tol
-    assert (grad[at_lower & box] >= -tol).all() and (grad[at_upper & box] <= tol).all()
 
 
 @pytest.mark.parametrize("seed", range(10))
@@ -294,11 +277,7 @@ def test_box_qp_leaves_a_long_pressed_stretch_at_once():
     above the objective of scipy's bounded least squares (which, on one of these, stops at
     a point 3 % worse)."""
     N = 160
-    D = np.zeros((N - 2, N))
-    for k in range(N - 2):
-        D[k, k : k + 3] = [1.0, -2.0, 1.0]
-    A = np.vstack([D, 1e-4 * np.eye(N)])
-    P = A.T @ A
+    A, P = _smoothness_least_squares(N, 1e-4)
     lower = np.full(N, -5.0)
     upper = np.full(N, 5.0)
     upper[20:140] = 0.0
