@@ -1,4 +1,4 @@
-"""Smoothing of α(t) by sequential quadratic programming with OSQP.
+"""Smoothing of α(t) by sequential quadratic programming.
 
 Variables are the redundancy angles α_k of the N waypoints (rad). Each iteration linearises the
 closed-form joints q_k(α_k) ≈ q_k + g_k δ_k (Gauss-Newton, g_k = dq/dα), adds the curvature of
@@ -11,9 +11,10 @@ closed form) and solves a banded QP in the steps δ:
 
 with v_k and a_k the finite-difference joint velocities and accelerations (non-uniform times;
 dt̄² a_k is the plain second difference q_{k+1} − 2q_k + q_{k−1} when the times are uniform).
-The sparsity pattern never changes, so one OSQP object is set up per problem and updated in
-place, warm-started from the previous iteration. Steps are accepted on the exact cost, and every
-result is re-checked against the exact closed form by the caller.
+Where no speed or acceleration row binds, the step is a box-constrained QP with a
+pentadiagonal P, solved exactly by :mod:`resolver.path.box_qp`; the rest go to a QP backend
+(:mod:`resolver.path.qp_backends`, QPALM by default). Steps are accepted on the exact cost, and
+every result is re-checked against the exact closed form by the caller.
 """
 
 from __future__ import annotations
