@@ -29,7 +29,13 @@ from .corridor import (
     reference_offsets,
 )
 from .cost import PathCost
-from .feasibility import DeferredWaypoints, FeasibilityMap, build_feasibility, check_path_inputs
+from .feasibility import (
+    DeferredWaypoints,
+    FeasibilityMap,
+    Relaxation,
+    build_feasibility,
+    check_path_inputs,
+)
 from .mount import Mount
 from .options import Progress, ResolveOptions
 
@@ -207,16 +213,16 @@ def build_context(
     frame: PathFrame,
     config: Config | int,
     progress: Progress | None = None,
-    certified: np.ndarray | None = None,
+    relaxation: Relaxation | None = None,
 ) -> PathContext:
     """The feasibility map, corridor and cost of one configuration (see :class:`PathContext`).
 
-    ``certified``: an (N,) mask of the waypoints whose obstacle arcs the map must hold (the
-    others hold their joint-limit arcs only: a relaxation), or None for all of them.
+    ``relaxation``: where the map must hold obstacle arcs (elsewhere it holds the joint-limit
+    arcs only), or None for everywhere.
     """
     cfg = as_config(config, "config")
     arm, options = frame.arm, frame.options
-    feasibility = feasibility_map(frame, cfg, progress, certified)
+    feasibility = feasibility_map(frame, cfg, progress, relaxation)
     functions = path_functions(arm, frame.poses, cfg, frame.e1)
     corridor = None
     corridor_break = None
@@ -236,14 +242,15 @@ def feasibility_map(
     frame: PathFrame,
     config: Config,
     progress: Progress | None = None,
-    certified: np.ndarray | None = None,
+    relaxation: Relaxation | None = None,
 ) -> FeasibilityMap:
     """The feasibility map of one configuration along the frame's path, obstacle arcs certified
-    at the ``certified`` waypoints (all when None) and kept in ``frame.obstacle_arcs``."""
+    where ``relaxation`` says (everywhere when None), whole circles kept in
+    ``frame.obstacle_arcs``."""
     reword = None if frame.mount.plain else frame.mount.joint_reason
     return build_feasibility(
         frame.arm, frame.poses, config, frame.e1, frame.scene, frame.options, frame.offsets,
-        progress, frame.obstacle_arcs, reword, certified, frame.joint_arcs,
+        progress, frame.obstacle_arcs, reword, relaxation, frame.joint_arcs,
     )  # fmt: skip
 
 

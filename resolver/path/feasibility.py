@@ -123,6 +123,34 @@ class FeasibilityMap:
         return len(self.waypoints)
 
 
+@dataclass(frozen=True)
+class Relaxation:
+    """Where a lazy round's map holds obstacle arcs (see :mod:`resolver.path.lazy_obstacles`).
+
+    Attributes:
+        certified: (N,) waypoints whose obstacle arcs are certified on the whole circle.
+        windows: (N, 2) per waypoint an arc (lo, hi) of α (rad, transported reference) inside
+            which its obstacle arcs are certified, NaN where there is none; outside it the map
+            holds the joint-limit arcs only.
+        found: the forbidden arcs certified in the windows so far, by waypoint and obstacle,
+            in the arm's fixed reference; shared by the rounds, as a window never changes.
+    """
+
+    certified: np.ndarray
+    windows: np.ndarray
+    found: dict[int, dict[str, ArcSet]]
+
+    @classmethod
+    def none(cls, N: int) -> Relaxation:
+        """No obstacle arcs anywhere."""
+        return cls(np.zeros(N, dtype=bool), np.full((N, 2), np.nan), {})
+
+    @property
+    def windowed(self) -> np.ndarray:
+        """(N,) the waypoints with a window."""
+        return np.isfinite(self.windows[:, 0])
+
+
 # ---------------------------------------------------------------- input checks
 
 
@@ -180,7 +208,7 @@ def build_feasibility(
     progress: Progress | None = None,
     obstacle_cache: dict[int, ObstacleArcs] | None = None,
     reword: Callable[[np.ndarray, Config, float], str] | None = None,
-    certified: np.ndarray | None = None,
+    relaxation: Relaxation | None = None,
     joint_cache: dict[int, list[JointArcs]] | None = None,
 ) -> FeasibilityMap:
     """Joint-limit arcs ∩ certified obstacle arcs at every waypoint, in transported α.
@@ -188,9 +216,10 @@ def build_feasibility(
     ``obstacle_cache`` holds the certified obstacle arcs per waypoint across calls: they do not
     depend on the configuration, so the other configurations of a path reuse them.
 
-    ``certified``, when given, is an (N,) boolean mask of the waypoints whose obstacle arcs
-    are needed; elsewhere the map holds the joint-limit arcs and whatever the cache already
-    has: a relaxation, for the lazy rounds of :mod:`resolver.path.lazy_obstacles`.
+    ``relaxation``, when given, says where the obstacle arcs are needed: on the whole circle
+    at its certified waypoints, inside the window of its windowed ones; elsewhere the map holds
+    the joint-limit arcs and whatever the cache already has: a relaxation, for the lazy rounds
+    of :mod:`resolver.path.lazy_obstacles`.
     ``joint_cache`` keeps each configuration's joint-limit arcs (keyed by its index) for the
     later rounds and the deferred map of the same path.
 
@@ -225,7 +254,7 @@ def build_feasibility(
             for k, breakdown in enumerate(joints)
             if not breakdown.arcs.is_empty
             and k not in obstacle_arcs
-            and (certified is None or certified[k])
+            and (relaxation is None or relaxation.certified[k])
         ]
         for start in range(0, len(todo), OBSTACLE_CHUNK):
             if progress is not None:
@@ -233,6 +262,8 @@ def build_feasibility(
             chunk = todo[start : start + OBSTACLE_CHUNK]
             found = scene.obstacle_arcs_along(arm, poses[chunk], options.obstacle_margin)
             obstacle_arcs.update(zip(chunk, found, strict=True))
+        if relaxation is not None:
+            _certify_windows(arm, poses, scene, options, offsets, joints, obstacle_arcs, relaxation)
     waypoints = []
     for k, breakdown in enumerate(joints):
         causes: dict[str, ArcSet] = {}  # the obstacles'; ForbiddenCauses adds the joints' on demand
@@ -251,7 +282,38 @@ def build_feasibility(
                 reason = obstacle.fixed_collision or (
                     f"obstacles {names} forbid the arcs the joint limits leave"
                 )
+        elif relaxation is not None and k in relaxation.found:
+            for name, forbidden in relaxation.found[k].items():
+                causes[name] = forbidden.turned(-offsets[k])
+                arcs = arcs - causes[name]
+            if arcs.is_empty:
+                names = ", ".join(repr(n) for n in causes)
+                reason = f"obstacles {names} forbid the arcs the joint limits leave in the window"
         waypoints.append(Waypoint(arcs, breakdown.arcs, ForbiddenCauses(breakdown, causes), reason))
     if progress is not None:
         progress(stage, total, total)
     return FeasibilityMap(config, tuple(waypoints), e1)
+
+
+def _certify_windows(
+    arm: Arm,
+    poses: np.ndarray,
+    scene: Scene,
+    options: ResolveOptions,
+    offsets: np.ndarray,
+    joints: list[JointArcs],
+    certified: dict[int, ObstacleArcs],
+    relaxation: Relaxation,
+) -> None:
+    """Certify the relaxation's windows not yet certified (nor whole circles), into its
+    ``found``; windows are turned from the transported reference into the arm's fixed one."""
+    todo = [
+        k
+        for k in np.flatnonzero(relaxation.windowed).tolist()
+        if not joints[k].arcs.is_empty and k not in certified and k not in relaxation.found
+    ]
+    for start in range(0, len(todo), OBSTACLE_CHUNK):
+        chunk = todo[start : start + OBSTACLE_CHUNK]
+        windows = relaxation.windows[chunk] + offsets[chunk, None]
+        found = scene.forbidden_arcs_within(arm, poses[chunk], options.obstacle_margin, windows)
+        relaxation.found.update(zip(chunk, found, strict=True))

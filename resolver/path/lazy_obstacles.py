@@ -1,19 +1,22 @@
 """Lazy obstacle certification: certify obstacle arcs only where the trajectory comes close.
 
 Certifying every waypoint's obstacle arcs over the whole circle is most of a resolve's time
-among obstacles, yet a smooth trajectory usually passes near an obstacle at few waypoints. So
-a configuration is first solved on a relaxation, a map whose waypoints hold their joint-limit
-arcs and, at the waypoints certified so far, their obstacle arcs too:
+among obstacles, yet a smooth trajectory usually passes near an obstacle at few waypoints, and
+moves little once they are certified. So a configuration is first solved on a relaxation
+(:class:`~resolver.path.feasibility.Relaxation`): a map whose waypoints hold their joint-limit
+arcs and, where certified so far, their obstacle arcs too, on the whole circle or inside a
+window of α.
 
 1. Solve on the relaxation (no obstacle arcs at first) and run the exact check, which measures
    the clearance at every waypoint from the joint values.
 2. If it passed, the trajectory is valid for the whole problem (the check is the same), and a
    local optimum of it too: the whole map only removes α, and none the trajectory uses. Done.
-3. If only the clearance failed, certify the waypoints where it came within ``LAZY_SLACK`` of
-   the margin, with ``LAZY_SPREAD`` of their neighbours (the trajectory moves there once they
-   are certified), and go back to 1.
-4. Anything else (no α, a broken corridor, a speed or solver failure), no new waypoint to
-   certify, or ``LAZY_ROUNDS`` rounds spent: certify every waypoint and solve on the whole map.
+3. If only the clearance failed, take the waypoints where it came within ``LAZY_SLACK`` of the
+   margin, with ``LAZY_SPREAD`` of their neighbours (the trajectory moves there once they are
+   certified). Those without obstacle arcs get them inside a window of ±``LAZY_WINDOW`` around
+   the trajectory's α; those whose α left their window get the whole circle. Go back to 1.
+4. Anything else (no α, a broken corridor, a speed or solver failure), nothing new to certify,
+   or ``LAZY_ROUNDS`` rounds spent: certify every waypoint and solve on the whole map.
 
 Every verdict of infeasibility is therefore made on the whole map, worded as without the
 lazy rounds. A result solved on a relaxation carries the whole map as a
@@ -29,6 +32,7 @@ from dataclasses import replace
 import numpy as np
 
 from .context import PathContext, PathFrame, deferred_map
+from .feasibility import Relaxation
 from .result import CHECK_TOL, Resolution
 
 LAZY_ROUNDS = 3
@@ -39,9 +43,13 @@ LAZY_SPREAD = 0.02
 """Each certified waypoint brings this fraction of the path's waypoints on either side (at
 least ``LAZY_MIN_SPREAD``)."""
 LAZY_MIN_SPREAD = 3
+LAZY_WINDOW = 0.5
+"""rad: half the width of the window of α certified around the trajectory at a waypoint.
+Between rounds the trajectory moves by hundredths of a radian where it meets an obstacle;
+a window took under half the samples of the whole circle on the battery."""
 
-Solve = Callable[[np.ndarray | None], tuple[Resolution, PathContext]]
-"""Solves one configuration on the map certified at a mask of waypoints (None: all)."""
+Solve = Callable[[Relaxation | None], tuple[Resolution, PathContext]]
+"""Solves one configuration on a relaxation of the map (None: the whole map)."""
 
 
 def resolve_lazily(frame: PathFrame, solve: Solve) -> tuple[Resolution, PathContext]:
@@ -50,20 +58,36 @@ def resolve_lazily(frame: PathFrame, solve: Solve) -> tuple[Resolution, PathCont
     if frame.scene is None or not len(frame.scene):
         return solve(None)
     N = len(frame.poses)
-    certified = np.zeros(N, dtype=bool)
+    relaxation = Relaxation.none(N)
     spread = max(LAZY_MIN_SPREAD, math.ceil(LAZY_SPREAD * N))
     for _ in range(LAZY_ROUNDS):
-        attempt, ctx = solve(certified.copy())
+        attempt, ctx = solve(relaxation)
         if attempt.ok:
             return replace(attempt, feasibility=deferred_map(frame, ctx.config)), ctx
         if not _only_clearance_failed(attempt):
             break
         close = attempt.clearance < frame.options.obstacle_margin + LAZY_SLACK
-        wanted = _spread(close, spread)
-        if not (wanted & ~certified).any():
+        relaxation = _widened(relaxation, _spread(close, spread), attempt.alpha)
+        if relaxation is None:
             break
-        certified |= wanted
     return solve(None)
+
+
+def _widened(relaxation: Relaxation, wanted: np.ndarray, alpha: np.ndarray) -> Relaxation | None:
+    """The next round's relaxation: a window around ``alpha`` (rad, transported reference)
+    at the ``wanted`` waypoints without obstacle arcs, the whole circle at those whose α left
+    their window; None when no wanted waypoint needs either."""
+    windowed, certified = relaxation.windowed, relaxation.certified
+    fresh = wanted & ~windowed & ~certified
+    lo, hi = relaxation.windows[:, 0], relaxation.windows[:, 1]
+    offset = np.remainder(alpha - lo, 2.0 * math.pi)  # α counter-clockwise from the window's start
+    left = wanted & windowed & ~certified & ~(offset <= np.nan_to_num(hi - lo))
+    if not (fresh | left).any():
+        return None
+    windows = relaxation.windows.copy()
+    windows[fresh, 0] = alpha[fresh] - LAZY_WINDOW
+    windows[fresh, 1] = alpha[fresh] + LAZY_WINDOW
+    return Relaxation(certified | left, windows, relaxation.found)
 
 
 def _only_clearance_failed(attempt: Resolution) -> bool:

@@ -47,6 +47,7 @@ from ..scene.scene import Scene
 from ..validate import brief
 from .check import check_alpha
 from .context import PathContext, PathFrame, build_context, path_frame, start_joints
+from .feasibility import Relaxation
 from .grid import grid_alpha
 from .lazy_obstacles import resolve_lazily
 from .options import SOLVERS, Progress, ResolveOptions
@@ -134,8 +135,8 @@ def resolve(
             continue
         attempt, ctx = resolve_lazily(
             frame,
-            lambda certified, cfg=cfg: _resolve_config(
-                frame, cfg, solver, timings, progress, certified
+            lambda relaxation, cfg=cfg: _resolve_config(
+                frame, cfg, solver, timings, progress, relaxation
             ),
         )
         attempts.append(attempt)
@@ -203,13 +204,13 @@ def _resolve_config(
     solver: str,
     timings: dict,
     progress: Progress | None,
-    certified: np.ndarray | None = None,
+    relaxation: Relaxation | None = None,
 ) -> tuple[Resolution, PathContext]:
-    """One configuration's resolution and its context, on the map certified at the waypoints
-    of the mask ``certified`` (all when None; see :mod:`resolver.path.lazy_obstacles`)."""
+    """One configuration's resolution and its context, on the map certified where
+    ``relaxation`` says (everywhere when None; see :mod:`resolver.path.lazy_obstacles`)."""
     arm, P, t = frame.arm, frame.poses, frame.times
     stage = time.perf_counter()
-    ctx = build_context(frame, cfg, progress, certified)
+    ctx = build_context(frame, cfg, progress, relaxation)
     _add(timings, "feasibility", stage)
     feasibility = ctx.feasibility
     empty = ctx.empty_waypoints

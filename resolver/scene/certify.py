@@ -47,11 +47,12 @@ def certify(
     evaluator: BatchEvaluator | LowerEnvelope,
     margin: float,
     seeds: list[np.ndarray] | None = None,
-    within: list[tuple[float, float]] | None = None,
+    within: Sequence[Sequence[tuple[float, float]]] | None = None,
 ) -> list[list]:
     """Forbidden intervals per function (obstacle or self pair), by certified splitting,
-    merged into sorted disjoint lists within [−π, π]; with ``within`` (sorted disjoint
-    intervals, rad), only the α in them are certified and the forbidden intervals lie in them.
+    merged into sorted disjoint lists within [−π, π]; with ``within`` (per function, sorted
+    disjoint intervals, rad), only the α in a function's intervals are sampled for it and its
+    sampled forbidden intervals lie in them (closed forms, which need no samples, come whole).
 
     All functions are refined together, so each round costs one vectorised evaluation.
     Values are exact clearances, or lower bounds above the round's cutoff
@@ -67,25 +68,20 @@ def certify(
     closed = evaluator.closed_arcs(margin)
     for f, arcs in closed.items():
         pieces = np.array(arcs, dtype=float).reshape(-1, 2)
-        if within is not None:
-            pieces = _clip_to(pieces, within)
         found.append((np.full(len(pieces), f), pieces[:, 0], pieces[:, 1]))
-    todo = np.array([f for f in range(count) if f not in closed], dtype=np.int64)
-    if not todo.size:
+    todo = [f for f in range(count) if f not in closed and (within is None or within[f])]
+    if not todo:
         return _merge_per_function(count, found)
     lipschitz = evaluator.lipschitz  # per function: the circle's radius at its pose
     edges = np.linspace(-math.pi, math.pi, INITIAL_SAMPLES + 1)
+    knots = [edges] * len(todo)
     if within is not None:
-        # The uniform edges inside the intervals and their ends: every first-round interval
+        # The uniform edges inside each interval and its ends: every first-round interval
         # then lies in one of them or in a gap between two, and the gaps are dropped below.
-        inside = [edges[(edges > lo) & (edges < hi)] for lo, hi in within]
-        edges = np.concatenate([x for (lo, hi), e in zip(within, inside, strict=True)
-                                for x in ([lo], e, [hi])])  # fmt: skip
-        if not edges.size:
-            return _merge_per_function(count, found)
-    knots = [edges] * todo.size
+        knots = [_edges_within(edges, within[f]) for f in todo]
     if seeds is not None:
-        knots = [np.unique(np.concatenate([edges, seeds[f]])) for f in todo.tolist()]
+        knots = [np.unique(np.concatenate([k, seeds[f]])) for k, f in zip(knots, todo, strict=True)]
+    todo = np.array(todo, dtype=np.int64)
     sizes = np.array([k.size for k in knots])
     fids = np.repeat(todo, sizes)
     angles = np.concatenate(knots)
@@ -99,10 +95,7 @@ def certify(
     values = evaluator.lower_bounds(fids, angles, _cutoff(margin, top, [b - a]))
     va, vb = values[inner], values[1:][inner[:-1]]
     if within is not None:
-        mid = 0.5 * (a + b)
-        keep = np.zeros(mid.size, dtype=bool)
-        for lo, hi in within:
-            keep |= (mid > lo) & (mid < hi)
+        keep = _inside(fid, 0.5 * (a + b), within)
         fid, a, b, va, vb = fid[keep], a[keep], b[keep], va[keep], vb[keep]
     steps = np.arange(1, SPLIT) / SPLIT
     budget = MAX_EVALUATIONS * evaluator.poses
@@ -213,12 +206,24 @@ def _graded_points(a: np.ndarray, b: np.ndarray, fa: np.ndarray, fb: np.ndarray)
     return np.concatenate([below, above], axis=1)
 
 
-def _clip_to(pieces: np.ndarray, within: list[tuple[float, float]]) -> np.ndarray:
-    """The parts (k, 2) of intervals ``pieces`` (k, 2) that lie in the intervals ``within``."""
-    lo = np.maximum(pieces[:, None, 0], np.array([w[0] for w in within])[None, :]).ravel()
-    hi = np.minimum(pieces[:, None, 1], np.array([w[1] for w in within])[None, :]).ravel()
-    keep = hi > lo
-    return np.stack([lo[keep], hi[keep]], axis=1)
+def _edges_within(edges: np.ndarray, within: Sequence[tuple[float, float]]) -> np.ndarray:
+    """The first-round knots of one function certified only in ``within``: each interval's
+    ends and the uniform ``edges`` inside it, in order."""
+    return np.concatenate(
+        [x for lo, hi in within for x in ([lo], edges[(edges > lo) & (edges < hi)], [hi])]
+    )
+
+
+def _inside(fid: np.ndarray, mid: np.ndarray, within) -> np.ndarray:
+    """Whether each angle ``mid`` (rad) lies inside the ``within`` intervals of its function."""
+    keep = np.zeros(mid.size, dtype=bool)
+    order = np.argsort(fid, kind="stable")
+    bounds = np.searchsorted(fid[order], np.arange(len(within) + 1))
+    for f in np.unique(fid).tolist():
+        rows = order[bounds[f] : bounds[f + 1]]
+        for lo, hi in within[f]:
+            keep[rows] |= (mid[rows] > lo) & (mid[rows] < hi)
+    return keep
 
 
 def _merge_per_function(count: int, found) -> list[list[tuple[float, float]]]:

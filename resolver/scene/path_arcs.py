@@ -23,10 +23,24 @@ if TYPE_CHECKING:
 
 
 class PathArcs:
-    """The batched computation behind :meth:`Scene.obstacle_arcs_along`."""
+    """The batched computation behind :meth:`Scene.obstacle_arcs_along` and
+    :meth:`Scene.forbidden_arcs_within`.
 
-    def __init__(self, scene: SceneView, arm: Arm, poses: np.ndarray, margin: float) -> None:
+    ``windows``, when given, is an (N, 2) array of arcs (lo, hi) of α (rad, the arm's fixed
+    reference, hi − lo < 2π) to certify, one per pose: obstacle arcs are then sampled inside
+    them only (closed forms and poses that take the single-pose route come whole).
+    """
+
+    def __init__(
+        self,
+        scene: SceneView,
+        arm: Arm,
+        poses: np.ndarray,
+        margin: float,
+        windows: np.ndarray | None = None,
+    ) -> None:
         self.scene, self.arm, self.poses, self.margin = scene, arm, poses, margin
+        self.windows = None if windows is None else [_pieces(lo, hi) for lo, hi in windows]
         self.model = arm.collision
         rows = flange_arrays(arm, poses)
         n, L, a, R, (far, near) = circle_geometry(ARRAY_OPS, arm.geometry.lengths, rows)
@@ -73,7 +87,8 @@ class PathArcs:
         pose, index = self._near(~alone)
         evaluator = BatchEvaluator(scene, self.model, self.circles, pose, index)
         out: list[ObstacleArcs | None] = [None] * N
-        forbidden = certify(evaluator, self.margin)
+        within = None if self.windows is None else [self.windows[k] for k in pose.tolist()]
+        forbidden = certify(evaluator, self.margin, within=within)
         starts = np.searchsorted(pose, np.arange(N + 1))
         for k in np.flatnonzero(~alone):
             lo, hi = starts[k], starts[k + 1]
@@ -181,3 +196,8 @@ class PathArcs:
             bound[j] = lowest - obstacle.offset - radius
         keep = bound < margin
         return pose[keep], o[keep]
+
+
+def _pieces(lo: float, hi: float) -> list[tuple[float, float]]:
+    """The arc from ``lo`` to ``hi`` (rad, hi − lo < 2π) as sorted intervals within [−π, π]."""
+    return list(ArcSet([(lo, hi)]).pieces)

@@ -365,7 +365,7 @@ class PoseContext:
         if within.is_empty or not evaluator.names:
             return FreeWithin(within, (), "", names)
         envelope = LowerEnvelope(evaluator, margin)
-        forbidden = certify(envelope, margin, within=within.intervals)[0]
+        forbidden = certify(envelope, margin, within=[within.intervals])[0]
         free = within - ArcSet.from_normalized(forbidden) if forbidden else within
         blockers = tuple(n for n in evaluator.names if n in envelope.blockers)
         return FreeWithin(free, blockers, "", names)

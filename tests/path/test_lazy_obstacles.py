@@ -12,7 +12,7 @@ import resolver as rs
 from resolver.path import lazy_obstacles
 from resolver.path import resolve as resolve_module
 from resolver.path.context import build_context, path_frame
-from resolver.path.feasibility import DeferredWaypoints
+from resolver.path.feasibility import DeferredWaypoints, Relaxation
 from resolver.path.resolve import _resolve_config
 from resolver.scene.certify import ARC_TOL
 from resolver.tools.bench import line_path
@@ -127,6 +127,69 @@ def test_infeasible_verdicts_come_from_the_whole_map(line):
     for alpha in np.linspace(-np.pi, np.pi, 721):
         q = arm.ik(poses[k], alpha, 0)
         assert ring.clearance_along(arm, q[None])[0] < MARGIN
+
+
+def _wall_on_elbow(blind: rs.Resolution, k: int) -> rs.Scene:
+    """A thin wall across the obstacle-blind elbow's way at waypoint k, facing it."""
+    out = blind.elbow[k] - blind.elbow[k - 1]
+    out /= np.linalg.norm(out)
+    side = np.cross(out, [0.0, 0.0, 1.0])
+    side /= np.linalg.norm(side)
+    frame = np.eye(4)
+    frame[:3, :3] = np.column_stack([out, side, np.cross(out, side)])
+    frame[:3, 3] = blind.elbow[k]
+    return rs.Scene([rs.Box(name="wall", size=[0.03, 0.3, 0.3], pose=frame)])
+
+
+def test_a_wall_is_certified_in_windows_and_the_result_is_the_whole_maps(line, monkeypatch):
+    """A box (a sampled obstacle) on the blind trajectory: the lazy rounds certify it in
+    windows of α around the trajectory, and reach a trajectory valid by FK whose cost is
+    that of the whole map's optimum or better."""
+    arm, poses, times, blind = line
+    scene = _wall_on_elbow(blind, 60)
+    assert scene.clearance_along(arm, blind.q).min() < MARGIN
+    relaxations = []
+    original = lazy_obstacles.resolve_lazily
+
+    def spy(frame, solve):
+        def recorded(relaxation):
+            relaxations.append(relaxation)
+            return solve(relaxation)
+
+        return original(frame, recorded)
+
+    monkeypatch.setattr(resolve_module, "resolve_lazily", spy)
+    r = rs.resolve(arm, poses, times, scene=scene, config=0)
+    assert r.ok, r.report
+    assert scene.clearance_along(arm, r.q).min() >= MARGIN - 1e-9
+    windowed = [x for x in relaxations if x is not None and x.found]
+    assert windowed, "no round certified in windows"
+    assert not windowed[-1].certified.all()  # nothing certified on the whole circle
+    whole = _whole_map_resolution(arm, poses, times, scene)
+    assert whole.ok
+    assert r.cost <= whole.cost * (1 + 1e-6)
+
+
+def test_widened_windows_fresh_waypoints_and_certifies_those_that_left():
+    N = 6
+    first = Relaxation.none(N)
+    alpha = np.array([0.0, 3.1, -3.1, 1.0, 2.0, 0.5])
+    wanted = np.array([True, True, True, False, False, False])
+    second = lazy_obstacles._widened(first, wanted, alpha)
+    w = lazy_obstacles.LAZY_WINDOW
+    np.testing.assert_allclose(second.windows[:3, 0], alpha[:3] - w)
+    np.testing.assert_allclose(second.windows[:3, 1], alpha[:3] + w)
+    assert np.isnan(second.windows[3:]).all()
+    assert not second.certified.any()
+    # Waypoint 1 stays in its window across ±π, waypoint 0 leaves it: only 0 is certified.
+    moved = alpha.copy()
+    moved[0] += 2 * w
+    moved[1] = -3.1
+    third = lazy_obstacles._widened(second, wanted, moved)
+    assert third.certified.tolist() == [True, False, False, False, False, False]
+    np.testing.assert_array_equal(third.windows, second.windows)
+    # Nothing wanted needs more: no next round.
+    assert lazy_obstacles._widened(third, wanted & ~third.certified, alpha) is None
 
 
 @pytest.mark.parametrize("width", [0, 1, 3, 10])

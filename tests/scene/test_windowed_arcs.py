@@ -1,0 +1,98 @@
+"""Scene.forbidden_arcs_within: obstacle arcs sampled only inside a window of α per pose,
+against the whole circle's certificate and against dense sampling of the clearance from FK."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import resolver as rs
+from resolver.scene.certify import ARC_TOL
+from resolver.tools.bench import line_path
+
+MARGIN = 0.02
+HALF_WIDTH = 0.5  # rad
+
+
+def _wall_at_elbow(arm: rs.Arm, pose: np.ndarray, alpha: float) -> rs.Box:
+    """A thin wall facing the elbow of ``pose`` at ``alpha`` from just beyond it, so that it
+    forbids the α around ``alpha`` and leaves the rest of the circle."""
+    circle = arm.circle(pose)
+    elbow = circle.elbow(alpha)
+    out = (elbow - circle.center) / np.linalg.norm(elbow - circle.center)
+    side = np.cross(circle.axis, out)
+    frame = np.eye(4)
+    frame[:3, :3] = np.column_stack([out, side, np.cross(out, side)])
+    frame[:3, 3] = elbow + 0.06 * out
+    return rs.Box(name="wall", size=[0.03, 0.5, 0.5], pose=frame)
+
+
+@pytest.fixture(scope="module")
+def wall_case():
+    arm = rs.Arm.iiwa14()
+    poses, times = line_path(arm, 9, 3.0)
+    blind = rs.resolve(arm, poses, times, config=0)
+    assert blind.ok
+    alphas = np.asarray(arm.arm_angle(blind.q))
+    scene = rs.Scene([_wall_at_elbow(arm, poses[4], float(alphas[4]))])
+    windows = np.column_stack([alphas - HALF_WIDTH, alphas + HALF_WIDTH])
+    return arm, poses, scene, alphas, windows
+
+
+def test_inside_the_window_the_arcs_are_those_of_the_whole_circle(wall_case):
+    arm, poses, scene, _, windows = wall_case
+    inside = scene.forbidden_arcs_within(arm, poses, MARGIN, windows)
+    whole = scene.obstacle_arcs_along(arm, poses, MARGIN)
+    assert any("wall" in arcs for arcs in inside)  # the wall forbids α in some window
+    for k, (lo, hi) in enumerate(windows):
+        window = rs.ArcSet([(lo, hi)])
+        found = inside[k].get("wall", rs.ArcSet.empty()) & window
+        expected = whole[k].forbidden_by.get("wall", rs.ArcSet.empty()) & window
+        assert found.isclose(expected, 10 * ARC_TOL), (k, found, expected)
+
+
+def test_window_arcs_hold_against_dense_sampling(wall_case):
+    """Free α of the window are clear by FK; α inside a forbidden arc are too close."""
+    arm, poses, scene, _, windows = wall_case
+    inside = scene.forbidden_arcs_within(arm, poses, MARGIN, windows)
+    checked_close = 0
+    for k, (lo, hi) in enumerate(windows):
+        forbidden = inside[k].get("wall", rs.ArcSet.empty())
+        alphas = np.linspace(lo, hi, 801)
+        q = np.array([arm.ik(poses[k], a, 0) for a in alphas])
+        clearance = scene.clearance_along(arm, q)
+        banned = forbidden.contains(alphas)
+        assert (clearance[~banned] >= MARGIN - 1e-9).all(), k
+        # Away from the ends (where the certifier's tolerance lies), forbidden means close.
+        deep = forbidden.shrink(10 * ARC_TOL).contains(alphas)
+        assert (clearance[deep] < MARGIN + 1e-9).all(), k
+        checked_close += int(deep.sum())
+    assert checked_close > 0
+
+
+def test_only_the_window_is_sampled(wall_case):
+    """Outside its window a pose's sampled obstacle claims nothing: a window away from the
+    wall finds no forbidden α, where the whole circle finds some."""
+    arm, poses, scene, alphas, _ = wall_case
+    whole = scene.obstacle_arcs_along(arm, poses[4:5], MARGIN)[0]
+    assert "wall" in whole.forbidden_by
+    across = alphas[4] + np.pi
+    inside = scene.forbidden_arcs_within(
+        arm, poses[4:5], MARGIN, np.array([[across - 0.3, across + 0.3]])
+    )[0]
+    assert "wall" not in inside
+
+
+@pytest.mark.parametrize(
+    ("windows", "match"),
+    [
+        (np.zeros((3, 2)), r"windows: expected a finite \(9, 2\)"),
+        (np.full((9, 2), np.nan), r"windows: expected a finite \(9, 2\)"),
+        (np.tile([0.0, 7.0], (9, 1)), r"windows\[0\]: expected 0 < hi − lo < 2π"),
+        (np.tile([1.0, 1.0], (9, 1)), r"windows\[0\]: expected 0 < hi − lo < 2π"),
+    ],
+)
+def test_bad_windows_are_refused(wall_case, windows, match):
+    arm, poses, scene, _, _ = wall_case
+    with pytest.raises(rs.InvalidInput, match=match):
+        scene.forbidden_arcs_within(arm, poses, MARGIN, windows)
