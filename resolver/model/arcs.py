@@ -229,6 +229,12 @@ class ArcSet:
         return _make(tuple(intervals))
 
     @classmethod
+    def union(cls, sets: Iterable[ArcSet]) -> ArcSet:
+        """The union of many sets at once: one sort and merge, not one per set."""
+        pieces = sorted(iv for s in sets for iv in s.pieces)
+        return _make(_normalize(pieces))
+
+    @classmethod
     def full(cls) -> ArcSet:
         """The whole circle."""
         return _make(_FULL)

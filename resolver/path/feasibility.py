@@ -26,19 +26,28 @@ OBSTACLE_CHUNK = 250
 
 
 class ForbiddenCauses(Mapping):
-    """The forbidden arcs of one waypoint by cause, the joints' complements taken on first
-    use: most maps are built for the corridor and never read cause by cause."""
+    """The forbidden arcs of one waypoint by cause, the joints' complements and the obstacles'
+    arcs re-measured on first use: most maps are built for the corridor and never read cause
+    by cause.
 
-    def __init__(self, joints: JointArcs, obstacles: dict[str, ArcSet]) -> None:
+    ``obstacles`` holds each obstacle's forbidden arcs in the arm's fixed reference, and
+    ``offset`` (rad) the angle of the waypoint's transported reference in it.
+    """
+
+    def __init__(
+        self, joints: JointArcs, obstacles: Mapping[str, ArcSet], offset: float = 0.0
+    ) -> None:
         self._joints = joints
         self._obstacles = obstacles
+        self._offset = offset
         self._all: dict[str, ArcSet] | None = None
 
     def _items(self) -> dict[str, ArcSet]:
         if self._all is None:
             per_joint = self._joints.per_joint
             joints = {f"joint {j + 1}": ~s for j, s in enumerate(per_joint) if not s.is_full}
-            self._all = {**joints, **self._obstacles}
+            turned = {name: s.turned(-self._offset) for name, s in self._obstacles.items()}
+            self._all = {**joints, **turned}
         return self._all
 
     def __getitem__(self, key: str) -> ArcSet:
@@ -129,16 +138,17 @@ class Relaxation:
 
     Attributes:
         certified: (N,) waypoints whose obstacle arcs are certified on the whole circle.
-        windows: (N, 2) per waypoint an arc (lo, hi) of α (rad, transported reference) inside
-            which its obstacle arcs are certified, NaN where there is none; outside it the map
-            holds the joint-limit arcs only.
-        found: the forbidden arcs certified in the windows so far, by waypoint and obstacle,
-            in the arm's fixed reference; shared by the rounds, as a window never changes.
+        windows: (N, 2) per waypoint an arc (lo, hi) of α (rad, transported reference) to
+            certify the obstacle arcs in, NaN where there is none; the map holds no α outside
+            a window (unless its certificate came whole, see ``ObstacleArcs.certified``).
+            Elsewhere it holds the joint-limit arcs only.
+        found: the windows' certificates that did not come whole, by waypoint (arm's fixed
+            reference); shared by the rounds, as a window never changes.
     """
 
     certified: np.ndarray
     windows: np.ndarray
-    found: dict[int, dict[str, ArcSet]]
+    found: dict[int, ObstacleArcs]
 
     @classmethod
     def none(cls, N: int) -> Relaxation:
@@ -217,9 +227,9 @@ def build_feasibility(
     depend on the configuration, so the other configurations of a path reuse them.
 
     ``relaxation``, when given, says where the obstacle arcs are needed: on the whole circle
-    at its certified waypoints, inside the window of its windowed ones; elsewhere the map holds
-    the joint-limit arcs and whatever the cache already has: a relaxation, for the lazy rounds
-    of :mod:`resolver.path.lazy_obstacles`.
+    at its certified waypoints, inside the window of its windowed ones (which then hold only
+    the α of their window); elsewhere the map holds the joint-limit arcs and whatever the cache
+    already has. For the lazy rounds of :mod:`resolver.path.lazy_obstacles`.
     ``joint_cache`` keeps each configuration's joint-limit arcs (keyed by its index) for the
     later rounds and the deferred map of the same path.
 
@@ -266,30 +276,33 @@ def build_feasibility(
             _certify_windows(arm, poses, scene, options, offsets, joints, obstacle_arcs, relaxation)
     waypoints = []
     for k, breakdown in enumerate(joints):
-        causes: dict[str, ArcSet] = {}  # the obstacles'; ForbiddenCauses adds the joints' on demand
+        causes: Mapping[str, ArcSet] = {}  # the obstacles', in the fixed reference
         reason = breakdown.reason
         if reason and reword is not None:
             reason = reword(poses[k], config, options.joint_margin)
         arcs = breakdown.arcs
         obstacle = obstacle_arcs.get(k)
         if obstacle is not None:
-            # The obstacles' arcs, re-measured from the reference turned by +offset.
-            for name, forbidden in obstacle.forbidden_by.items():
-                causes[name] = forbidden.turned(-offsets[k])
+            causes = obstacle.forbidden_by
+            # Re-measured from the reference turned by +offset.
             arcs = arcs & obstacle.free.turned(-offsets[k])
             if arcs.is_empty:
-                names = ", ".join(repr(n) for n in obstacle.forbidden_by)
+                names = ", ".join(repr(n) for n in causes)
                 reason = obstacle.fixed_collision or (
                     f"obstacles {names} forbid the arcs the joint limits leave"
                 )
         elif relaxation is not None and k in relaxation.found:
-            for name, forbidden in relaxation.found[k].items():
-                causes[name] = forbidden.turned(-offsets[k])
-                arcs = arcs - causes[name]
+            window = relaxation.found[k]
+            causes = window.forbidden_by
+            arcs = arcs & window.free.turned(-offsets[k])
             if arcs.is_empty:
-                names = ", ".join(repr(n) for n in causes)
-                reason = f"obstacles {names} forbid the arcs the joint limits leave in the window"
-        waypoints.append(Waypoint(arcs, breakdown.arcs, ForbiddenCauses(breakdown, causes), reason))
+                names = ", ".join(repr(n) for n in causes) or "none"
+                reason = (
+                    f"no α of the window {window.certified.turned(-offsets[k])} is both within "
+                    f"the joint limits and clear (obstacles forbidding some: {names})"
+                )
+        forbidden_by = ForbiddenCauses(breakdown, causes, float(offsets[k]))
+        waypoints.append(Waypoint(arcs, breakdown.arcs, forbidden_by, reason))
     if progress is not None:
         progress(stage, total, total)
     return FeasibilityMap(config, tuple(waypoints), e1)
@@ -305,8 +318,9 @@ def _certify_windows(
     certified: dict[int, ObstacleArcs],
     relaxation: Relaxation,
 ) -> None:
-    """Certify the relaxation's windows not yet certified (nor whole circles), into its
-    ``found``; windows are turned from the transported reference into the arm's fixed one."""
+    """Certify the relaxation's windows not yet certified (nor whole circles): into its
+    ``found``, or into ``certified`` (the whole circles, shared) where a certificate came
+    whole. Windows are turned from the transported reference into the arm's fixed one."""
     todo = [
         k
         for k in np.flatnonzero(relaxation.windowed).tolist()
@@ -315,5 +329,6 @@ def _certify_windows(
     for start in range(0, len(todo), OBSTACLE_CHUNK):
         chunk = todo[start : start + OBSTACLE_CHUNK]
         windows = relaxation.windows[chunk] + offsets[chunk, None]
-        found = scene.forbidden_arcs_within(arm, poses[chunk], options.obstacle_margin, windows)
-        relaxation.found.update(zip(chunk, found, strict=True))
+        found = scene.obstacle_arcs_within(arm, poses[chunk], options.obstacle_margin, windows)
+        for k, arcs in zip(chunk, found, strict=True):
+            (certified if arcs.certified.is_full else relaxation.found)[k] = arcs

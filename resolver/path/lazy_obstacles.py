@@ -2,24 +2,27 @@
 
 Certifying every waypoint's obstacle arcs over the whole circle is most of a resolve's time
 among obstacles, yet a smooth trajectory usually passes near an obstacle at few waypoints, and
-moves little once they are certified. So a configuration is first solved on a relaxation
-(:class:`~resolver.path.feasibility.Relaxation`): a map whose waypoints hold their joint-limit
-arcs and, where certified so far, their obstacle arcs too, on the whole circle or inside a
-window of α.
+moves little once they are certified. So a configuration is first solved on a partial map
+(:class:`~resolver.path.feasibility.Relaxation`): its waypoints hold their joint-limit arcs
+and, where certified so far, their obstacle arcs too, on the whole circle or inside a window
+of α (such a waypoint then holds only the α of its window).
 
-1. Solve on the relaxation (no obstacle arcs at first) and run the exact check, which measures
-   the clearance at every waypoint from the joint values.
-2. If it passed, the trajectory is valid for the whole problem (the check is the same), and a
-   local optimum of it too: the whole map only removes α, and none the trajectory uses. Done.
-3. If only the clearance failed, take the waypoints where it came within ``LAZY_SLACK`` of the
-   margin, with ``LAZY_SPREAD`` of their neighbours (the trajectory moves there once they are
-   certified). Those without obstacle arcs get them inside a window of ±``LAZY_WINDOW`` around
-   the trajectory's α; those whose α left their window get the whole circle. Go back to 1.
+1. Solve on the partial map (no obstacle arcs at first) and run the exact check, which
+   measures the clearance at every waypoint from the joint values.
+2. If it passed and no α lies on the edge of its window, the trajectory is valid for the
+   whole problem (the check is the same) and a local optimum of it too: near it, the whole
+   map differs from the partial one only where no obstacle arcs were certified, and there it
+   only removes α, none of which the trajectory uses. Done.
+3. If only the clearance failed, or α lies on window edges, certify more: the waypoints where
+   the clearance came within ``LAZY_SLACK`` of the margin, with ``LAZY_SPREAD`` of their
+   neighbours (the trajectory moves there once they are certified), get a window of
+   ±``LAZY_WINDOW`` around the trajectory's α; those whose α lies on their window's edge get
+   the whole circle. Go back to 1.
 4. Anything else (no α, a broken corridor, a speed or solver failure), nothing new to certify,
    or ``LAZY_ROUNDS`` rounds spent: certify every waypoint and solve on the whole map.
 
 Every verdict of infeasibility is therefore made on the whole map, worded as without the
-lazy rounds. A result solved on a relaxation carries the whole map as a
+lazy rounds. A result solved on a partial map carries the whole map as a
 :class:`~resolver.path.feasibility.DeferredWaypoints`, certified if it is ever read.
 """
 
@@ -47,6 +50,8 @@ LAZY_WINDOW = 0.5
 """rad: half the width of the window of α certified around the trajectory at a waypoint.
 Between rounds the trajectory moves by hundredths of a radian where it meets an obstacle;
 a window took under half the samples of the whole circle on the battery."""
+EDGE_TOL = 1e-7
+"""rad: an α this close to its window's edge counts as stopped by it."""
 
 Solve = Callable[[Relaxation | None], tuple[Resolution, PathContext]]
 """Solves one configuration on a relaxation of the map (None: the whole map)."""
@@ -62,37 +67,51 @@ def resolve_lazily(frame: PathFrame, solve: Solve) -> tuple[Resolution, PathCont
     spread = max(LAZY_MIN_SPREAD, math.ceil(LAZY_SPREAD * N))
     for _ in range(LAZY_ROUNDS):
         attempt, ctx = solve(relaxation)
-        if attempt.ok:
+        pressed = _on_window_edges(relaxation, attempt.alpha)
+        if attempt.ok and not pressed.any():
             return replace(attempt, feasibility=deferred_map(frame, ctx.config)), ctx
-        if not _only_clearance_failed(attempt):
+        if not attempt.ok and not _only_clearance_failed(attempt):
             break
-        close = attempt.clearance < frame.options.obstacle_margin + LAZY_SLACK
-        relaxation = _widened(relaxation, _spread(close, spread), attempt.alpha)
+        close = np.zeros(N, dtype=bool)
+        if not attempt.ok:
+            close = attempt.clearance < frame.options.obstacle_margin + LAZY_SLACK
+        relaxation = _widened(relaxation, _spread(close, spread), attempt.alpha, pressed)
         if relaxation is None:
             break
     return solve(None)
 
 
-def _widened(relaxation: Relaxation, wanted: np.ndarray, alpha: np.ndarray) -> Relaxation | None:
-    """The next round's relaxation: a window around ``alpha`` (rad, transported reference)
-    at the ``wanted`` waypoints without obstacle arcs, the whole circle at those whose α left
-    their window; None when no wanted waypoint needs either."""
-    windowed, certified = relaxation.windowed, relaxation.certified
-    fresh = wanted & ~windowed & ~certified
-    lo, hi = relaxation.windows[:, 0], relaxation.windows[:, 1]
-    offset = np.remainder(alpha - lo, 2.0 * math.pi)  # α counter-clockwise from the window's start
-    left = wanted & windowed & ~certified & ~(offset <= np.nan_to_num(hi - lo))
-    if not (fresh | left).any():
+def _on_window_edges(relaxation: Relaxation, alpha: np.ndarray) -> np.ndarray:
+    """(N,) the waypoints whose α (rad, transported reference) lies on (or past) an edge of a
+    window the partial map confines it to: the window, not the problem, may be what stops it."""
+    out = np.zeros(alpha.size, dtype=bool)
+    if not relaxation.found or not np.isfinite(alpha).all():
+        return out
+    ks = np.fromiter(relaxation.found, dtype=np.int64)
+    lo, hi = relaxation.windows[ks, 0], relaxation.windows[ks, 1]
+    past_start = np.remainder(alpha[ks] - lo, 2.0 * math.pi)
+    out[ks] = (past_start <= EDGE_TOL) | (past_start >= hi - lo - EDGE_TOL)
+    return out
+
+
+def _widened(
+    relaxation: Relaxation, wanted: np.ndarray, alpha: np.ndarray, pressed: np.ndarray
+) -> Relaxation | None:
+    """The next round's partial map: a window around ``alpha`` (rad, transported reference)
+    at the ``wanted`` waypoints without obstacle arcs, the whole circle at the ``pressed``
+    ones; None when there is neither."""
+    fresh = wanted & ~relaxation.windowed & ~relaxation.certified
+    if not (fresh | pressed).any():
         return None
     windows = relaxation.windows.copy()
     windows[fresh, 0] = alpha[fresh] - LAZY_WINDOW
     windows[fresh, 1] = alpha[fresh] + LAZY_WINDOW
-    return Relaxation(certified | left, windows, relaxation.found)
+    return Relaxation(relaxation.certified | pressed, windows, relaxation.found)
 
 
 def _only_clearance_failed(attempt: Resolution) -> bool:
     """Whether the exact check failed on clearance alone (a trajectory that keeps every
-    other limit): the failure a relaxation can mend by certifying more waypoints."""
+    other limit): the failure a partial map can mend by certifying more waypoints."""
     v = attempt.violations
     return (
         np.isfinite(attempt.q).all()

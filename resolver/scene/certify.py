@@ -52,7 +52,8 @@ def certify(
     """Forbidden intervals per function (obstacle or self pair), by certified splitting,
     merged into sorted disjoint lists within [−π, π]; with ``within`` (per function, sorted
     disjoint intervals, rad), only the α in a function's intervals are sampled for it and its
-    sampled forbidden intervals lie in them (closed forms, which need no samples, come whole).
+    forbidden intervals lie in them (closed forms, which need no samples, come whole: see
+    ``evaluator.closed_form``).
 
     All functions are refined together, so each round costs one vectorised evaluation.
     Values are exact clearances, or lower bounds above the round's cutoff

@@ -124,6 +124,12 @@ class BatchEvaluator:
         self.queries = np.zeros(self.poses, dtype=np.int64)
         self.history = LinkHistory(self.lipschitz, len(MOVING_LINKS))
 
+    @property
+    def closed_form(self) -> np.ndarray:
+        """Per function, whether :meth:`closed_arcs` gives its forbidden arcs (no sampling)."""
+        arcs = self.kind_names.index("arcs") if "arcs" in self.kind_names else -1
+        return self.sphere | (self.kind_of == arcs)
+
     def closed_arcs(self, margin: float) -> dict[int, list[tuple[float, float]]]:
         """The forbidden intervals (rad, sorted, disjoint, within [−π, π]) of the functions
         whose forbidden set has a closed form, keyed by function id: spheres and point clouds,

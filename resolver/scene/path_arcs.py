@@ -27,8 +27,9 @@ class PathArcs:
     :meth:`Scene.forbidden_arcs_within`.
 
     ``windows``, when given, is an (N, 2) array of arcs (lo, hi) of α (rad, the arm's fixed
-    reference, hi − lo < 2π) to certify, one per pose: obstacle arcs are then sampled inside
-    them only (closed forms and poses that take the single-pose route come whole).
+    reference, hi − lo < 2π) to certify, one per pose: a pose with an obstacle to sample is
+    then certified inside its window only. Poses whose near obstacles all have closed forms,
+    and those that take the single-pose route, come whole (``ObstacleArcs.certified``).
     """
 
     def __init__(
@@ -40,7 +41,7 @@ class PathArcs:
         windows: np.ndarray | None = None,
     ) -> None:
         self.scene, self.arm, self.poses, self.margin = scene, arm, poses, margin
-        self.windows = None if windows is None else [_pieces(lo, hi) for lo, hi in windows]
+        self.windows = None if windows is None else [ArcSet([(lo, hi)]) for lo, hi in windows]
         self.model = arm.collision
         rows = flange_arrays(arm, poses)
         n, L, a, R, (far, near) = circle_geometry(ARRAY_OPS, arm.geometry.lengths, rows)
@@ -87,20 +88,30 @@ class PathArcs:
         pose, index = self._near(~alone)
         evaluator = BatchEvaluator(scene, self.model, self.circles, pose, index)
         out: list[ObstacleArcs | None] = [None] * N
-        within = None if self.windows is None else [self.windows[k] for k in pose.tolist()]
+        windows, within = [ArcSet.full()] * N, None
+        if self.windows is not None:
+            sampled = np.zeros(N, dtype=bool)
+            sampled[pose[~evaluator.closed_form]] = True
+            windows = [
+                w if s else ArcSet.full() for w, s in zip(self.windows, sampled, strict=True)
+            ]
+            within = [list(windows[k].pieces) for k in pose.tolist()]
         forbidden = certify(evaluator, self.margin, within=within)
         starts = np.searchsorted(pose, np.arange(N + 1))
         for k in np.flatnonzero(~alone):
             lo, hi = starts[k], starts[k + 1]
-            forbidden_by = {}
-            free = ArcSet.full()
-            for f in range(lo, hi):
-                if forbidden[f]:
-                    arcs = ArcSet.from_normalized(forbidden[f])
-                    forbidden_by[evaluator.names[f]] = arcs
-                    free = free - arcs
+            forbidden_by = {
+                evaluator.names[f]: ArcSet.from_normalized(forbidden[f])
+                for f in range(lo, hi)
+                if forbidden[f]
+            }
+            if not windows[k].is_full:  # the closed forms came whole
+                forbidden_by = {n: a & windows[k] for n, a in forbidden_by.items()}
+                forbidden_by = {n: a for n, a in forbidden_by.items() if not a.is_empty}
+            free = windows[k] - ArcSet.union(forbidden_by.values())
             names = tuple(evaluator.names[lo:hi])
-            out[k] = ObstacleArcs(free, forbidden_by, "", names, int(evaluator.queries[k]))
+            queries = int(evaluator.queries[k])
+            out[k] = ObstacleArcs(free, forbidden_by, "", names, queries, windows[k])
         for k in np.flatnonzero(alone):
             out[k] = scene.obstacle_arcs(self.arm, self.poses[k], self.margin)
         return out
@@ -196,8 +207,3 @@ class PathArcs:
             bound[j] = lowest - obstacle.offset - radius
         keep = bound < margin
         return pose[keep], o[keep]
-
-
-def _pieces(lo: float, hi: float) -> list[tuple[float, float]]:
-    """The arc from ``lo`` to ``hi`` (rad, hi − lo < 2π) as sorted intervals within [−π, π]."""
-    return list(ArcSet([(lo, hi)]).pieces)

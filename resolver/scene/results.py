@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -68,6 +68,9 @@ class ObstacleArcs:
             with α (base column, hand, tool) is too close to an obstacle.
         near: names of the obstacles the broad phase kept.
         queries: how many link-obstacle distances were computed (FCL or closed form).
+        certified: the α the certificate covers: the whole circle, or the window asked of
+            :meth:`resolver.Scene.obstacle_arcs_within`. ``free`` and ``forbidden_by`` lie
+            in it; outside it nothing is claimed.
     """
 
     free: ArcSet
@@ -75,6 +78,7 @@ class ObstacleArcs:
     fixed_collision: str
     near: tuple[str, ...]
     queries: int
+    certified: ArcSet = field(default_factory=ArcSet.full)
 
 
 @dataclass(frozen=True)

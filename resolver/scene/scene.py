@@ -178,18 +178,19 @@ class Scene:
         self._along[key] = (arm, tuple(found))
         return found
 
-    def forbidden_arcs_within(
+    def obstacle_arcs_within(
         self, arm: Arm, poses: np.ndarray, margin: float, windows: np.ndarray
-    ) -> list[dict[str, ArcSet]]:
-        """Per TCP pose (N, 4, 4), the α each obstacle forbids, certified only inside that
-        pose's window: ``windows`` (N, 2) holds one arc (lo, hi) of α per pose (rad, the arm's
-        fixed reference, counter-clockwise, 0 < hi − lo < 2π). Inside its window a pose's arcs
-        are those of :meth:`obstacle_arcs_along`; outside it only what came at no cost is
-        there: the closed forms (spheres, point clouds) whole, and the whole circle of a pose
-        whose fixed links come within the margin (certified on its own).
+    ) -> list[ObstacleArcs]:
+        """:meth:`obstacle_arcs_along`, certified only inside a window of α per TCP pose
+        (N, 4, 4): ``windows`` (N, 2) holds one arc (lo, hi) per pose (rad, the arm's fixed
+        reference, counter-clockwise, 0 < hi − lo < 2π). Each result's ``certified`` says what
+        it covers: the window, or the whole circle where that came at no extra cost (every
+        near obstacle with closed-form arcs, or a pose certified on its own because a fixed
+        link comes within the margin). Inside it, the arcs are those of the whole circle's
+        certificate.
 
-        For solving on a relaxation near a known trajectory, where certifying whole circles
-        would spend most of the effort on α no trajectory nearby can reach.
+        For solving near a known trajectory, where certifying whole circles would spend most
+        of the effort on α that no trajectory nearby reaches.
 
         Raises:
             InvalidInput: ``windows`` is not (N, 2) finite with 0 < hi − lo < 2π.
@@ -204,13 +205,13 @@ class Scene:
                 f"got {brief(windows)}"
             )
         width = w[:, 1] - w[:, 0]
-        if not ((width > 0.0) & (width < 2.0 * np.pi)).all():
-            k = int(np.flatnonzero(~((width > 0.0) & (width < 2.0 * np.pi)))[0])
+        bad = ~((width > 0.0) & (width < 2.0 * np.pi))
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
             raise InvalidInput(
                 f"windows[{k}]: expected 0 < hi − lo < 2π rad, got ({w[k, 0]!r}, {w[k, 1]!r})"
             )
-        found = PathArcs(self, arm, poses, margin, w).run()
-        return [arcs.forbidden_by for arcs in found]
+        return PathArcs(self, arm, poses, margin, w).run()
 
     def clearance_along(self, arm: Arm, q: np.ndarray) -> np.ndarray:
         """Signed minimum clearance (m) of all the arm's capsules at each of N joint vectors

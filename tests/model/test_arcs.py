@@ -163,6 +163,22 @@ def test_turned_matches_model(raw, angle):
         assert abs(a - c) <= 1e-12 and abs(b - d) <= 1e-12
 
 
+@PROPS
+@given(st.lists(raw_sets, min_size=0, max_size=4))
+def test_union_of_many_matches_model(raws):
+    """ArcSet.union of many sets is the model's union of all their pairs, and the set that
+    pairwise ``|`` builds."""
+    assume(all(well_posed(raw) for raw in raws))
+    union = ArcSet.union(ArcSet(raw) for raw in raws)
+    check_invariants(union)
+    every = [pair for raw in raws for pair in raw]
+    assert_matches(union, model_mask(every), safe_mask(every))
+    pairwise = ArcSet.empty()
+    for raw in raws:
+        pairwise = pairwise | ArcSet(raw)
+    assert union == pairwise
+
+
 nudges = st.lists(st.tuples(st.floats(-0.02, 0.02), st.floats(-0.02, 0.02)), min_size=5, max_size=5)
 
 

@@ -164,32 +164,43 @@ def test_a_wall_is_certified_in_windows_and_the_result_is_the_whole_maps(line, m
     assert scene.clearance_along(arm, r.q).min() >= MARGIN - 1e-9
     windowed = [x for x in relaxations if x is not None and x.found]
     assert windowed, "no round certified in windows"
-    assert not windowed[-1].certified.all()  # nothing certified on the whole circle
+    assert not windowed[-1].certified.all()  # not every waypoint on the whole circle
+    assert all(not arcs.certified.is_full for arcs in windowed[-1].found.values())
     whole = _whole_map_resolution(arm, poses, times, scene)
     assert whole.ok
     assert r.cost <= whole.cost * (1 + 1e-6)
 
 
-def test_widened_windows_fresh_waypoints_and_certifies_those_that_left():
+def test_widened_windows_fresh_waypoints_and_certifies_the_pressed_ones():
     N = 6
     first = Relaxation.none(N)
     alpha = np.array([0.0, 3.1, -3.1, 1.0, 2.0, 0.5])
     wanted = np.array([True, True, True, False, False, False])
-    second = lazy_obstacles._widened(first, wanted, alpha)
+    none = np.zeros(N, dtype=bool)
+    second = lazy_obstacles._widened(first, wanted, alpha, none)
     w = lazy_obstacles.LAZY_WINDOW
     np.testing.assert_allclose(second.windows[:3, 0], alpha[:3] - w)
     np.testing.assert_allclose(second.windows[:3, 1], alpha[:3] + w)
     assert np.isnan(second.windows[3:]).all()
     assert not second.certified.any()
-    # Waypoint 1 stays in its window across ±π, waypoint 0 leaves it: only 0 is certified.
-    moved = alpha.copy()
-    moved[0] += 2 * w
-    moved[1] = -3.1
-    third = lazy_obstacles._widened(second, wanted, moved)
-    assert third.certified.tolist() == [True, False, False, False, False, False]
+    # Wanted again, windowed waypoints get nothing new; pressed ones get the whole circle.
+    pressed = np.array([False, True, False, False, False, False])
+    third = lazy_obstacles._widened(second, wanted, alpha, pressed)
+    assert third.certified.tolist() == pressed.tolist()
     np.testing.assert_array_equal(third.windows, second.windows)
-    # Nothing wanted needs more: no next round.
-    assert lazy_obstacles._widened(third, wanted & ~third.certified, alpha) is None
+    assert lazy_obstacles._widened(third, wanted, alpha, none) is None
+
+
+def test_on_window_edges_sees_alpha_stopped_by_a_window_across_pi():
+    w = lazy_obstacles.LAZY_WINDOW
+    relaxation = Relaxation.none(4)
+    relaxation.windows[:3] = [[3.0 - w, 3.0 + w], [0.0 - w, 0.0 + w], [1.0 - w, 1.0 + w]]
+    relaxation.found.update({0: None, 1: None})  # waypoint 2's window came whole
+    alpha = np.array([3.0 + w - 2 * np.pi, -w + 1e-3, 1.0 + w, 0.0])
+    edges = lazy_obstacles._on_window_edges(relaxation, alpha)
+    assert edges.tolist() == [True, False, False, False]
+    alpha[1] = -w
+    assert lazy_obstacles._on_window_edges(relaxation, alpha).tolist() == [True, True, False, False]
 
 
 @pytest.mark.parametrize("width", [0, 1, 3, 10])

@@ -1,4 +1,4 @@
-"""Scene.forbidden_arcs_within: obstacle arcs sampled only inside a window of α per pose,
+"""Scene.obstacle_arcs_within: obstacle arcs certified only inside a window of α per pose,
 against the whole circle's certificate and against dense sampling of the clearance from FK."""
 
 from __future__ import annotations
@@ -41,27 +41,32 @@ def wall_case():
 
 def test_inside_the_window_the_arcs_are_those_of_the_whole_circle(wall_case):
     arm, poses, scene, _, windows = wall_case
-    inside = scene.forbidden_arcs_within(arm, poses, MARGIN, windows)
+    inside = scene.obstacle_arcs_within(arm, poses, MARGIN, windows)
     whole = scene.obstacle_arcs_along(arm, poses, MARGIN)
-    assert any("wall" in arcs for arcs in inside)  # the wall forbids α in some window
+    assert any("wall" in arcs.forbidden_by for arcs in inside)  # it forbids α in some window
+    assert sum(not arcs.certified.is_full for arcs in inside) >= 3
     for k, (lo, hi) in enumerate(windows):
         window = rs.ArcSet([(lo, hi)])
-        found = inside[k].get("wall", rs.ArcSet.empty()) & window
+        # A box is sampled: the window, not more (the whole circle if it is not near at all).
+        assert inside[k].certified in (window, rs.ArcSet.full()), k
+        found = inside[k].forbidden_by.get("wall", rs.ArcSet.empty()) & window
         expected = whole[k].forbidden_by.get("wall", rs.ArcSet.empty()) & window
         assert found.isclose(expected, 10 * ARC_TOL), (k, found, expected)
+        assert (inside[k].free & window).isclose(whole[k].free & window, 10 * ARC_TOL), k
 
 
 def test_window_arcs_hold_against_dense_sampling(wall_case):
     """Free α of the window are clear by FK; α inside a forbidden arc are too close."""
     arm, poses, scene, _, windows = wall_case
-    inside = scene.forbidden_arcs_within(arm, poses, MARGIN, windows)
+    inside = scene.obstacle_arcs_within(arm, poses, MARGIN, windows)
     checked_close = 0
     for k, (lo, hi) in enumerate(windows):
-        forbidden = inside[k].get("wall", rs.ArcSet.empty())
+        forbidden = inside[k].forbidden_by.get("wall", rs.ArcSet.empty())
         alphas = np.linspace(lo, hi, 801)
         q = np.array([arm.ik(poses[k], a, 0) for a in alphas])
         clearance = scene.clearance_along(arm, q)
         banned = forbidden.contains(alphas)
+        assert (inside[k].free.contains(alphas) == ~banned).all(), k
         assert (clearance[~banned] >= MARGIN - 1e-9).all(), k
         # Away from the ends (where the certifier's tolerance lies), forbidden means close.
         deep = forbidden.shrink(10 * ARC_TOL).contains(alphas)
@@ -77,10 +82,23 @@ def test_only_the_window_is_sampled(wall_case):
     whole = scene.obstacle_arcs_along(arm, poses[4:5], MARGIN)[0]
     assert "wall" in whole.forbidden_by
     across = alphas[4] + np.pi
-    inside = scene.forbidden_arcs_within(
+    inside = scene.obstacle_arcs_within(
         arm, poses[4:5], MARGIN, np.array([[across - 0.3, across + 0.3]])
     )[0]
-    assert "wall" not in inside
+    assert "wall" not in inside.forbidden_by
+    assert inside.free == inside.certified == rs.ArcSet([(across - 0.3, across + 0.3)])
+
+
+def test_closed_forms_come_whole(wall_case):
+    """A sphere needs no sampling: its certificate covers the whole circle, window or not."""
+    arm, poses, _, alphas, windows = wall_case
+    elbow = arm.circle(poses[4]).elbow(float(alphas[4]))
+    ball = rs.Scene([rs.Sphere(name="ball", radius=0.05, center=elbow)])
+    inside = ball.obstacle_arcs_within(arm, poses, MARGIN, windows)
+    whole = ball.obstacle_arcs_along(arm, poses, MARGIN)
+    for a, b in zip(inside, whole, strict=True):
+        assert a.certified.is_full
+        assert a.free.isclose(b.free, 1e-12)
 
 
 @pytest.mark.parametrize(
@@ -95,4 +113,4 @@ def test_only_the_window_is_sampled(wall_case):
 def test_bad_windows_are_refused(wall_case, windows, match):
     arm, poses, scene, _, _ = wall_case
     with pytest.raises(rs.InvalidInput, match=match):
-        scene.forbidden_arcs_within(arm, poses, MARGIN, windows)
+        scene.obstacle_arcs_within(arm, poses, MARGIN, windows)
