@@ -101,7 +101,7 @@ class BatchEvaluator:
             else:
                 kinds.append(o.kind if o.closed_form else "backend")
         self.sphere = np.array(
-            [isinstance(o, Sphere) for o in obstacles] + [False] * len(self_pairs)
+            [isinstance(o, Sphere) for o in obstacles] + [False] * len(self_pairs), dtype=bool
         )
         pose = list(np.asarray(pose, dtype=np.int64))
         for name, moving, (q0, q1, rq) in self_pairs:

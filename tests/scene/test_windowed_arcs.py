@@ -101,6 +101,18 @@ def test_closed_forms_come_whole(wall_case):
         assert a.free.isclose(b.free, 1e-12)
 
 
+def test_poses_with_nothing_near_come_whole(wall_case):
+    arm, poses, _, _, windows = wall_case
+    far = rs.Scene([rs.Sphere(name="far", radius=0.05, center=[-3.0, 0.0, 0.3])])
+    for arcs in far.obstacle_arcs_within(arm, poses, MARGIN, windows):
+        assert arcs.certified.is_full and arcs.free.is_full and not arcs.forbidden_by
+    far_box = np.eye(4)
+    far_box[:3, 3] = [-3.0, 0.0, 0.3]
+    boxed = rs.Scene([rs.Box(name="far", size=[0.1, 0.1, 0.1], pose=far_box)])
+    for arcs in boxed.obstacle_arcs_within(arm, poses, MARGIN, windows):
+        assert arcs.certified.is_full and arcs.free.is_full and not arcs.forbidden_by
+
+
 @pytest.mark.parametrize(
     ("windows", "match"),
     [
