@@ -68,6 +68,8 @@ class PathFrame:
             depend on the configuration, so every configuration reuses them).
         joint_arcs: per configuration index, the joint-limit arcs of every waypoint, kept
             for the lazy rounds (:mod:`resolver.path.lazy_obstacles`) and the deferred map.
+        functions: per configuration index, the closed-form q(α) along the path, kept for
+            the lazy rounds.
     """
 
     arm: Arm
@@ -83,6 +85,7 @@ class PathFrame:
     alpha_start: float | None = None
     obstacle_arcs: dict[int, ObstacleArcs] = field(default_factory=dict, repr=False)
     joint_arcs: dict[int, list] = field(default_factory=dict, repr=False)
+    functions: dict[int, PathFunctions] = field(default_factory=dict, repr=False)
 
 
 def path_frame(
@@ -223,7 +226,9 @@ def build_context(
     cfg = as_config(config, "config")
     arm, options = frame.arm, frame.options
     feasibility = feasibility_map(frame, cfg, progress, relaxation)
-    functions = path_functions(arm, frame.poses, cfg, frame.e1)
+    functions = frame.functions.get(cfg.index)
+    if functions is None:
+        functions = frame.functions[cfg.index] = path_functions(arm, frame.poses, cfg, frame.e1)
     corridor = None
     corridor_break = None
     if not any(w.arcs.is_empty for w in feasibility.waypoints):
