@@ -32,7 +32,7 @@ from .cost import PathCost
 from .feasibility import (
     DeferredWaypoints,
     FeasibilityMap,
-    Relaxation,
+    PartialMap,
     build_feasibility,
     check_path_inputs,
 )
@@ -216,16 +216,16 @@ def build_context(
     frame: PathFrame,
     config: Config | int,
     progress: Progress | None = None,
-    relaxation: Relaxation | None = None,
+    partial: PartialMap | None = None,
 ) -> PathContext:
     """The feasibility map, corridor and cost of one configuration (see :class:`PathContext`).
 
-    ``relaxation``: where the map must hold obstacle arcs (elsewhere it holds the joint-limit
+    ``partial``: where the map must hold obstacle arcs (elsewhere it holds the joint-limit
     arcs only), or None for everywhere.
     """
     cfg = as_config(config, "config")
     arm, options = frame.arm, frame.options
-    feasibility = feasibility_map(frame, cfg, progress, relaxation)
+    feasibility = feasibility_map(frame, cfg, progress, partial)
     functions = frame.functions.get(cfg.index)
     if functions is None:
         functions = frame.functions[cfg.index] = path_functions(arm, frame.poses, cfg, frame.e1)
@@ -247,15 +247,15 @@ def feasibility_map(
     frame: PathFrame,
     config: Config,
     progress: Progress | None = None,
-    relaxation: Relaxation | None = None,
+    partial: PartialMap | None = None,
 ) -> FeasibilityMap:
     """The feasibility map of one configuration along the frame's path, obstacle arcs certified
-    where ``relaxation`` says (everywhere when None), whole circles kept in
+    where ``partial`` says (everywhere when None), whole circles kept in
     ``frame.obstacle_arcs``."""
     reword = None if frame.mount.plain else frame.mount.joint_reason
     return build_feasibility(
         frame.arm, frame.poses, config, frame.e1, frame.scene, frame.options, frame.offsets,
-        progress, frame.obstacle_arcs, reword, relaxation, frame.joint_arcs,
+        progress, frame.obstacle_arcs, reword, partial, frame.joint_arcs,
     )  # fmt: skip
 
 

@@ -133,7 +133,7 @@ class FeasibilityMap:
 
 
 @dataclass(frozen=True)
-class Relaxation:
+class PartialMap:
     """Where a lazy round's map holds obstacle arcs (see :mod:`resolver.path.lazy_obstacles`).
 
     Attributes:
@@ -151,7 +151,7 @@ class Relaxation:
     found: dict[int, ObstacleArcs]
 
     @classmethod
-    def none(cls, N: int) -> Relaxation:
+    def none(cls, N: int) -> PartialMap:
         """No obstacle arcs anywhere."""
         return cls(np.zeros(N, dtype=bool), np.full((N, 2), np.nan), {})
 
@@ -218,7 +218,7 @@ def build_feasibility(
     progress: Progress | None = None,
     obstacle_cache: dict[int, ObstacleArcs] | None = None,
     reword: Callable[[np.ndarray, Config, float], str] | None = None,
-    relaxation: Relaxation | None = None,
+    partial: PartialMap | None = None,
     joint_cache: dict[int, list[JointArcs]] | None = None,
 ) -> FeasibilityMap:
     """Joint-limit arcs ∩ certified obstacle arcs at every waypoint, in transported α.
@@ -226,7 +226,7 @@ def build_feasibility(
     ``obstacle_cache`` holds the certified obstacle arcs per waypoint across calls: they do not
     depend on the configuration, so the other configurations of a path reuse them.
 
-    ``relaxation``, when given, says where the obstacle arcs are needed: on the whole circle
+    ``partial``, when given, says where the obstacle arcs are needed: on the whole circle
     at its certified waypoints, inside the window of its windowed ones (which then hold only
     the α of their window); elsewhere the map holds the joint-limit arcs and whatever the cache
     already has. For the lazy rounds of :mod:`resolver.path.lazy_obstacles`.
@@ -264,7 +264,7 @@ def build_feasibility(
             for k, breakdown in enumerate(joints)
             if not breakdown.arcs.is_empty
             and k not in obstacle_arcs
-            and (relaxation is None or relaxation.certified[k])
+            and (partial is None or partial.certified[k])
         ]
         for start in range(0, len(todo), OBSTACLE_CHUNK):
             if progress is not None:
@@ -272,8 +272,8 @@ def build_feasibility(
             chunk = todo[start : start + OBSTACLE_CHUNK]
             found = scene.obstacle_arcs_along(arm, poses[chunk], options.obstacle_margin)
             obstacle_arcs.update(zip(chunk, found, strict=True))
-        if relaxation is not None:
-            _certify_windows(arm, poses, scene, options, offsets, joints, obstacle_arcs, relaxation)
+        if partial is not None:
+            _certify_windows(arm, poses, scene, options, offsets, joints, obstacle_arcs, partial)
     waypoints = []
     for k, breakdown in enumerate(joints):
         causes: Mapping[str, ArcSet] = {}  # the obstacles', in the fixed reference
@@ -291,8 +291,8 @@ def build_feasibility(
                 reason = obstacle.fixed_collision or (
                     f"obstacles {names} forbid the arcs the joint limits leave"
                 )
-        elif relaxation is not None and k in relaxation.found:
-            window = relaxation.found[k]
+        elif partial is not None and k in partial.found:
+            window = partial.found[k]
             causes = window.forbidden_by
             arcs = arcs & window.free.turned(-offsets[k])
             if arcs.is_empty:
@@ -316,19 +316,19 @@ def _certify_windows(
     offsets: np.ndarray,
     joints: list[JointArcs],
     certified: dict[int, ObstacleArcs],
-    relaxation: Relaxation,
+    partial: PartialMap,
 ) -> None:
-    """Certify the relaxation's windows not yet certified (nor whole circles): into its
+    """Certify the partial map's windows not yet certified (nor whole circles): into its
     ``found``, or into ``certified`` (the whole circles, shared) where a certificate came
     whole. Windows are turned from the transported reference into the arm's fixed one."""
     todo = [
         k
-        for k in np.flatnonzero(relaxation.windowed).tolist()
-        if not joints[k].arcs.is_empty and k not in certified and k not in relaxation.found
+        for k in np.flatnonzero(partial.windowed).tolist()
+        if not joints[k].arcs.is_empty and k not in certified and k not in partial.found
     ]
     for start in range(0, len(todo), OBSTACLE_CHUNK):
         chunk = todo[start : start + OBSTACLE_CHUNK]
-        windows = relaxation.windows[chunk] + offsets[chunk, None]
+        windows = partial.windows[chunk] + offsets[chunk, None]
         found = scene.obstacle_arcs_within(arm, poses[chunk], options.obstacle_margin, windows)
         for k, arcs in zip(chunk, found, strict=True):
-            (certified if arcs.certified.is_full else relaxation.found)[k] = arcs
+            (certified if arcs.certified.is_full else partial.found)[k] = arcs

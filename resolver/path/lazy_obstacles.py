@@ -3,7 +3,7 @@
 Certifying every waypoint's obstacle arcs over the whole circle is most of a resolve's time
 among obstacles, yet a smooth trajectory usually passes near an obstacle at few waypoints, and
 moves little once they are certified. So a configuration is first solved on a partial map
-(:class:`~resolver.path.feasibility.Relaxation`): its waypoints hold their joint-limit arcs
+(:class:`~resolver.path.feasibility.PartialMap`): its waypoints hold their joint-limit arcs
 and, where certified so far, their obstacle arcs too, on the whole circle or inside a window
 of α (such a waypoint then holds only the α of its window).
 
@@ -35,11 +35,11 @@ from dataclasses import replace
 import numpy as np
 
 from .context import PathContext, PathFrame, deferred_map
-from .feasibility import Relaxation
+from .feasibility import PartialMap
 from .result import CHECK_TOL, Resolution
 
 LAZY_ROUNDS = 3
-"""Solves on a relaxation before every waypoint is certified."""
+"""Solves on a partial map before every waypoint is certified."""
 LAZY_SLACK = 0.02
 """m: waypoints whose clearance came within this of the obstacle margin get certified."""
 LAZY_SPREAD = 0.02
@@ -53,21 +53,21 @@ a window took under half the samples of the whole circle on the battery."""
 EDGE_TOL = 1e-7
 """rad: an α this close to its window's edge counts as stopped by it."""
 
-Solve = Callable[[Relaxation | None], tuple[Resolution, PathContext]]
-"""Solves one configuration on a relaxation of the map (None: the whole map)."""
+Solve = Callable[[PartialMap | None], tuple[Resolution, PathContext]]
+"""Solves one configuration on a partial map (None: the whole map)."""
 
 
 def resolve_lazily(frame: PathFrame, solve: Solve) -> tuple[Resolution, PathContext]:
-    """``solve`` on relaxations first, then on the whole map if they do not settle it (see the
+    """``solve`` on partial maps first, then on the whole map if they do not settle it (see the
     module docstring). Without obstacles this is one call of ``solve(None)``."""
     if frame.scene is None or not len(frame.scene):
         return solve(None)
     N = len(frame.poses)
-    relaxation = Relaxation.none(N)
+    partial = PartialMap.none(N)
     spread = max(LAZY_MIN_SPREAD, math.ceil(LAZY_SPREAD * N))
     for _ in range(LAZY_ROUNDS):
-        attempt, ctx = solve(relaxation)
-        pressed = _on_window_edges(relaxation, attempt.alpha)
+        attempt, ctx = solve(partial)
+        pressed = _on_window_edges(partial, attempt.alpha)
         if attempt.ok and not pressed.any():
             return replace(attempt, feasibility=deferred_map(frame, ctx.config)), ctx
         if not attempt.ok and not _only_clearance_failed(attempt):
@@ -75,38 +75,38 @@ def resolve_lazily(frame: PathFrame, solve: Solve) -> tuple[Resolution, PathCont
         close = np.zeros(N, dtype=bool)
         if not attempt.ok:
             close = attempt.clearance < frame.options.obstacle_margin + LAZY_SLACK
-        relaxation = _widened(relaxation, _spread(close, spread), attempt.alpha, pressed)
-        if relaxation is None:
+        partial = _widened(partial, _spread(close, spread), attempt.alpha, pressed)
+        if partial is None:
             break
     return solve(None)
 
 
-def _on_window_edges(relaxation: Relaxation, alpha: np.ndarray) -> np.ndarray:
+def _on_window_edges(partial: PartialMap, alpha: np.ndarray) -> np.ndarray:
     """(N,) the waypoints whose α (rad, transported reference) lies on (or past) an edge of a
     window the partial map confines it to: the window, not the problem, may be what stops it."""
     out = np.zeros(alpha.size, dtype=bool)
-    if not relaxation.found or not np.isfinite(alpha).all():
+    if not partial.found or not np.isfinite(alpha).all():
         return out
-    ks = np.fromiter(relaxation.found, dtype=np.int64)
-    lo, hi = relaxation.windows[ks, 0], relaxation.windows[ks, 1]
+    ks = np.fromiter(partial.found, dtype=np.int64)
+    lo, hi = partial.windows[ks, 0], partial.windows[ks, 1]
     past_start = np.remainder(alpha[ks] - lo, 2.0 * math.pi)
     out[ks] = (past_start <= EDGE_TOL) | (past_start >= hi - lo - EDGE_TOL)
     return out
 
 
 def _widened(
-    relaxation: Relaxation, wanted: np.ndarray, alpha: np.ndarray, pressed: np.ndarray
-) -> Relaxation | None:
+    partial: PartialMap, wanted: np.ndarray, alpha: np.ndarray, pressed: np.ndarray
+) -> PartialMap | None:
     """The next round's partial map: a window around ``alpha`` (rad, transported reference)
     at the ``wanted`` waypoints without obstacle arcs, the whole circle at the ``pressed``
     ones; None when there is neither."""
-    fresh = wanted & ~relaxation.windowed & ~relaxation.certified
+    fresh = wanted & ~partial.windowed & ~partial.certified
     if not (fresh | pressed).any():
         return None
-    windows = relaxation.windows.copy()
+    windows = partial.windows.copy()
     windows[fresh, 0] = alpha[fresh] - LAZY_WINDOW
     windows[fresh, 1] = alpha[fresh] + LAZY_WINDOW
-    return Relaxation(relaxation.certified | pressed, windows, relaxation.found)
+    return PartialMap(partial.certified | pressed, windows, partial.found)
 
 
 def _only_clearance_failed(attempt: Resolution) -> bool:

@@ -47,7 +47,7 @@ from ..scene.scene import Scene
 from ..validate import brief
 from .check import check_alpha
 from .context import PathContext, PathFrame, build_context, path_frame, start_joints
-from .feasibility import Relaxation
+from .feasibility import PartialMap
 from .grid import grid_alpha
 from .lazy_obstacles import resolve_lazily
 from .options import SOLVERS, Progress, ResolveOptions
@@ -135,8 +135,8 @@ def resolve(
             continue
         attempt, ctx = resolve_lazily(
             frame,
-            lambda relaxation, cfg=cfg: _resolve_config(
-                frame, cfg, solver, timings, progress, relaxation
+            lambda partial, cfg=cfg: _resolve_config(
+                frame, cfg, solver, timings, progress, partial
             ),
         )
         attempts.append(attempt)
@@ -204,13 +204,13 @@ def _resolve_config(
     solver: str,
     timings: dict,
     progress: Progress | None,
-    relaxation: Relaxation | None = None,
+    partial: PartialMap | None = None,
 ) -> tuple[Resolution, PathContext]:
     """One configuration's resolution and its context, on the map certified where
-    ``relaxation`` says (everywhere when None; see :mod:`resolver.path.lazy_obstacles`)."""
+    ``partial`` says (everywhere when None; see :mod:`resolver.path.lazy_obstacles`)."""
     arm, P, t = frame.arm, frame.poses, frame.times
     stage = time.perf_counter()
-    ctx = build_context(frame, cfg, progress, relaxation)
+    ctx = build_context(frame, cfg, progress, partial)
     _add(timings, "feasibility", stage)
     feasibility = ctx.feasibility
     empty = ctx.empty_waypoints

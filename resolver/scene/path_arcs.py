@@ -24,7 +24,7 @@ if TYPE_CHECKING:
 
 class PathArcs:
     """The batched computation behind :meth:`Scene.obstacle_arcs_along` and
-    :meth:`Scene.forbidden_arcs_within`.
+    :meth:`Scene.obstacle_arcs_within`.
 
     ``windows``, when given, is an (N, 2) array of arcs (lo, hi) of α (rad, the arm's fixed
     reference, hi − lo < 2π) to certify, one per pose: a pose with an obstacle to sample is

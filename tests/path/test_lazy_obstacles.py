@@ -12,7 +12,7 @@ import resolver as rs
 from resolver.path import lazy_obstacles
 from resolver.path import resolve as resolve_module
 from resolver.path.context import build_context, path_frame
-from resolver.path.feasibility import DeferredWaypoints, Relaxation
+from resolver.path.feasibility import DeferredWaypoints, PartialMap
 from resolver.path.resolve import _resolve_config
 from resolver.scene.certify import ARC_TOL
 from resolver.tools.bench import line_path
@@ -148,13 +148,13 @@ def test_a_wall_is_certified_in_windows_and_the_result_is_the_whole_maps(line, m
     arm, poses, times, blind = line
     scene = _wall_on_elbow(blind, 60)
     assert scene.clearance_along(arm, blind.q).min() < MARGIN
-    relaxations = []
+    partials = []
     original = lazy_obstacles.resolve_lazily
 
     def spy(frame, solve):
-        def recorded(relaxation):
-            relaxations.append(relaxation)
-            return solve(relaxation)
+        def recorded(partial):
+            partials.append(partial)
+            return solve(partial)
 
         return original(frame, recorded)
 
@@ -162,7 +162,7 @@ def test_a_wall_is_certified_in_windows_and_the_result_is_the_whole_maps(line, m
     r = rs.resolve(arm, poses, times, scene=scene, config=0)
     assert r.ok, r.report
     assert scene.clearance_along(arm, r.q).min() >= MARGIN - 1e-9
-    windowed = [x for x in relaxations if x is not None and x.found]
+    windowed = [x for x in partials if x is not None and x.found]
     assert windowed, "no round certified in windows"
     assert not windowed[-1].certified.all()  # not every waypoint on the whole circle
     assert all(not arcs.certified.is_full for arcs in windowed[-1].found.values())
@@ -173,7 +173,7 @@ def test_a_wall_is_certified_in_windows_and_the_result_is_the_whole_maps(line, m
 
 def test_widened_windows_fresh_waypoints_and_certifies_the_pressed_ones():
     N = 6
-    first = Relaxation.none(N)
+    first = PartialMap.none(N)
     alpha = np.array([0.0, 3.1, -3.1, 1.0, 2.0, 0.5])
     wanted = np.array([True, True, True, False, False, False])
     none = np.zeros(N, dtype=bool)
@@ -193,14 +193,14 @@ def test_widened_windows_fresh_waypoints_and_certifies_the_pressed_ones():
 
 def test_on_window_edges_sees_alpha_stopped_by_a_window_across_pi():
     w = lazy_obstacles.LAZY_WINDOW
-    relaxation = Relaxation.none(4)
-    relaxation.windows[:3] = [[3.0 - w, 3.0 + w], [0.0 - w, 0.0 + w], [1.0 - w, 1.0 + w]]
-    relaxation.found.update({0: None, 1: None})  # waypoint 2's window came whole
+    partial = PartialMap.none(4)
+    partial.windows[:3] = [[3.0 - w, 3.0 + w], [0.0 - w, 0.0 + w], [1.0 - w, 1.0 + w]]
+    partial.found.update({0: None, 1: None})  # waypoint 2's window came whole
     alpha = np.array([3.0 + w - 2 * np.pi, -w + 1e-3, 1.0 + w, 0.0])
-    edges = lazy_obstacles._on_window_edges(relaxation, alpha)
+    edges = lazy_obstacles._on_window_edges(partial, alpha)
     assert edges.tolist() == [True, False, False, False]
     alpha[1] = -w
-    assert lazy_obstacles._on_window_edges(relaxation, alpha).tolist() == [True, True, False, False]
+    assert lazy_obstacles._on_window_edges(partial, alpha).tolist() == [True, True, False, False]
 
 
 @pytest.mark.parametrize("width", [0, 1, 3, 10])
