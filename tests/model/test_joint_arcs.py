@@ -47,11 +47,13 @@ def sampled_agreement(arm, T, cfg, arcs, margin=0.0, offset=0.0):
     truth = within_windows(arm, res.q, margin)
     claimed = arcs.contains(alphas)
     ends = np.array(arcs.boundaries)
-    if ends.size:
-        near_end = circular_distance(alphas[:, None], ends[None, :]).min(axis=1) <= 1e-6
+    # Only a sample where the two disagree can count, so only those are measured to the ends.
+    differ = alphas[truth != claimed]
+    if ends.size and differ.size:
+        near_end = circular_distance(differ[:, None], ends[None, :]).min(axis=1) <= 1e-6
     else:
-        near_end = np.zeros(SAMPLES, bool)
-    return int(((truth != claimed) & ~near_end).sum())
+        near_end = np.zeros(differ.size, bool)
+    return int((~near_end).sum())
 
 
 def distance_to_limit(arm, q, margin=0.0):
@@ -61,29 +63,48 @@ def distance_to_limit(arm, q, margin=0.0):
     return np.minimum(circular_distance(q, lo), circular_distance(q, hi))
 
 
+# What the poses reach, measured on the 2,000 poses this test once drew (800, 600, 600): the
+# joints whose limits bound some arc end (joint 4, the elbow, is constant along α) and the
+# numbers of intervals in a configuration's arcs (0 is empty; "full" a circle without ends).
+# All of it was reached within the first 120 poses of each arm, so the poses below (1,000 in
+# all, each drawn from the same uniform joint values) still reach every one of these cases:
+# the test asserts that they do, so the smaller count cannot silently check less.
+REACHED = {
+    "iiwa14": ({1, 2, 3, 5, 6, 7}, set(range(8))),
+    "iiwa7": ({1, 2, 3, 5, 6, 7}, set(range(8))),
+    "custom": ({1, 2, 5, 6}, {0, 1, 2, 3, 4, "full"}),
+}
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    ("name", "poses", "seed"), [("iiwa14", 800, 1), ("iiwa7", 600, 2), ("custom", 600, 3)]
+    ("name", "poses", "seed"), [("iiwa14", 400, 1), ("iiwa7", 300, 2), ("custom", 300, 3)]
 )
 def test_dense_sampling_agrees_with_exact_arcs(name, poses, seed):
-    """2,000 poses in all × 8 configurations × 4,096 α through ik, plus arc ends at limits."""
+    """1,000 poses in all × 8 configurations × 4,096 α through ik, plus arc ends at limits."""
     arm = ARMS[name]
     rng = np.random.default_rng(seed)
     Q = rng.uniform(arm.lower, arm.upper, (poses, 7))
     Ts = arm.fk(Q)
     disagreements = 0
     worst_end = 0.0
+    bounding, counts = set(), set()
     for T, offset in zip(Ts, rng.uniform(0, TWO_PI / SAMPLES, poses), strict=True):
         all8 = arm.feasible_arcs_all(T)
         for cfg in range(8):
             arcs = arm.feasible_arcs(T, cfg)
             assert arcs == all8[cfg]
             disagreements += sampled_agreement(arm, T, cfg, arcs, offset=offset)
+            full = not arcs.is_empty and not arcs.boundaries
+            counts.add("full" if full else len(arcs.intervals))
             for end in arcs.boundaries:
                 q = arm.ik(T, end, cfg)
-                worst_end = max(worst_end, float(distance_to_limit(arm, q).min()))
+                distance = distance_to_limit(arm, q)
+                worst_end = max(worst_end, float(distance.min()))
+                bounding.add(int(np.argmin(distance)) + 1)
     assert disagreements == 0
     assert worst_end <= 1e-9
+    assert (bounding, counts) == REACHED[name]
 
 
 @settings(
