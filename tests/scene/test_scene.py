@@ -435,9 +435,11 @@ def test_hinted_certification_is_as_sound_as_without(certified):
         hint = case.scene.obstacle_arcs(case.arm, nearby, MARGIN)
         arcs = case.scene.obstacle_arcs(case.arm, case.T, MARGIN, hint=hint)
         alphas = _dense(rng)
-        d, _ = case.scene.clearances(case.arm, case.T, alphas)
-        inside = arcs.free.contains(alphas)
-        assert d[inside].min(initial=np.inf) >= MARGIN - TOL
+        # Only the samples in the free arcs are checked here (the forbidden arcs by
+        # _arc_minima), so only they are measured.
+        free = alphas[arcs.free.contains(alphas)]
+        d, _ = case.scene.clearances(case.arm, case.T, free)
+        assert d.min(initial=np.inf) >= MARGIN - TOL
         assert (_arc_minima(case.scene, case.arm, case.T, ~arcs.free) < MARGIN).all()
         assert arcs.free.isclose(case.arcs.free, 4e-6), f"{arcs.free} vs {case.arcs.free}"
         checked += 1
@@ -467,18 +469,23 @@ def test_free_within_a_set_is_the_certificate_restricted_to_it(certified):
         expected = case.arcs.free & within
         gap = (got.free - expected).measure + (expected - got.free).measure
         assert gap <= 4e-6 * (1 + len(expected.arcs) + len(got.free.arcs))
+        # Only the dense samples in ``within`` or in the free set are checked, so only they
+        # are measured.
         alphas = _dense(rng)
+        in_within = within.contains(alphas)
+        used = in_within | got.free.contains(alphas)
+        alphas, in_within = alphas[used], in_within[used]
         d, _ = case.scene.clearances(case.arm, case.T, alphas)
         inside = got.free.contains(alphas)
         assert d[inside].min(initial=np.inf) >= MARGIN - TOL
-        lost = alphas[within.contains(alphas) & ~inside & (d >= MARGIN)]
+        lost = alphas[in_within & ~inside & (d >= MARGIN)]
         if lost.size:
             window = (lost[:, None] + np.linspace(-1e-6, 1e-6, 201)[None, :]).ravel()
             near, _ = case.scene.clearances(case.arm, case.T, window)
             assert (near.reshape(lost.size, -1).min(axis=1) < MARGIN).all()
         for name in got.blockers:
-            alone, _ = case.singles[name].clearances(case.arm, case.T, alphas)
-            assert alone[within.contains(alphas)].min() < MARGIN
+            alone, _ = case.singles[name].clearances(case.arm, case.T, alphas[in_within])
+            assert alone.min() < MARGIN
         checked += 1
     assert checked >= 150
 
