@@ -383,13 +383,22 @@ def certified():
 
 @pytest.mark.slow
 def test_free_arcs_are_clear_and_forbidden_arcs_collide(certified):
+    # Every other case of the 500 (the dense clearances are most of the time): each is drawn
+    # like the others, and the 250 still reach every kind of case the 500 did, which the last
+    # assertion checks: each arm, a fixed-link collision, empty, full and partial free arcs,
+    # each obstacle kind forbidding an arc, and an obstacle forbidding two separate arcs (3 of
+    # the 500 cases: 274, 276 and 339).
     rng = np.random.default_rng(7)
     checked = partial = arcs_checked = 0
-    for case in certified:
+    reached = set()
+    for case in certified[::2]:
         arcs = case.arcs
+        reached.add(case.arm.name)
         if arcs.fixed_collision:
             assert arcs.free.is_empty
+            reached.add("fixed collision")
             continue
+        reached.add("empty" if arcs.free.is_empty else "full" if arcs.free.is_full else "partial")
         checked += 1
         partial += not (arcs.free.is_empty or arcs.free.is_full)
         alphas = _dense(rng)
@@ -415,9 +424,16 @@ def test_free_arcs_are_clear_and_forbidden_arcs_collide(certified):
             minima = _arc_minima(single, case.arm, case.T, forbidden)
             assert (minima < MARGIN).all(), f"an arc {name!r} forbids is clear of it"
             arcs_checked += minima.size
-    assert checked >= 400, checked
-    assert partial >= 300, partial  # the obstacles really cut the circle
-    assert arcs_checked >= 1000
+            reached.add(f"{name.rstrip('0123456789')} forbids")
+            if minima.size >= 2:
+                reached.add("two forbidden arcs")
+    assert checked >= 190, checked
+    assert partial >= 140, partial  # the obstacles really cut the circle
+    assert arcs_checked >= 500
+    assert reached == {
+        *("iiwa14", "iiwa7", "custom", "fixed collision", "empty", "full", "partial"),
+        *("sphere forbids", "box forbids", "capsule forbids", "two forbidden arcs"),
+    }, reached
 
 
 @pytest.mark.slow
