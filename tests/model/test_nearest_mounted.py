@@ -136,6 +136,21 @@ def _sphere_clearance(arm: rs.Arm, q, center, radius: float) -> float:
     return best
 
 
+def _spheres_clearance(arm: rs.Arm, q, spheres) -> float:
+    """min over ``spheres`` [(center, radius)] of :func:`_sphere_clearance`, the same closed
+    form for all the spheres at once: the capsules of q are computed once, not per sphere."""
+    centers = np.array([c for c, _ in spheres], dtype=float)
+    radii = np.array([rad for _, rad in spheres], dtype=float)
+    best = math.inf
+    for _, p0, p1, r in arm.collision_capsules(q):
+        u = p1 - p0
+        uu = float(u @ u)
+        s = np.zeros(len(centers)) if not uu else np.clip((centers - p0) @ u / uu, 0.0, 1.0)
+        gaps = np.linalg.norm(centers - (p0 + s[:, None] * u), axis=1) - r - radii
+        best = min(best, float(gaps.min()))
+    return best
+
+
 def test_the_arms_are_really_mounted(arm):
     assert not np.allclose(arm.base[:3, :3], np.eye(3)) and np.linalg.norm(arm.base[:3, 3]) > 0.1
     assert np.abs(arm.offsets).max() > 0.25
@@ -217,14 +232,14 @@ def test_a_scene_in_the_user_frame_is_cleared(arm):
         _check(arm, T, seed, r)
         clear = min(_sphere_clearance(arm, r.q, c, rad) for c, rad in spheres)
         assert clear >= margin - 1e-9
+        assert _spheres_clearance(arm, r.q, spheres) == pytest.approx(clear, abs=1e-12)
         # The batch certifies its free arcs apart from the single query: ends agree to 1e-6 rad.
         assert b.ok[i] and b.distance[i] == pytest.approx(r.distance, abs=1e-6)
         assert min(_sphere_clearance(arm, b.q[i], c, rad) for c, rad in spheres) >= margin - 1e-9
         moved += r.distance > arm.ik_nearest(T, seed).distance + 1e-6
 
         def clears(Q, m=margin):
-            return np.array([min(_sphere_clearance(arm, x, c, rad) for c, rad in spheres)
-                             >= m + 1e-4 for x in Q])  # fmt: skip
+            return np.array([_spheres_clearance(arm, x, spheres) >= m + 1e-4 for x in Q])
 
         # Coarser than the others (the clearance per sample is in Python): 1,024 α.
         assert _dense_best(arm, T, seed, "linf", keep=clears, count=1024) >= r.distance - TOL
