@@ -4,6 +4,7 @@ InvalidInput instead of a shorter trajectory or a traceback."""
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 import pickle
@@ -142,17 +143,28 @@ def test_file_mode_follows_the_umask(solved, tmp_path):
 
 # ---------------------------------------------------------------- SIGKILL mid-write
 
-CHILD = textwrap.dedent(
+# The writers are forked from one process that imported resolver once: each is a process of
+# its own, killed mid-write like a freshly started one, without 1.5 s of imports per kill.
+# After each fork it reports the writer's pid, then (when the test has killed it) its wait
+# status.
+FORK_WRITERS = textwrap.dedent(
     """
-    import pickle, sys
+    import os, pickle, sys
     from resolver.tools.output import write_result
     with open(sys.argv[1], "rb") as f:
         results = pickle.load(f)
-    print("ready", flush=True)
-    k = 0
-    while True:
-        write_result(results[k % 2], sys.argv[2])
-        k += 1
+    while sys.stdin.readline().strip() == "fork":
+        pid = os.fork()
+        if pid == 0:  # the writer: writes until killed, never returns to the loop
+            try:
+                k = 0
+                while True:
+                    write_result(results[k % 2], sys.argv[2])
+                    k += 1
+            finally:
+                os._exit(1)
+        print(pid, flush=True)
+        print(os.waitpid(pid, 0)[1], flush=True)
     """
 )
 
@@ -163,24 +175,38 @@ def _kill_during_writes(solved, tmp_path, suffix, kills, rng):
     results.write_bytes(pickle.dumps((a, b)))
     path = tmp_path / f"out{suffix}"
     write_result(a, path)
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    # One BLAS thread: the forking process holds no thread pool a writer could inherit.
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "OPENBLAS_NUM_THREADS": "1",
+           "OMP_NUM_THREADS": "1"}  # fmt: skip
     seen = set()
-    for _ in range(kills):
-        child = subprocess.Popen(
-            [sys.executable, "-c", CHILD, str(results), str(path)],
-            stdout=subprocess.PIPE,
-            env=env,
-        )
-        try:
-            assert child.stdout.readline().strip() == b"ready"
+    forker = subprocess.Popen(
+        [sys.executable, "-c", FORK_WRITERS, str(results), str(path)],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        env=env,
+    )
+    pid = None
+    try:
+        for _ in range(kills):
+            forker.stdin.write(b"fork\n")
+            forker.stdin.flush()
+            pid = int(forker.stdout.readline())
             time.sleep(float(rng.uniform(0.05, 0.6)))
-        finally:
-            child.send_signal(signal.SIGKILL)
-            child.wait(timeout=30)
-            child.stdout.close()
-        data = read_result(path)  # never raises: the file is always complete
-        assert same(data, a) or same(data, b)
-        seen.add(len(data["t"]))
+            os.kill(pid, signal.SIGKILL)
+            status = int(forker.stdout.readline())
+            pid = None
+            # Killed while it was writing, not ended by an error of its own.
+            assert os.WIFSIGNALED(status) and os.WTERMSIG(status) == signal.SIGKILL, status
+            data = read_result(path)  # never raises: the file is always complete
+            assert same(data, a) or same(data, b)
+            seen.add(len(data["t"]))
+    finally:
+        if pid is not None:  # a writer left running by a failure above
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)
+        forker.stdin.close()
+        forker.wait(timeout=30)
+        forker.stdout.close()
     return seen
 
 
