@@ -8,11 +8,22 @@ computed directly from the design document's formulas with numpy.
 from __future__ import annotations
 
 import math
+import os
 
-import numpy as np
-from scipy.spatial.transform import Rotation
+# One BLAS thread per test process (unless the caller set otherwise), as resolver's own batch
+# workers do (resolver.tools.batch.engine.THREAD_VARIABLES): the suite runs two xdist workers
+# on two cores, and OpenBLAS's two threads per worker then spin against the other worker. On
+# this 2-core machine, with the other core busy, test_box_qp_leaves_a_long_pressed_stretch_at_once
+# took 21.4 s with two threads and 6.8 s with one (its scipy BVLS reference is all LAPACK).
+# Set before numpy and scipy are first imported (nothing imports them before this conftest);
+# subprocesses of the tests inherit it.
+for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_name, "1")
 
-import resolver as rs
+import numpy as np  # noqa: E402
+from scipy.spatial.transform import Rotation  # noqa: E402
+
+import resolver as rs  # noqa: E402
 
 PI = math.pi
 TAU = 2.0 * math.pi
