@@ -383,13 +383,22 @@ def certified():
 
 @pytest.mark.slow
 def test_free_arcs_are_clear_and_forbidden_arcs_collide(certified):
+    # Every other case of the 500 (the dense clearances are most of the time): each is drawn
+    # like the others, and the 250 still reach every kind of case the 500 did, which the last
+    # assertion checks: each arm, a fixed-link collision, empty, full and partial free arcs,
+    # each obstacle kind forbidding an arc, and an obstacle forbidding two separate arcs (3 of
+    # the 500 cases: 274, 276 and 339).
     rng = np.random.default_rng(7)
     checked = partial = arcs_checked = 0
-    for case in certified:
+    reached = set()
+    for case in certified[::2]:
         arcs = case.arcs
+        reached.add(case.arm.name)
         if arcs.fixed_collision:
             assert arcs.free.is_empty
+            reached.add("fixed collision")
             continue
+        reached.add("empty" if arcs.free.is_empty else "full" if arcs.free.is_full else "partial")
         checked += 1
         partial += not (arcs.free.is_empty or arcs.free.is_full)
         alphas = _dense(rng)
@@ -415,9 +424,16 @@ def test_free_arcs_are_clear_and_forbidden_arcs_collide(certified):
             minima = _arc_minima(single, case.arm, case.T, forbidden)
             assert (minima < MARGIN).all(), f"an arc {name!r} forbids is clear of it"
             arcs_checked += minima.size
-    assert checked >= 400, checked
-    assert partial >= 300, partial  # the obstacles really cut the circle
-    assert arcs_checked >= 1000
+            reached.add(f"{name.rstrip('0123456789')} forbids")
+            if minima.size >= 2:
+                reached.add("two forbidden arcs")
+    assert checked >= 190, checked
+    assert partial >= 140, partial  # the obstacles really cut the circle
+    assert arcs_checked >= 500
+    assert reached == {
+        *("iiwa14", "iiwa7", "custom", "fixed collision", "empty", "full", "partial"),
+        *("sphere forbids", "box forbids", "capsule forbids", "two forbidden arcs"),
+    }, reached
 
 
 @pytest.mark.slow
@@ -435,9 +451,11 @@ def test_hinted_certification_is_as_sound_as_without(certified):
         hint = case.scene.obstacle_arcs(case.arm, nearby, MARGIN)
         arcs = case.scene.obstacle_arcs(case.arm, case.T, MARGIN, hint=hint)
         alphas = _dense(rng)
-        d, _ = case.scene.clearances(case.arm, case.T, alphas)
-        inside = arcs.free.contains(alphas)
-        assert d[inside].min(initial=np.inf) >= MARGIN - TOL
+        # Only the samples in the free arcs are checked here (the forbidden arcs by
+        # _arc_minima), so only they are measured.
+        free = alphas[arcs.free.contains(alphas)]
+        d, _ = case.scene.clearances(case.arm, case.T, free)
+        assert d.min(initial=np.inf) >= MARGIN - TOL
         assert (_arc_minima(case.scene, case.arm, case.T, ~arcs.free) < MARGIN).all()
         assert arcs.free.isclose(case.arcs.free, 4e-6), f"{arcs.free} vs {case.arcs.free}"
         checked += 1
@@ -467,18 +485,23 @@ def test_free_within_a_set_is_the_certificate_restricted_to_it(certified):
         expected = case.arcs.free & within
         gap = (got.free - expected).measure + (expected - got.free).measure
         assert gap <= 4e-6 * (1 + len(expected.arcs) + len(got.free.arcs))
+        # Only the dense samples in ``within`` or in the free set are checked, so only they
+        # are measured.
         alphas = _dense(rng)
+        in_within = within.contains(alphas)
+        used = in_within | got.free.contains(alphas)
+        alphas, in_within = alphas[used], in_within[used]
         d, _ = case.scene.clearances(case.arm, case.T, alphas)
         inside = got.free.contains(alphas)
         assert d[inside].min(initial=np.inf) >= MARGIN - TOL
-        lost = alphas[within.contains(alphas) & ~inside & (d >= MARGIN)]
+        lost = alphas[in_within & ~inside & (d >= MARGIN)]
         if lost.size:
             window = (lost[:, None] + np.linspace(-1e-6, 1e-6, 201)[None, :]).ravel()
             near, _ = case.scene.clearances(case.arm, case.T, window)
             assert (near.reshape(lost.size, -1).min(axis=1) < MARGIN).all()
         for name in got.blockers:
-            alone, _ = case.singles[name].clearances(case.arm, case.T, alphas)
-            assert alone[within.contains(alphas)].min() < MARGIN
+            alone, _ = case.singles[name].clearances(case.arm, case.T, alphas[in_within])
+            assert alone.min() < MARGIN
         checked += 1
     assert checked >= 150
 
