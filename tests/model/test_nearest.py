@@ -172,6 +172,7 @@ def test_a_point_cloud_at_the_nearest_elbow_against_dense_sampling(arm):
         [("linf", None), ("l2", None), ("linf", (1.0, 0.0)), ("l2", (0.7, 0.0))], unpack=True
     ),
 )
+@pytest.mark.slow
 def test_cluttered_scenes_against_dense_sampling_of_the_clearance(arm, kind, trial, monkeypatch):
     """ik_nearest with a scene certifies the arcs lazily (the level sets near the answer
     without obstacles first, the rest of the joint-limit arcs only when needed). Dense α

@@ -110,6 +110,7 @@ def _resolve_case(solver: str, calls: int, capfd, watch):
     assert "olishing" not in out and "Ipopt" not in out  # the solvers printed nothing
 
 
+@pytest.mark.slow
 def test_resolve_with_osqp_from_four_threads(capfd, stdout_watch):
     _resolve_case("osqp", 20, capfd, stdout_watch)
 

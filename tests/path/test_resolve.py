@@ -234,6 +234,7 @@ def _dp_case(arm, poses, t, options, config=0):
         "elbow_up-30-uneven-strong",
     ],
 )
+@pytest.mark.slow
 def test_resolve_is_no_worse_than_a_dense_dynamic_program(N, duration, uniform, options):
     poses, t = line_path(IIWA, N, duration)
     if not uniform:

@@ -95,6 +95,7 @@ def test_a_recursive_alias_is_refused(tmp_path):
 
 
 @pytest.mark.parametrize("suffix", [".yaml", ".json"])
+@pytest.mark.slow
 def test_deep_nesting_is_refused(tmp_path, suffix):
     depth = 100_000
     text = "[" * depth + "]" * depth
@@ -171,6 +172,7 @@ def test_mesh_sizes_are_bounded(tmp_path):
     assert "scene[0].faces" in message and "Limits.triangles" in message
 
 
+@pytest.mark.slow
 def test_a_huge_value_in_a_message_is_cut(tmp_path):
     path = write(tmp_path, HEAD + "task: {line: " + json.dumps(["x" * 10**5] * 20) + "}\n")
     message = problem_error(path)
@@ -260,6 +262,7 @@ def test_csv_row_count_is_bounded(tmp_path):
 # ---------------------------------------------------------------- item 11
 
 
+@pytest.mark.slow
 def test_a_scene_of_many_obstacles_is_built_in_linear_time():
     # names.count made this O(n²): 100,000 spheres took 449 s. Duplicates are still found.
     spheres = [rs.Sphere(0.01, [2.0, 0.001 * k, 0.0], name=f"s{k}") for k in range(100_000)]

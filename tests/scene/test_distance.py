@@ -220,6 +220,7 @@ def _cylinder_cases(rng, K):
     return p0, p1, radius, half
 
 
+@pytest.mark.slow
 def test_segment_cylinder_against_a_line_search_and_dense_sampling():
     """Separated: the distance equals the reference line search of the point-to-cylinder
     distance to 1e-9 m and is bracketed by dense sampling (the distance along the segment is

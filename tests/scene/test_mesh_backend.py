@@ -127,6 +127,7 @@ def _brute_surface_distance(mesh: trimesh.Trimesh, pts: np.ndarray) -> np.ndarra
     return out
 
 
+@pytest.mark.slow
 def test_sign_and_distance_on_a_torus_agree_with_trimesh():
     """Points (capsules of zero length and radius) around a non-convex closed mesh: inside or
     outside as trimesh's ray test says, and as far as the nearest of all triangles."""

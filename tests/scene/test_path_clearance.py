@@ -4,6 +4,7 @@ be the minimum skipped: against querying every link at every waypoint."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import trimesh
 
 import resolver as rs
@@ -34,6 +35,7 @@ def _unit(rng):
     return u / np.linalg.norm(u)
 
 
+@pytest.mark.slow
 def test_skipped_queries_change_no_minimum():
     arm = rs.Arm.iiwa14()
     ring = trimesh.creation.torus(

@@ -129,6 +129,7 @@ def _check_scalar_query(scene, arm, T, ref, spec, alpha):
 
 
 @pytest.mark.parametrize("kind", ["sphere", "capsule"])
+@pytest.mark.slow
 def test_clearance_matches_closed_forms(kind):
     """scene.clearances and scene.clearance against the reference over all capsules (base,
     upper arm, forearm, hand, tools), with many penetrating placements."""
@@ -152,6 +153,7 @@ def test_clearance_matches_closed_forms(kind):
     assert deep >= 50, deep  # link axes inside the obstacle too
 
 
+@pytest.mark.slow
 def test_clearance_matches_closed_forms_for_boxes():
     """Boxes: line search outside, separating axes inside, for link axes outside and inside
     the box. Placements where the box meets the axis of a link that does not move with α are
@@ -244,6 +246,7 @@ def _along_reference(arm, Q, specs):
 
 
 @pytest.mark.parametrize("name", ["iiwa14", "custom"])
+@pytest.mark.slow
 def test_clearance_along_matches_closed_forms(name):
     """Scene.clearance_along (clearance from joint values through FK) against the reference
     over all capsules; rows where a box or cylinder meets a link axis are left out (the
@@ -607,6 +610,7 @@ def test_free_arcs_against_the_independent_reference(certified):
     assert checked >= 50
 
 
+@pytest.mark.slow
 def test_free_arc_ends_are_true_transitions(certified):
     """Each end of a free arc: clear on a fine sampling of the 2e-6 rad inside it, and some α
     within 2e-6 rad outside it collides."""
@@ -734,6 +738,7 @@ def test_convex_mesh_clearance_exact_where_python_fcl_was_off_by_8_mm():
 # ---------------------------------------------------------------- 5. derivative
 
 
+@pytest.mark.slow
 def test_witness_derivative_matches_finite_differences():
     rng = np.random.default_rng(55)
     h = 1e-6

@@ -130,6 +130,7 @@ class _Sampled(BatchEvaluator):
 
 
 @pytest.mark.parametrize("seed", quick_first(range(5)))
+@pytest.mark.slow
 def test_cloud_arcs_match_lipschitz_certificates_and_dense_sampling(seed):
     rng = np.random.default_rng(200 + seed)
     arm, T, c = _circle(rng)

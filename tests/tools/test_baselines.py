@@ -197,6 +197,7 @@ def small_line():
     return line_path(ARM, 40, 4.0)
 
 
+@pytest.mark.slow
 def test_grid_dp_respects_limits_and_clearance(small_line):
     poses, times = small_line
     free = bl.grid_dp(ARM, poses, times, config=0, bins=360)
@@ -212,6 +213,7 @@ def test_grid_dp_respects_limits_and_clearance(small_line):
     assert scene.clearance_along(ARM, free.q).min() < 0.02  # the ball mattered
 
 
+@pytest.mark.slow
 def test_resolve_is_at_least_as_good_as_the_grid(small_line):
     poses, times = small_line
     dp = bl.grid_dp(ARM, poses, times, config=0)
@@ -299,6 +301,7 @@ def _tiny_case() -> compare.Case:
     return compare.Case("tiny line", ARM, poses, times, config=0)
 
 
+@pytest.mark.slow
 def test_comparison_on_a_tiny_problem():
     rows, _ = compare.compare_case(_tiny_case())
     methods = [r.method for r in rows]
@@ -323,6 +326,7 @@ def test_comparison_on_a_tiny_problem():
         assert name in table
 
 
+@pytest.mark.slow
 def test_cli_compare(monkeypatch, capsys):
     monkeypatch.setattr(compare, "standard_cases", lambda quick: ([_tiny_case()], ["a note"]))
     assert main(["bench", "trajectory", "--compare", "--quick"]) == 0

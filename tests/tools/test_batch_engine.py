@@ -55,6 +55,7 @@ def test_serial_reference_is_the_direct_solve(template, serial):
     assert sum(r.ok for r in serial.values()) >= COUNT - 2
 
 
+@pytest.mark.slow
 def test_local_pool_equals_serial(template, serial):
     seen = []
     results = {}
@@ -69,6 +70,7 @@ def test_local_pool_equals_serial(template, serial):
     assert [s[0] for s in seen] == list(range(1, COUNT + 1))
 
 
+@pytest.mark.slow
 def test_errors_are_yielded_and_isolated(template, tmp_path):
     missing = tmp_path / "missing.yaml"
     bad = tmp_path / "bad.yaml"
@@ -85,6 +87,7 @@ def test_errors_are_yielded_and_isolated(template, tmp_path):
         assert isinstance(results[key], rs.Resolution)
 
 
+@pytest.mark.slow
 def test_input_is_streamed(template):
     # A generator is consumed as workers free up, not all at once: when the first outcome
     # arrives, at most a few items per worker have been taken.

@@ -79,6 +79,7 @@ def test_path_set_with_an_unreachable_path(tmp_path, capsys):
     assert "5 of 5 paths" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_problem_files_and_resume(tmp_path, capsys):
     folder = tmp_path / "problems"
     folder.mkdir()
@@ -137,6 +138,7 @@ def test_tables_need_one_template(tmp_path, capsys):
     assert "path tables need exactly one template problem file, got 0" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_ctrl_c_inside_a_write_leaves_no_partial_file(tmp_path, capsys, monkeypatch):
     """Ctrl-C that lands between a result's temporary file and its rename (the window the
     SIGINT test below hits only now and then): exit 130, no temporary file left, and the

@@ -133,6 +133,7 @@ def test_an_ascii_terminal_gets_no_traceback(tmp_path):
     assert "\\u2014" in done.stdout or "\\u03b1" in done.stdout  # escaped, not lost
 
 
+@pytest.mark.slow
 def test_a_closed_pipe_is_one_line_and_exit_3():
     reader = subprocess.Popen(["head", "-c", "1"], stdin=subprocess.PIPE, stdout=subprocess.DEVNULL)
     writer = subprocess.Popen(
@@ -182,6 +183,7 @@ def test_a_closed_pipe_during_a_long_print(tmp_path):
     assert err.decode().strip() == "resolver: output pipe closed"
 
 
+@pytest.mark.slow
 def test_sigint_exits_130_with_one_line(tmp_path):
     code = (
         "import sys, time, resolver.tools.cli as c\n"

@@ -14,6 +14,7 @@ from resolver.tools.cli import main
 PROBLEMS = Path(__file__).resolve().parents[2] / "problems"
 
 
+@pytest.mark.slow
 def test_solve_writes_outputs_and_a_plot(tmp_path, capsys):
     out_json = tmp_path / "fig8.json"
     out_ros = tmp_path / "fig8.ros.json"

@@ -189,6 +189,7 @@ def check_problem_mutation(case, tmp_path_factory):
 @seed(19)
 @FAST
 @given(case=problem_mutations())
+@pytest.mark.slow
 def test_mutated_problem_files(tmp_path_factory, case):
     check_problem_mutation(case, tmp_path_factory)
 

@@ -211,6 +211,7 @@ def _kill_during_writes(solved, tmp_path, suffix, kills, rng):
 
 
 @pytest.mark.parametrize("suffix", quick_first(FORMATS))
+@pytest.mark.slow
 def test_sigkill_during_a_write_leaves_the_old_or_the_new_file(solved, tmp_path, suffix):
     _kill_during_writes(solved, tmp_path, suffix, 2, np.random.default_rng(5))
 

@@ -285,6 +285,7 @@ def test_arm_3d_circle_of_another_pose(solved, arm):
 # ---------------------------------------------------------------- summary
 
 
+@pytest.mark.slow
 def test_summary_figure_writes_a_png(solved, arm, crowded, tmp_path):
     out = tmp_path / "summary.png"
     fig = summary_figure(solved, arm, scene=crowded, path=out)
@@ -327,6 +328,7 @@ def test_no_pyplot_figures_are_left_open(solved, arm):
     assert plt.get_fignums() == before
 
 
+@pytest.mark.slow
 def test_import_resolver_does_not_import_matplotlib():
     code = "import sys, resolver, resolver.tools.plot; print('matplotlib' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -211,6 +211,7 @@ def test_resolve_equals_in_process_resolve(client):
     assert body["clearance"] == [None] * len(res.t)  # no obstacles: inf, written as null
 
 
+@pytest.mark.slow
 def test_infeasible_is_a_200_answer_with_its_status(client):
     doc = yaml.safe_load((PROBLEMS / "infeasible_blocked_reach.yaml").read_text())
     r = client.post("/v1/resolve", json=doc)
@@ -323,6 +324,7 @@ def test_time_limit_gives_504_and_frees_the_worker(tight):
     assert r.status_code == 200 and r.json()["status"] == "solved"
 
 
+@pytest.mark.slow
 def test_a_running_job_is_cancelled_and_its_worker_replaced(tight):
     job = tight.post("/v1/jobs", json=line_document(samples=LONG)).json()["id"]
     deadline = time.monotonic() + 30
