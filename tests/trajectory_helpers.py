@@ -18,6 +18,7 @@ import numpy as np
 from conftest import poe_fk, poe_points, reference_circle, wrap
 
 import resolver as rs
+from resolver.tools.bench import line_path
 
 _IIWA = rs.Arm.iiwa14()
 
@@ -48,6 +49,16 @@ TOL = 1e-9
 
 
 # ---------------------------------------------------------------- paths
+
+
+def blind_line(count: int, duration: float):
+    """The bench's straight line with a turning hand (``count`` waypoints over ``duration``
+    s) and its obstacle-blind resolution in configuration 0: (arm, poses, times, result)."""
+    arm = rs.Arm.iiwa14()
+    poses, times = line_path(arm, count, duration)
+    blind = rs.resolve(arm, poses, times, config=0)
+    assert blind.ok, blind.report
+    return arm, poses, times, blind
 
 
 def frame(h, x_hint=(1.0, 0.0, 0.0)) -> np.ndarray:

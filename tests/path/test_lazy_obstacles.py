@@ -7,6 +7,7 @@ import pickle
 
 import numpy as np
 import pytest
+from trajectory_helpers import blind_line
 
 import resolver as rs
 from resolver.path import lazy_obstacles
@@ -15,18 +16,13 @@ from resolver.path.context import build_context, path_frame
 from resolver.path.feasibility import DeferredWaypoints, PartialMap
 from resolver.path.resolve import _resolve_config
 from resolver.scene.certify import ARC_TOL
-from resolver.tools.bench import line_path
 
 MARGIN = rs.ResolveOptions().obstacle_margin
 
 
 @pytest.fixture(scope="module")
 def line():
-    arm = rs.Arm.iiwa14()
-    poses, times = line_path(arm, 120, 6.0)
-    blind = rs.resolve(arm, poses, times, config=0)
-    assert blind.ok
-    return arm, poses, times, blind
+    return blind_line(120, 6.0)
 
 
 def _sphere_on_elbow(blind: rs.Resolution, k: int, radius: float = 0.06) -> rs.Scene:

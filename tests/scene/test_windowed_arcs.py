@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from trajectory_helpers import blind_line
 
 import resolver as rs
 from resolver.scene.certify import ARC_TOL
-from resolver.tools.bench import line_path
 
 MARGIN = 0.02
 HALF_WIDTH = 0.5  # rad
@@ -29,10 +29,7 @@ def _wall_at_elbow(arm: rs.Arm, pose: np.ndarray, alpha: float) -> rs.Box:
 
 @pytest.fixture(scope="module")
 def wall_case():
-    arm = rs.Arm.iiwa14()
-    poses, times = line_path(arm, 9, 3.0)
-    blind = rs.resolve(arm, poses, times, config=0)
-    assert blind.ok
+    arm, poses, _, blind = blind_line(9, 3.0)
     alphas = np.asarray(arm.arm_angle(blind.q))
     scene = rs.Scene([_wall_at_elbow(arm, poses[4], float(alphas[4]))])
     windows = np.column_stack([alphas - HALF_WIDTH, alphas + HALF_WIDTH])
