@@ -97,21 +97,22 @@ class PathArcs:
             ]
             within = [list(windows[k].pieces) for k in pose.tolist()]
         forbidden = certify(evaluator, self.margin, within=within)
+        closed = evaluator.closed_form
         starts = np.searchsorted(pose, np.arange(N + 1))
         for k in np.flatnonzero(~alone):
             lo, hi = starts[k], starts[k + 1]
-            forbidden_by = {
-                evaluator.names[f]: ArcSet.from_normalized(forbidden[f])
-                for f in range(lo, hi)
-                if forbidden[f]
-            }
-            if not windows[k].is_full:  # the closed forms came whole
-                forbidden_by = {n: a & windows[k] for n, a in forbidden_by.items()}
-                forbidden_by = {n: a for n, a in forbidden_by.items() if not a.is_empty}
-            free = windows[k] - ArcSet.union(forbidden_by.values())
+            window = windows[k]
+            forbidden_by = {}
+            for f in range(lo, hi):
+                arcs = ArcSet.from_normalized(forbidden[f])
+                if closed[f] and not window.is_full:
+                    arcs = arcs & window  # the closed forms came whole; the rest lie in it
+                if not arcs.is_empty:
+                    forbidden_by[evaluator.names[f]] = arcs
+            free = window - ArcSet.union(forbidden_by.values())
             names = tuple(evaluator.names[lo:hi])
             queries = int(evaluator.queries[k])
-            out[k] = ObstacleArcs(free, forbidden_by, "", names, queries, windows[k])
+            out[k] = ObstacleArcs(free, forbidden_by, "", names, queries, window)
         for k in np.flatnonzero(alone):
             out[k] = scene.obstacle_arcs(self.arm, self.poses[k], self.margin)
         return out
