@@ -80,7 +80,7 @@ def chain(ops, lengths, th):
     """
     d_bs, d_se, d_ew, d_wf = lengths
     cos, sin = ops.cos, ops.sin
-    x, y, z = _frame3(ops, th)
+    x, y, z = upper_arm_frame(ops, th)
     E = (d_se * z[0], d_se * z[1], d_bs + d_se * z[2])
     x, z = _rot_y(x, z, cos(th[3]), sin(th[3]))
     W = (E[0] + d_ew * z[0], E[1] + d_ew * z[1], E[2] + d_ew * z[2])
@@ -92,8 +92,9 @@ def chain(ops, lengths, th):
     return R, E, W, F
 
 
-def _frame3(ops, th):
-    """Columns x, y, z of Rz(θ1) Ry(θ2) Rz(θ3), the frame of the upper arm."""
+def upper_arm_frame(ops, th):
+    """Columns x, y, z of Rz(θ1) Ry(θ2) Rz(θ3), the frame of the upper arm in the model's
+    base frame, from the geometric angles ``th`` (the first three are read)."""
     c1, s1 = ops.cos(th[0]), ops.sin(th[0])
     c2, s2 = ops.cos(th[1]), ops.sin(th[1])
     x = (c1 * c2, s1 * c2, -s2)
@@ -257,7 +258,7 @@ def arm_plane(ops, lengths, th, t4):
         ``(w, W)``: the offset direction and the wrist position.
     """
     d_bs, d_se, d_ew, _ = lengths
-    x, y, z = _frame3(ops, th)
+    x, y, z = upper_arm_frame(ops, th)
     c4, s4 = ops.cos(th[3]), ops.sin(th[3])
     W = (
         d_se * z[0] + d_ew * (s4 * x[0] + c4 * z[0]),

@@ -9,8 +9,11 @@ the closed form. A node is feasible when every joint is within its limits less t
 the certified obstacle arcs). An edge between consecutive waypoints is feasible when no joint
 exceeds its speed limit (and acceleration limit, if the arm has them). The acceleration term of
 the cost couples three waypoints, so the DP state is the pair (bin at k−1, step into k), and
-only the α steps the speed limits could allow (``PathFrame.steps``, an upper bound) are
-enumerated. The preference term measures α to its target the short way round the circle.
+only the bin steps the speed limits could allow are enumerated: the least of two upper
+bounds, ``PathFrame.steps`` (from the elbow's travel, loose where the elbow circle is small)
+and the shoulder frame's turn (see :func:`_shoulder_band`). On one battery path the first
+allowed 152 bins a step where no feasible edge took more than 5, and the DP took 38 s.
+The preference term measures α to its target the short way round the circle.
 """
 
 from __future__ import annotations
@@ -22,6 +25,8 @@ import numpy as np
 
 from ..errors import InvalidInput
 from ..model.arm import Arm
+from ..model.kinematics import ARRAY_OPS, upper_arm_frame
+from ..model.mounting import model_array
 from .context import PathContext
 from .cost import PathCost
 
@@ -86,6 +91,7 @@ def grid_alpha(
         gap = (grid[None, :] - cost.targets[:, None] + math.pi) % TWO_PI - math.pi
         node_cost = node_cost + cost.lam * gap**2
     band = min(int(np.ceil(float(ctx.steps.max()) / h - 1e-9)), bins // 2)
+    band = min(band, _shoulder_band(arm, nodes, node_ok, arm.velocity * cost.dt[:, None]))
     offsets = np.arange(-band, band + 1)
     path = _grid_path(arm, nodes, node_cost, cost, offsets)
     if isinstance(path, int):
@@ -93,6 +99,32 @@ def grid_alpha(
     first, steps = path
     alpha = grid[first] + h * np.concatenate([[0.0], np.cumsum(offsets[steps])])
     return GridPath(alpha)
+
+
+def _shoulder_band(arm: Arm, Q: np.ndarray, node_ok: np.ndarray, limits: np.ndarray) -> int:
+    """Bins (the grid's step h = 2π/bins): an upper bound of the bin step |o| of any edge
+    between feasible nodes within the speed limits.
+
+    At one pose, a change of α turns the frame of the upper arm (joints 1–3) about the
+    shoulder–wrist axis by exactly that change, while a step of joints 1–3 turns it by at most
+    Σ|Δq₁..₃|. So an edge from bin i at k−1 to bin i + o at k keeps the limits only if
+    |o|·h ≤ Σ_{j≤3} limits[k−1, j] + c, with c the angle between the frames of bin i at k−1
+    and at k (the pose's own turn).
+
+    Args:
+        Q: (N, bins, 7) joint values at the nodes, rad (model frame).
+        node_ok: (N, bins) the feasible nodes.
+        limits: (N − 1, 7) the largest joint step of each interval, rad.
+    """
+    N, bins, _ = Q.shape
+    geometric = model_array(arm.geometry, Q.reshape(-1, 7)) * np.asarray(arm.signs)
+    frame = upper_arm_frame(ARRAY_OPS, geometric.T)
+    columns = [np.stack(column, -1).reshape(N, bins, 3) for column in frame]
+    trace = sum((c[1:] * c[:-1]).sum(axis=2) for c in columns)
+    turn = np.arccos(np.clip(0.5 * (trace - 1.0), -1.0, 1.0))
+    reach = np.where(node_ok[:-1], limits[:, :3].sum(axis=1)[:, None] + turn, 0.0)
+    # One bin more than the bound: rounding must never drop a feasible step.
+    return int(np.floor(float(reach.max()) / (TWO_PI / bins))) + 1
 
 
 def _wrapped(x: np.ndarray) -> np.ndarray:

@@ -362,9 +362,9 @@ def grid_dp(
     margin). An edge between consecutive waypoints is feasible when no joint exceeds its speed
     limit (and acceleration limit, if the arm has them). The cost is :class:`PathCost`: its
     acceleration term couples three waypoints, so the DP state is the pair (bin at k−1, bin at
-    k), and only the α steps the speed limits could allow (``ProblemSetup.steps``, an upper
-    bound) are enumerated. The preference term measures α to its target the short way round
-    the circle.
+    k), and only the α steps the speed limits could allow (upper bounds, see
+    :mod:`resolver.path.grid`) are enumerated. The preference term measures α to its target
+    the short way round the circle.
 
     Args:
         arm, poses, times, config, scene, options, setup: as in :func:`fixed_alpha`.
