@@ -209,6 +209,15 @@ def segment_box_slab_bound(p0: np.ndarray, p1: np.ndarray, half: np.ndarray) -> 
     return np.maximum(np.maximum(below, above).max(axis=1), 0.0)
 
 
+def segment_box_faces(p0: np.ndarray, p1: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """Whether each of K segments (box frame, half sizes (K, 3)) lies within the box's extent
+    on two axes or more. Every point of such a segment is nearest to the box across the face
+    of the third axis (or inside), so :func:`segment_box_slab_bound` is its exact distance:
+    for a wall facing a link, the common case, the knot sort is not needed."""
+    within = (np.abs(p0) <= half) & (np.abs(p1) <= half)
+    return within.sum(axis=1) >= 2
+
+
 def segment_box_distance(p0: np.ndarray, p1: np.ndarray, half: np.ndarray) -> np.ndarray:
     """Distances only from K segments to boxes (box frame, half sizes (K, 3)), 0 for segments
     that meet the box (an upper bound of their signed distance, much cheaper than the depth):

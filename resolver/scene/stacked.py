@@ -69,11 +69,18 @@ def stacked_distances(
         local1 = np.einsum("kji,kj->ki", R, p1 - t)
         half = params["h"][fid]
         if signed:
-            return dist.segment_box(local0, local1, half)[0]
-        if exact_below is None:
-            return dist.segment_box_distance(local0, local1, half)
+            # Facing segments clear of the box have the bound as their distance; the others,
+            # and those inside (whose depth is wanted), take the exact route.
+            out = dist.segment_box_slab_bound(local0, local1, half)
+            exact = np.flatnonzero(~dist.segment_box_faces(local0, local1, half) | (out <= 0.0))
+            out[exact] = dist.segment_box(local0[exact], local1[exact], half[exact])[0]
+            return out
         out = dist.segment_box_slab_bound(local0, local1, half)
-        near = np.flatnonzero(out <= exact_below)
+        # The bound is exact where the segment faces one face, and will do above exact_below.
+        sort = ~dist.segment_box_faces(local0, local1, half)
+        if exact_below is not None:
+            sort &= out <= exact_below
+        near = np.flatnonzero(sort)
         out[near] = dist.segment_box_distance(local0[near], local1[near], half[near])
         return out
     if kind == "plane":

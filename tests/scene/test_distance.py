@@ -33,6 +33,7 @@ from scipy.spatial.transform import Rotation
 
 import resolver as rs
 from resolver.scene import distance as dist
+from resolver.scene.stacked import stacked_distances
 
 TOL = 1e-9
 
@@ -204,6 +205,35 @@ def test_segment_box_slab_bound_is_a_lower_bound_and_tight_off_a_face():
     p0, p1 = np.hstack([xy(), height()]), np.hstack([xy(), height()])
     exact = dist.segment_box_distance(p0, p1, half)
     np.testing.assert_allclose(dist.segment_box_slab_bound(p0, p1, half), exact, atol=1e-12)
+
+
+def test_segments_facing_a_face_have_the_slab_bound_as_their_distance():
+    """Where a segment lies within the box's extent on two axes, the axis-gap bound is the
+    line-search distance (0 where the segment meets the box); and the stacked routes, which
+    take that shortcut, agree with the kernels that do not."""
+    rng = np.random.default_rng(15)
+    p0, p1, half = _box_cases(rng, 6000)
+    # Half of them squeezed into the extent on two random axes, so the shortcut is common.
+    squeeze = np.flatnonzero(rng.uniform(size=len(p0)) < 0.5)
+    for k in squeeze:
+        for axis in rng.choice(3, 2, replace=False):
+            p0[k, axis], p1[k, axis] = rng.uniform(-1.0, 1.0, 2) * half[k, axis]
+    faces = dist.segment_box_faces(p0, p1, half)
+    assert 2000 <= faces.sum() <= 5500
+    ref, _ = line_minimum(lambda x: point_box(x, half[:, None, :] if x.ndim == 3 else half), p0, p1)
+    ref[segment_meets_box(p0, p1, half)] = 0.0
+    bound = dist.segment_box_slab_bound(p0, p1, half)
+    assert np.abs(bound[faces] - ref[faces]).max() <= TOL
+    # The stacked routes, in a box turned and moved off the origin.
+    R = Rotation.from_euler("xyz", [0.3, -0.7, 1.1]).as_matrix()
+    t = np.array([0.2, -0.1, 0.4])
+    params = {"R": np.tile(R, (len(p0), 1, 1)), "t": np.tile(t, (len(p0), 1)), "h": half}
+    rows = np.arange(len(p0))
+    world0, world1 = p0 @ R.T + t, p1 @ R.T + t
+    signed = stacked_distances("box", params, rows, world0, world1)
+    np.testing.assert_allclose(signed, dist.segment_box(p0, p1, half)[0], atol=1e-12)
+    lean = stacked_distances("box", params, rows, world0, world1, signed=False)
+    np.testing.assert_allclose(lean, dist.segment_box_distance(p0, p1, half), atol=1e-12)
 
 
 def _cylinder_cases(rng, K):
