@@ -64,6 +64,10 @@ kind, so single drops are too noisy for a rate.) The smoothness cost is nearly f
 some profiles, where the SQP converges linearly at ρ ≈ 0.9 per step and would otherwise spend
 most of its iterations on the last 0.1 %."""
 
+SETTLE = True
+SETTLED_RATE = 1e-2
+"""See :func:`_settled`."""
+
 MAX_SLOPE = 1e2
 """|dq/dα| is clipped here: the linearisation is meaningless past it (near q2 or q6 = 0)."""
 
@@ -398,7 +402,8 @@ def _iterate(
         trial, trial_q, trial_excess = merit(trial_alpha)
         small = float(np.abs(step).max()) < tolerance
         before = current
-        stalled = False
+        stalled = settled = False
+        inside = float(np.abs(step).max()) < 0.5 * radius
         if trial <= current + 1e-12 * abs(current) or small:
             start = alpha
             alpha, current, q, excess = trial_alpha, trial, trial_q, trial_excess
@@ -420,9 +425,12 @@ def _iterate(
             # Steps that no longer lower the merit measurably are the QP solver's noise.
             stalled = before - current <= STALL * abs(before)
             drops.append((before - current) / max(abs(before), 1e-300))
+            # A full Newton step inside the trust region that gained little against the one
+            # before: the iteration is converging fast, and one more step only confirms it.
+            settled = inside and _settled(drops)
         else:
             radius *= 0.25
-        if (stalled or _short_tail(drops)) and not small and excess.max() <= 1e-10:
+        if (stalled or settled or _short_tail(drops)) and not small and excess.max() <= 1e-10:
             status = "converged"
             break
         if small or radius < 1e-9:
@@ -440,6 +448,15 @@ def _iterate(
             tighten += np.where(excess > 0.0, 1.1 * excess + 1e-10, 0.0)
             radius = max(radius, 1e-3)
     return SQPResult(alpha, iterations, status, cost.value(q, alpha), qp_status, qp.capped)
+
+
+def _settled(drops: list[float]) -> bool:
+    """Whether the last relative merit drop is below :data:`TAIL` and below
+    :data:`SETTLED_RATE` of the one before: at that rate ρ the steps to come can lower the
+    merit by at most about drop·ρ / (1 − ρ), a hundredth of TAIL."""
+    if not SETTLE or len(drops) < 2 or drops[-2] <= 0.0:
+        return False
+    return 0.0 <= drops[-1] <= TAIL and drops[-1] <= SETTLED_RATE * drops[-2]
 
 
 def _short_tail(drops: list[float]) -> bool:

@@ -358,6 +358,33 @@ def test_smooth_converges_and_meets_the_qp_constraints():
     assert result.cost <= other.fun * (1.0 + 1e-6)
 
 
+def test_settled_needs_a_small_drop_far_below_the_one_before():
+    assert qp._settled([0.5, 0.1, 1e-4, 1e-7])
+    assert not qp._settled([0.5, 0.1, 2e-2])  # not small yet
+    assert not qp._settled([1e-6, 2e-7])  # small, but not converging fast
+    assert not qp._settled([1e-7])  # no rate from one drop
+
+
+def test_stopping_once_settled_loses_less_than_the_tail_allows(monkeypatch):
+    """The settled stop against the same SQP run on until its steps stall (no settled stop,
+    no tail rule): a cost within TAIL / 100 of it, in no more iterations."""
+    arm, _, t, _, corridor, functions = _small_problem()
+    targets = 0.5 * (corridor.lo + corridor.hi)
+    cost = PathCost(t, CostWeights(np.ones(7), 1e-4, 1e-3), targets)
+    start = np.clip(targets + 0.3, corridor.lo, corridor.hi)
+
+    def run():
+        return qp.smooth(functions, cost, corridor.lo, corridor.hi, start, arm.velocity, None)
+
+    settled = run()
+    monkeypatch.setattr(qp, "_settled", lambda drops: False)
+    monkeypatch.setattr(qp, "_short_tail", lambda drops: False)
+    strict = run()
+    assert settled.status == strict.status == "converged"
+    assert settled.iterations < strict.iterations
+    assert settled.cost <= strict.cost * (1.0 + 0.01 * qp.TAIL)
+
+
 def test_smooth_with_acceleration_limits_meets_them():
     arm, _, t, _, corridor, functions = _small_problem(N=25, duration=3.0)
     centre = 0.5 * (corridor.lo + corridor.hi)
