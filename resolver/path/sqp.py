@@ -64,7 +64,6 @@ kind, so single drops are too noisy for a rate.) The smoothness cost is nearly f
 some profiles, where the SQP converges linearly at ρ ≈ 0.9 per step and would otherwise spend
 most of its iterations on the last 0.1 %."""
 
-SETTLE = True
 SETTLED_RATE = 1e-2
 """See :func:`_settled`."""
 
@@ -454,7 +453,7 @@ def _settled(drops: list[float]) -> bool:
     """Whether the last relative merit drop is below :data:`TAIL` and below
     :data:`SETTLED_RATE` of the one before: at that rate ρ the steps to come can lower the
     merit by at most about drop·ρ / (1 − ρ), a hundredth of TAIL."""
-    if not SETTLE or len(drops) < 2 or drops[-2] <= 0.0:
+    if len(drops) < 2 or drops[-2] <= 0.0:
         return False
     return 0.0 <= drops[-1] <= TAIL and drops[-1] <= SETTLED_RATE * drops[-2]
 
