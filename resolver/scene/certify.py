@@ -56,10 +56,10 @@ def certify(
     ``evaluator.closed_form``).
 
     All functions are refined together, so each round costs one vectorised evaluation.
-    Values are exact clearances, or lower bounds above the round's cutoff
-    ``margin + R·w/2`` (w the widest interval a new sample bounds): such a sample certifies its
-    intervals exactly as the exact value would, so "clear" is proven and "too close" holds for
-    the obstacle itself. Every kind has an exact distance; nothing is padded.
+    Values are exact clearances, or lower bounds above each sample's cutoff
+    ``margin + R·w/2`` (R its function's rate, w the wider interval beside it): such a sample
+    certifies its intervals exactly as the exact value would, so "clear" is proven and "too
+    close" holds for the obstacle itself. Every kind has an exact distance; nothing is padded.
     """
     count = len(evaluator.names)
     if count == 0:
@@ -86,14 +86,16 @@ def certify(
     sizes = np.array([k.size for k in knots])
     fids = np.repeat(todo, sizes)
     angles = np.concatenate(knots)
-    top = float(lipschitz.max())
     # Intervals as parallel arrays: function id, ends, and the values at both ends.
     inner = np.ones(angles.size, dtype=bool)
     inner[np.cumsum(sizes) - 1] = False  # no interval from one function's π to the next
     fid = fids[inner]
     a = angles[inner]
     b = angles[1:][inner[:-1]]
-    values = evaluator.lower_bounds(fids, angles, _cutoff(margin, top, [b - a]))
+    # Each knot's wider neighbouring interval (none across a function's ends).
+    gaps = np.where(inner[:-1], np.diff(angles), 0.0)
+    beside = np.maximum(np.append(gaps, 0.0), np.insert(gaps, 0, 0.0))
+    values = evaluator.lower_bounds(fids, angles, _cutoff(margin, lipschitz[fids], beside))
     va, vb = values[inner], values[1:][inner[:-1]]
     if within is not None:
         keep = _inside(fid, 0.5 * (a + b), within)
@@ -128,11 +130,15 @@ def certify(
                 else:
                     inner = _graded_points(aa, bb, vaa - inner_of, vbb - inner_of)
                 groups.append((fa, aa, bb, vaa, vbb, inner))
-        widths = [np.diff(np.column_stack([g[1], g[5], g[2]]), axis=1) for g in groups]
+        beside = []
+        for g in groups:
+            widths = np.diff(np.column_stack([g[1], g[5], g[2]]), axis=1)
+            beside.append(np.maximum(widths[:, :-1], widths[:, 1:]).ravel())
+        news_fid = np.concatenate([np.repeat(g[0], g[5].shape[1]) for g in groups])
         news = evaluator.lower_bounds(
-            np.concatenate([np.repeat(g[0], g[5].shape[1]) for g in groups]),
+            news_fid,
             np.concatenate([g[5].ravel() for g in groups]),
-            _cutoff(margin, top, widths),
+            _cutoff(margin, lipschitz[news_fid], np.concatenate(beside)),
         )
         parts, start = [], 0
         for fa, aa, bb, vaa, vbb, inner in groups:
@@ -156,14 +162,15 @@ def certify(
     return _merge_per_function(count, found)
 
 
-def _cutoff(margin: float, lipschitz: float, widths: Sequence[np.ndarray]) -> float:
-    """The clearance (m) above which a sample needs no exact value: one above
-    ``margin + R·w/2`` proves clear every interval of width ≤ w it bounds whose other end is
-    as clear, and, as the clearance is R-Lipschitz, the other end of a narrower interval can
-    then never be far enough below the margin for "too close" to be decided on a bound.
-    ``widths``: arrays of the widths (rad) of the intervals the new samples bound."""
-    widest = max((float(w.max()) for w in widths if w.size), default=0.0)
-    return margin + 0.5 * lipschitz * widest
+def _cutoff(margin: float, lipschitz: np.ndarray, beside: np.ndarray) -> np.ndarray:
+    """Per sample, the clearance (m) above which a lower bound serves as well as the exact
+    value: ``margin + R·w/2`` (R its function's rate, m/rad; w the wider of the intervals
+    beside it, rad). A bound above it proves those intervals clear wherever the exact value
+    would (their other ends' cutoffs are as high), and splitting only narrows them. Any cutoff
+    at or above the margin keeps the certificates sound: "clear" from a lower bound holds for
+    the exact value, and "too close" is never decided on a bound above the margin, as the
+    R-Lipschitz clearance cannot fall far enough below it across one interval."""
+    return margin + 0.5 * lipschitz * beside
 
 
 def hint_angles(names: Sequence[str], hint: ObstacleArcs | None) -> list[np.ndarray] | None:

@@ -175,11 +175,12 @@ class BatchEvaluator:
         return out
 
     def lower_bounds(
-        self, fid: np.ndarray, alphas: np.ndarray, cutoff: float | None = None
+        self, fid: np.ndarray, alphas: np.ndarray, cutoff: float | np.ndarray | None = None
     ) -> np.ndarray:
         """Lower bounds (m) of the clearance of rows (function id, α, rad): exact values at or
-        below ``cutoff`` (m; None: everywhere), and above it possibly a cheaper bound that is
-        itself above ``cutoff`` (meshes and clouds use it, and boxes their axis-gap bound)."""
+        below ``cutoff`` (m, one for all rows or one per row; None: everywhere), and above it
+        possibly a cheaper bound that is itself above ``cutoff`` (meshes and clouds use it,
+        with the largest of per-row cutoffs, and boxes their axis-gap bound)."""
         K = fid.size
         if self.poses == 1:
             pose = None
@@ -203,6 +204,9 @@ class BatchEvaluator:
         link = np.zeros(2 * K, dtype=np.int64)
         link[K:] = 1
         fid2 = np.concatenate([fid, fid])
+        # Backends take one cutoff per call; boxes one per row, for both links.
+        widest = None if cutoff is None else float(np.max(cutoff))
+        per_row = None if cutoff is None else np.broadcast_to(cutoff, (2, K)).ravel()
         out = np.empty(2 * K)
         kinds = self.kind_of[fid2]
         for code, kind in enumerate(self.kind_names):
@@ -214,18 +218,24 @@ class BatchEvaluator:
                         alphas[rows],
                         (p0[rows], p1[rows]),
                         (E[rows], p1[K + rows]),
-                        cutoff,
+                        widest,
                     )
                     out[rows] = both[:, 0] + self.radii[0]
                     out[K + rows] = both[:, 1] + self.radii[1]
                 continue
             if len(self.kind_names) == 1:
-                out = self._kind_distances(kind, fid2, p0, p1, link, cutoff)
+                out = self._kind_distances(kind, fid2, p0, p1, link, widest, per_row)
                 break
             rows = np.flatnonzero(kinds == code)
             if rows.size:
                 out[rows] = self._kind_distances(
-                    kind, fid2[rows], p0[rows], p1[rows], link[rows], cutoff
+                    kind,
+                    fid2[rows],
+                    p0[rows],
+                    p1[rows],
+                    link[rows],
+                    widest,
+                    None if per_row is None else per_row[rows],
                 )
         out -= self.radii[link]
         return np.minimum(out[:K], out[K:])
@@ -276,8 +286,9 @@ class BatchEvaluator:
                         p0[pick], p1[pick], float(self.radii[li]), cutoff, name
                     )
 
-    def _kind_distances(self, kind, fid, p0, p1, link, cutoff=None):
-        """Distances from the link axes (not yet less the link radius) to each row's function."""
+    def _kind_distances(self, kind, fid, p0, p1, link, cutoff=None, per_row=None):
+        """Distances from the link axes (not yet less the link radius) to each row's function;
+        ``cutoff`` (m) for backends, ``per_row`` (m, per row) for boxes."""
         if kind == "segment":
             ends = self.ends[fid]
             d = dist.segment_segment_distance(p0, p1, ends[:, 0], ends[:, 1]) - self.reach[fid]
@@ -303,7 +314,7 @@ class BatchEvaluator:
         # Inside a box only "≤ 0" matters for the certificates, so the depth is skipped; above
         # the cutoff (less the link radius: these are axis distances) a bound will do.
         rows = self.global_index[fid]
-        exact_below = None if cutoff is None else cutoff + self.radii[link]
+        exact_below = None if per_row is None else per_row + self.radii[link]
         return stacked_distances(
             kind, self.params[kind], rows, p0, p1, signed=False, exact_below=exact_below
         )
@@ -346,6 +357,8 @@ class LowerEnvelope:
     ) -> np.ndarray:
         """The envelope's lower bounds (m) at the angles (rad); ``fid`` is all zeros."""
         count, K = len(self.inner.names), alphas.size
+        if cutoff is not None:
+            cutoff = np.tile(np.broadcast_to(cutoff, K), count)
         values = self.inner.lower_bounds(
             np.repeat(np.arange(count), K), np.tile(alphas, count), cutoff
         ).reshape(count, K)

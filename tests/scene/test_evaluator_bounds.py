@@ -3,10 +3,14 @@ values that lie between the cutoff and the exact clearance (the axis-gap bound).
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 import resolver as rs
+from resolver.model.arcs import ArcSet
+from resolver.scene.certify import ARC_TOL, certify
 from resolver.scene.evaluator import BatchEvaluator, CircleBatch
 from resolver.scene.pose_context import PoseContext
 
@@ -57,3 +61,65 @@ def test_box_bounds_are_exact_below_the_cutoff_and_between_it_and_exact_above():
             checked_bound += int((got[~below] < exact[~below] - 1e-9).sum())
     assert checked_exact > 500
     assert checked_bound > 100  # the bound was taken, not the exact value everywhere
+
+
+def test_per_row_cutoffs_hold_row_by_row():
+    checked = 0
+    for rng, arm, T, scene in _box_scenes(8, 5):
+        near = PoseContext(scene, arm, T).near(MARGIN)
+        if not near:
+            continue
+        evaluator = BatchEvaluator(
+            scene, arm.collision, CircleBatch.of(arm.circle(T)), np.zeros(len(near), int), near
+        )
+        fid = np.repeat(np.arange(len(evaluator.names)), 300)
+        alphas = rng.uniform(-np.pi, np.pi, fid.size)
+        cutoff = rng.uniform(MARGIN, 0.2, fid.size)
+        exact = evaluator.lower_bounds(fid, alphas, None)
+        got = evaluator.lower_bounds(fid, alphas, cutoff)
+        below = exact <= cutoff
+        np.testing.assert_allclose(got[below], exact[below], atol=1e-12, rtol=0)
+        assert (got[~below] > cutoff[~below]).all()
+        assert (got[~below] <= exact[~below] + 1e-12).all()
+        checked += int((got[~below] < exact[~below] - 1e-9).sum())
+    assert checked > 100
+
+
+class _ExactEverywhere:
+    """An evaluator that ignores the cutoff: every sample gets its exact clearance."""
+
+    def __init__(self, inner: BatchEvaluator) -> None:
+        self.inner = inner
+        self.names, self.lipschitz, self.poses = inner.names, inner.lipschitz, inner.poses
+
+    def closed_arcs(self, margin):
+        return self.inner.closed_arcs(margin)
+
+    def lower_bounds(self, fid, alphas, cutoff=None):
+        return self.inner.lower_bounds(fid, alphas, None)
+
+
+def test_certificates_with_per_sample_cutoffs_match_exact_samples_and_dense_sampling():
+    transitions = 0
+    for _rng, arm, T, scene in _box_scenes(12, 9):
+        near = PoseContext(scene, arm, T).near(MARGIN)
+        if not near:
+            continue
+        circles = CircleBatch.of(arm.circle(T))
+        at = np.zeros(len(near), int)
+        evaluator = functools.partial(BatchEvaluator, scene, arm.collision, circles, at, near)
+        fast = certify(evaluator(), MARGIN)
+        exact = certify(_ExactEverywhere(evaluator()), MARGIN)
+        dense = np.linspace(-np.pi, np.pi, 20_001)
+        check = evaluator()
+        for f, (got, ref) in enumerate(zip(fast, exact, strict=True)):
+            got_set, ref_set = ArcSet(got), ArcSet(ref)
+            count = len(ref_set.intervals)
+            transitions += count
+            assert (
+                (got_set - ref_set) | (ref_set - got_set)
+            ).measure <= 4 * count * ARC_TOL + 1e-12
+            values = check.lower_bounds(np.full(dense.size, f), dense, None)
+            # Every α left free is clear: no dense sample below the margin outside the arcs.
+            assert not ((values < MARGIN) & ~got_set.contains(dense)).any(), f
+    assert transitions > 10
