@@ -271,6 +271,7 @@ def measure(
         iterations=iterations,
         timings=timings,
         cost=value,
+        smoothness=cost.smoothness(q),
     )
 
 

@@ -46,12 +46,18 @@ class PathCost:
     def velocities(self, q: np.ndarray) -> np.ndarray:
         return np.diff(q, axis=0) / self.dt[:, None]
 
-    def value(self, q: np.ndarray, alpha: np.ndarray) -> float:
-        """The exact objective for unwrapped joint values q (N, 7) and α (N,)."""
+    def smoothness(self, q: np.ndarray) -> float:
+        """The objective's joint terms (accelerations and the small velocity term) for
+        unwrapped joint values q (N, 7): a property of the trajectory alone."""
         s = self.scale
         acc = self.accelerations(q) * s * s
         vel = self.velocities(q) * s
-        total = float((acc * acc * self.w).sum()) + self.eps * float((vel * vel * self.w).sum())
+        return float((acc * acc * self.w).sum()) + self.eps * float((vel * vel * self.w).sum())
+
+    def value(self, q: np.ndarray, alpha: np.ndarray) -> float:
+        """The exact objective for unwrapped joint values q (N, 7) and α (N,): the
+        smoothness and the pull of α (rad) towards the targets."""
+        total = self.smoothness(q)
         if self.lam:
             total += self.lam * float(((alpha - self.targets) ** 2).sum())
         return total

@@ -94,7 +94,12 @@ class Resolution:
         violations: the exact check's largest remaining violations.
         iterations: SQP iterations.
         timings: seconds spent per stage.
-        cost: the smoothing objective of the result.
+        cost: the smoothing objective of the result, as the solver minimised it.
+        smoothness: its joint terms alone (:meth:`resolver.path.cost.PathCost.smoothness`),
+            a property of the trajectory: with the default ``"smooth"`` preference, ``cost``
+            also holds the centering pull, which only breaks ties and measures α from the
+            middle of the corridor that one solve chose (its start, its lazy windows), so
+            trajectories from different calls compare by ``smoothness``.
         stretch: for TOO_FAST, (first, last, factor) ranges of waypoints and how much more
             time each needs.
         solver_status: the backends' own outcome: the SQP's (``"converged"``,
@@ -123,6 +128,7 @@ class Resolution:
     iterations: int = 0
     timings: dict[str, float] = field(default_factory=dict)
     cost: float = math.nan
+    smoothness: float = math.nan
     stretch: tuple[tuple[int, int, float], ...] = ()
     solver_status: str = ""
     backends: tuple[BackendReport, ...] = ()

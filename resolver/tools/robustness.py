@@ -8,7 +8,9 @@
   over every configuration: a grid path that passes the exact check is a false verdict.
 - "Too fast, k× more time" is re-solved with the times stretched by k: it must solve.
 - A solved path is re-solved from its own first joint state (``q_start = r.q[0]``): it must
-  solve at a cost no worse than 1.01× r's.
+  solve at a cost no worse than 1.01× r's, costs compared by ``Resolution.smoothness`` (the
+  trajectory's own; the tie-breaking centering pull in ``cost`` is measured from each solve's
+  own corridor).
 - A random valid joint state at the first pose as ``q_start``, against the grid DP started there.
 """
 
@@ -185,8 +187,9 @@ def audit(
         out.capped += backend_caps(again)
         if not again.ok:
             out.q_start_failures.append(f"from r.q[0]: {again.status.value}")
-        elif again.cost > COST_RATIO * r.cost + 1e-12:
-            out.q_start_failures.append(f"from r.q[0]: cost {again.cost / r.cost:.3f}× r's")
+        elif again.smoothness > COST_RATIO * r.smoothness + 1e-12:
+            ratio = again.smoothness / r.smoothness
+            out.q_start_failures.append(f"from r.q[0]: smoothness cost {ratio:.3f}× r's")
         else:
             out.invalid += validate(arm, P, t, again.q, scene, options)
     elif r.status is not Status.UNREACHABLE:

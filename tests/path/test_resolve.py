@@ -207,6 +207,12 @@ def _dp_case(arm, poses, t, options, config=0):
     weights = CostWeights(np.asarray(options.joint_weights, float), options.velocity_weight, lam)
     cost = PathCost(t, weights, targets)
     assert res.cost == pytest.approx(cost.value(res.q, res.alpha), rel=1e-12)
+    # The smoothness is the same objective without any pull towards targets.
+    joints_only = CostWeights(weights.joints, weights.velocity, 0.0)
+    assert res.smoothness == pytest.approx(
+        PathCost(t, joints_only, None).value(res.q, res.alpha), rel=1e-12
+    )
+    assert res.smoothness <= res.cost
     functions = path_functions(arm, poses, res.config, res.feasibility.e1)
     dp = dp_optimum(functions, cost, lo, hi, arm.velocity)
     # The DP's own path is a real trajectory inside the same constraints.

@@ -38,7 +38,7 @@ def test_the_issue_reproducer_solves_from_its_own_first_state():
     assert a.ok, a.report
     b = rs.resolve(arm, P, t, q_start=a.q[0])
     assert b.ok, b.report
-    assert b.cost <= 1.01 * a.cost
+    assert b.smoothness <= 1.01 * a.smoothness
     assert np.abs(b.q[0] - a.q[0]).max() <= 1e-9
     assert not validate(arm, P, t, b.q, None, rs.ResolveOptions())
     assert all(report.capped == 0 for report in (*a.backends, *b.backends))
@@ -64,3 +64,16 @@ def test_a_stretch_that_the_verdict_names_makes_the_path_solve():
     factor = max(f for _, _, f in res.stretch)
     again = rs.resolve(arm, poses, t * factor * (1 + 1e-9), config=0)
     assert again.ok, again.report
+
+
+def test_a_re_solve_from_the_first_state_is_as_smooth_though_its_tie_break_differs():
+    # A sweep along walls (seed 2, path 38): from r.q[0] the trajectory is within 0.006 rad of
+    # r's and as smooth to 2e-4, yet its centering pull, measured from the middle of its own
+    # corridor, was 9× r's (its cost 1.065× r's): costs compare across calls by smoothness.
+    case = battery(count=39, seed=2, max_waypoints=400)[38]
+    r = rs.resolve(case.arm, case.poses, case.times, scene=case.scene)
+    assert r.ok, r.report
+    again = rs.resolve(case.arm, case.poses, case.times, scene=case.scene, q_start=r.q[0])
+    assert again.ok, again.report
+    assert np.abs(again.alpha - r.alpha).max() < 0.05
+    assert again.smoothness <= 1.001 * r.smoothness
