@@ -108,8 +108,15 @@ def smooth_context(
     best, within = free, _within(ctx, free.alpha)
     if not within:
         # The limits bind: from the smoothest path first, which is nearest the optimum, and
-        # only if that fails from stage 1's own start, which may lie in another channel.
-        for start in (free.alpha, alpha0):
+        # only if that fails from stage 1's own start, which may lie in another channel. A
+        # start held at the start α may lead the wrong way round an obstacle or a limit;
+        # last, the targets' own path, entered from the start α.
+        starts = [free.alpha, alpha0]
+        if alpha_start is not None:
+            towards = initial_alpha(corridor, ctx.targets, None)
+            towards[0] = lo[0]
+            starts.append(towards)
+        for start in starts:
             limited = run(start, lo, hi, arm.velocity, arm.acceleration)
             if _within(ctx, limited.alpha):
                 best, within = limited, True

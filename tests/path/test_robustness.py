@@ -77,3 +77,17 @@ def test_a_re_solve_from_the_first_state_is_as_smooth_though_its_tie_break_diffe
     assert again.ok, again.report
     assert np.abs(again.alpha - r.alpha).max() < 0.05
     assert again.smoothness <= 1.001 * r.smoothness
+
+
+def test_a_start_held_the_wrong_way_round_a_speed_limit_still_solves():
+    # A circle (seed 6, path 7) where joint 7's speed limit binds: from r.q[0], the SQP from
+    # the free optimum and from the start held at α₀ both stall on the far side of the limit
+    # and the grid DP-360 finds no path; from the targets' own path, entered at α₀, it solves.
+    case = battery(count=8, seed=6, max_waypoints=400)[7]
+    r = rs.resolve(case.arm, case.poses, case.times)
+    assert r.ok, r.report
+    again = rs.resolve(case.arm, case.poses, case.times, q_start=r.q[0])
+    assert again.ok, again.report
+    assert np.abs(again.q[0] - r.q[0]).max() <= 1e-9
+    assert not validate(case.arm, case.poses, case.times, again.q, None, rs.ResolveOptions())
+    assert again.smoothness <= 1.05 * r.smoothness
