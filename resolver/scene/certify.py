@@ -53,7 +53,8 @@ def certify(
     merged into sorted disjoint lists within [−π, π]; with ``within`` (per function, sorted
     disjoint intervals, rad), only the α in a function's intervals are sampled for it and its
     forbidden intervals lie in them (closed forms, which need no samples, come whole: see
-    ``evaluator.closed_form``).
+    ``evaluator.closed_form``). ``seeds`` (per function, rad) add first-round samples on the
+    whole circle (:func:`hint_angles`); they are not used with ``within``.
 
     All functions are refined together, so each round costs one vectorised evaluation.
     Values are exact clearances, or lower bounds above each sample's cutoff
@@ -75,31 +76,26 @@ def certify(
         return _merge_per_function(count, found)
     lipschitz = evaluator.lipschitz  # per function: the circle's radius at its pose
     edges = np.linspace(-math.pi, math.pi, INITIAL_SAMPLES + 1)
-    knots = [edges] * len(todo)
-    if within is not None:
-        # The uniform edges inside each interval and its ends: every first-round interval
-        # then lies in one of them or in a gap between two, and the gaps are dropped below.
-        knots = [_edges_within(edges, within[f]) for f in todo]
-    if seeds is not None:
-        knots = [np.unique(np.concatenate([k, seeds[f]])) for k, f in zip(knots, todo, strict=True)]
-    todo = np.array(todo, dtype=np.int64)
-    sizes = np.array([k.size for k in knots])
-    fids = np.repeat(todo, sizes)
-    angles = np.concatenate(knots)
+    if within is None:
+        knots = [edges] * len(todo)
+        if seeds is not None:
+            knots = [np.unique(np.concatenate([edges, seeds[f]])) for f in todo]
+        sizes = np.array([k.size for k in knots])
+        fids = np.repeat(np.array(todo, dtype=np.int64), sizes)
+        angles = np.concatenate(knots)
+    else:
+        fids, angles, sizes = _knots_within(edges, todo, within)
     # Intervals as parallel arrays: function id, ends, and the values at both ends.
     inner = np.ones(angles.size, dtype=bool)
-    inner[np.cumsum(sizes) - 1] = False  # no interval from one function's π to the next
+    inner[np.cumsum(sizes) - 1] = False  # none from one run of knots to the next
     fid = fids[inner]
     a = angles[inner]
     b = angles[1:][inner[:-1]]
-    # Each knot's wider neighbouring interval (none across a function's ends).
+    # Each knot's wider neighbouring interval (none across the ends of its run).
     gaps = np.where(inner[:-1], np.diff(angles), 0.0)
     beside = np.maximum(np.append(gaps, 0.0), np.insert(gaps, 0, 0.0))
     values = evaluator.lower_bounds(fids, angles, _cutoff(margin, lipschitz[fids], beside))
     va, vb = values[inner], values[1:][inner[:-1]]
-    if within is not None:
-        keep = _inside(fid, 0.5 * (a + b), within)
-        fid, a, b, va, vb = fid[keep], a[keep], b[keep], va[keep], vb[keep]
     steps = np.arange(1, SPLIT) / SPLIT
     budget = MAX_EVALUATIONS * evaluator.poses
     while fid.size:
@@ -214,24 +210,24 @@ def _graded_points(a: np.ndarray, b: np.ndarray, fa: np.ndarray, fb: np.ndarray)
     return np.concatenate([below, above], axis=1)
 
 
-def _edges_within(edges: np.ndarray, within: Sequence[tuple[float, float]]) -> np.ndarray:
-    """The first-round knots of one function certified only in ``within``: each interval's
-    ends and the uniform ``edges`` inside it, in order."""
-    return np.concatenate(
-        [x for lo, hi in within for x in ([lo], edges[(edges > lo) & (edges < hi)], [hi])]
-    )
-
-
-def _inside(fid: np.ndarray, mid: np.ndarray, within) -> np.ndarray:
-    """Whether each angle ``mid`` (rad) lies inside the ``within`` intervals of its function."""
-    keep = np.zeros(mid.size, dtype=bool)
-    order = np.argsort(fid, kind="stable")
-    bounds = np.searchsorted(fid[order], np.arange(len(within) + 1))
-    for f in np.unique(fid).tolist():
-        rows = order[bounds[f] : bounds[f + 1]]
-        for lo, hi in within[f]:
-            keep[rows] |= (mid[rows] > lo) & (mid[rows] < hi)
-    return keep
+def _knots_within(
+    edges: np.ndarray, todo: list[int], within: Sequence[Sequence[tuple[float, float]]]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The first-round knots of functions certified only in their ``within`` intervals: per
+    interval a run of its two ends with the uniform ``edges`` between them, so that every
+    first-round interval lies in one of them. Returns the function id and angle (rad) of each
+    knot and the length of each run."""
+    pieces = [(f, lo, hi) for f in todo for lo, hi in within[f]]
+    owner = np.array([f for f, _, _ in pieces], dtype=np.int64)
+    lo = np.array([x for _, x, _ in pieces])
+    hi = np.array([x for _, _, x in pieces])
+    first = np.searchsorted(edges, lo, side="right")  # the first edge above lo
+    sizes = np.searchsorted(edges, hi, side="left") - first + 2
+    run = np.repeat(np.arange(sizes.size), sizes)
+    position = np.arange(run.size) - np.repeat(np.cumsum(sizes) - sizes, sizes)
+    inside = edges[np.minimum(first[run] + position - 1, edges.size - 1)]
+    angles = np.where(position == 0, lo[run], np.where(position == sizes[run] - 1, hi[run], inside))
+    return owner[run], angles, sizes
 
 
 def _merge_per_function(count: int, found) -> list[list[tuple[float, float]]]:

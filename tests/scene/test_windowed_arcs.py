@@ -8,7 +8,7 @@ import pytest
 from trajectory_helpers import blind_line
 
 import resolver as rs
-from resolver.scene.certify import ARC_TOL
+from resolver.scene.certify import ARC_TOL, _knots_within
 
 MARGIN = 0.02
 HALF_WIDTH = 0.5  # rad
@@ -123,3 +123,21 @@ def test_bad_windows_are_refused(wall_case, windows, match):
     arm, poses, scene, _, _ = wall_case
     with pytest.raises(rs.InvalidInput, match=match):
         scene.obstacle_arcs_within(arm, poses, MARGIN, windows)
+
+
+def test_first_round_knots_in_windows_are_each_intervals_ends_and_the_edges_between():
+    rng = np.random.default_rng(4)
+    edges = np.linspace(-np.pi, np.pi, 25)
+    within = []
+    for _ in range(30):
+        cuts = np.sort(rng.uniform(-np.pi, np.pi, 2 * int(rng.integers(0, 3))))
+        within.append([(float(lo), float(hi)) for lo, hi in cuts.reshape(-1, 2)])
+    todo = [f for f in range(len(within)) if within[f]]
+    fids, angles, sizes = _knots_within(edges, todo, within)
+    runs = np.split(np.arange(angles.size), np.cumsum(sizes)[:-1])
+    expected = [(f, lo, hi) for f in todo for lo, hi in within[f]]
+    assert len(runs) == len(expected)
+    for run, (f, lo, hi) in zip(runs, expected, strict=True):
+        assert (fids[run] == f).all()
+        inside = edges[(edges > lo) & (edges < hi)]
+        np.testing.assert_array_equal(angles[run], np.concatenate([[lo], inside, [hi]]))
