@@ -26,8 +26,9 @@ from resolver.tools.service.limits import Limits, Settings
 
 POSE = {"position": [0.5, 0.1, 0.5], "rpy_deg": [180, 0, 0]}
 TOKEN = "s3cret"
-LONG = 20_000
-"""Waypoints of a line that takes seconds to resolve on any machine."""
+LONG = 60_000
+"""Waypoints of a line that takes seconds to resolve on any machine: about 4 s here, where
+20,000 once took 1.3 s, too close to the tight 1.5 s limit."""
 
 
 @pytest.fixture(scope="module")
