@@ -39,15 +39,21 @@ def _box_scenes(count: int, seed: int):
     return out
 
 
+def _evaluators(count: int, seed: int):
+    """Per scene of :func:`_box_scenes` with a box near the circle: its generator and a
+    factory of fresh evaluators of its near boxes."""
+    for rng, arm, T, scene in _box_scenes(count, seed):
+        near = PoseContext(scene, arm, T).near(MARGIN)
+        if near:
+            circles = CircleBatch.of(arm.circle(T))
+            at = np.zeros(len(near), int)
+            yield rng, functools.partial(BatchEvaluator, scene, arm.collision, circles, at, near)
+
+
 def test_box_bounds_are_exact_below_the_cutoff_and_between_it_and_exact_above():
     checked_exact = checked_bound = 0
-    for rng, arm, T, scene in _box_scenes(12, 3):
-        near = PoseContext(scene, arm, T).near(MARGIN)
-        if not near:
-            continue
-        evaluator = BatchEvaluator(
-            scene, arm.collision, CircleBatch.of(arm.circle(T)), np.zeros(len(near), int), near
-        )
+    for rng, make in _evaluators(12, 3):
+        evaluator = make()
         count = len(evaluator.names)
         fid = np.repeat(np.arange(count), 200)
         alphas = rng.uniform(-np.pi, np.pi, fid.size)
@@ -65,13 +71,8 @@ def test_box_bounds_are_exact_below_the_cutoff_and_between_it_and_exact_above():
 
 def test_per_row_cutoffs_hold_row_by_row():
     checked = 0
-    for rng, arm, T, scene in _box_scenes(8, 5):
-        near = PoseContext(scene, arm, T).near(MARGIN)
-        if not near:
-            continue
-        evaluator = BatchEvaluator(
-            scene, arm.collision, CircleBatch.of(arm.circle(T)), np.zeros(len(near), int), near
-        )
+    for rng, make in _evaluators(8, 5):
+        evaluator = make()
         fid = np.repeat(np.arange(len(evaluator.names)), 300)
         alphas = rng.uniform(-np.pi, np.pi, fid.size)
         cutoff = rng.uniform(MARGIN, 0.2, fid.size)
@@ -101,13 +102,7 @@ class _ExactEverywhere:
 
 def test_certificates_with_per_sample_cutoffs_match_exact_samples_and_dense_sampling():
     transitions = 0
-    for _rng, arm, T, scene in _box_scenes(12, 9):
-        near = PoseContext(scene, arm, T).near(MARGIN)
-        if not near:
-            continue
-        circles = CircleBatch.of(arm.circle(T))
-        at = np.zeros(len(near), int)
-        evaluator = functools.partial(BatchEvaluator, scene, arm.collision, circles, at, near)
+    for _rng, evaluator in _evaluators(12, 9):
         fast = certify(evaluator(), MARGIN)
         exact = certify(_ExactEverywhere(evaluator()), MARGIN)
         dense = np.linspace(-np.pi, np.pi, 20_001)
