@@ -249,10 +249,12 @@ def measure(
     qd, qdd = finite_differences(q, t)
     margin = np.minimum(q - arm.lower, arm.upper - q).min(axis=1)
     value = cost.value(q, alpha)
+    smoothness = cost.smoothness(q)
     status = Status.SOLVED if ok else Status.CHECK_FAILED
     report = trajectory_report(
-        arm, cfg, t, alpha, q, margin, clearance, violations, status, value, iterations
-    )
+        arm, cfg, t, alpha, q, margin, clearance, violations, status, (smoothness, value),
+        iterations,
+    )  # fmt: skip
     return Resolution(
         ok=ok,
         status=status,
@@ -271,7 +273,7 @@ def measure(
         iterations=iterations,
         timings=timings,
         cost=value,
-        smoothness=cost.smoothness(q),
+        smoothness=smoothness,
     )
 
 

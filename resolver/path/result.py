@@ -173,8 +173,14 @@ def _degrees_within_tolerance(angle: float) -> float:
 
 
 def trajectory_report(
-    arm, cfg, t, alpha, q, margin, clearance, violations, status, cost, iterations
+    arm, cfg, t, alpha, q, margin, clearance, violations, status, costs, iterations
 ) -> str:
+    """The readable summary of a checked trajectory; ``costs`` is (smoothness, objective)."""
+    smoothness, objective = costs
+    # The objective differs visibly only with a preference's pull (elbow_up, a target).
+    shown = f"smoothness cost {smoothness:.6g}"
+    if not math.isclose(objective, smoothness, rel_tol=1e-3):
+        shown += f" (objective with the preference {objective:.6g})"
     qd = np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]
     peak = (qd / arm.velocity).max(axis=0)
     tightest = int(np.argmin(np.minimum(q - arm.lower, arm.upper - q).min(axis=0))) + 1
@@ -183,7 +189,8 @@ def trajectory_report(
         f"resolve: {status.value} — {arm.name}, {cfg}, {len(t)} waypoints over "
         f"{t[-1] - t[0]:.3f} s",
         f"  α from {math.degrees(alpha.min()):.2f}° to {math.degrees(alpha.max()):.2f}°, "
-        f"smoothness cost {cost:.6g}" + (f", {iterations} SQP iterations" if iterations else ""),
+        + shown
+        + (f", {iterations} SQP iterations" if iterations else ""),
         # Baselines and imported trajectories come without SQP iterations.
         f"  joint margin ≥ {_degrees_within_tolerance(margin.min()):.3f}° (joint {tightest})",
         "  peak |q̇| / limit per joint: " + " ".join(f"{p:.2f}" for p in peak),

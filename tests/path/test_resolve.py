@@ -251,6 +251,16 @@ def test_resolve_is_no_worse_than_a_dense_dynamic_program(N, duration, uniform, 
     assert dp.cost <= res.cost * (1.0 + 1e-3)
 
 
+def test_the_report_names_the_smoothness_and_the_objective_with_a_preference():
+    poses, t = line_path(IIWA, 30, 3.0)
+    up = rs.resolve(IIWA, poses, t, config=0, options=rs.ResolveOptions(preference="elbow_up"))
+    assert up.ok, up.report
+    assert up.smoothness < 0.999 * up.cost  # the elbow's pull is part of the objective
+    line = up.report.splitlines()[1]
+    assert f"smoothness cost {up.smoothness:.6g} " in line
+    assert f"(objective with the preference {up.cost:.6g})" in line
+
+
 def test_resolve_is_optimal_when_a_speed_limit_binds():
     poses, t = line_path(IIWA, 30, 1.6)  # joint 1 runs at its limit on the optimum
     options = rs.ResolveOptions(preference="elbow_up")
