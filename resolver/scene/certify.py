@@ -7,6 +7,16 @@ below ``(d_a + d_b + R·|b − a|) / 2``; intervals are split until one of those
 them, so every returned free arc is proven clear and every forbidden arc holds a sampled α
 that is too close.
 
+Near a free/forbidden transition the Lipschitz bound needs intervals that shrink in
+proportion to their distance from it. On the clear side a second bound does better. Every
+point of a moving link moves on a circle of radius ρ ≤ R (|ṗ| ≤ R, |p̈| ≤ R per radian), and
+the distance to any closed set is semiconcave with constant 1/δ where it is at least δ, so
+each point's clearance f satisfies f'' ≤ R²/δ + R =: K. The clearance, their minimum over
+the links' points, then lies above min(d_a, d_b) − K·w²/8 on [a, b]: at each α it equals
+some point's f, which is at least d_a and d_b at the ends and bends by at most K. δ is the
+Lipschitz bound inside plus the thinner link's radius (it must be positive). The bound is
+quadratic in w, so intervals of width ~√(ε) clear a point ε above the margin, not ~ε.
+
 Spheres and point clouds need no sampling: each sphere's (each point's) forbidden α for a link
 is one arc in closed form (:mod:`resolver.scene.sphere_arcs`), so their forbidden arcs come
 exact from the evaluator.
@@ -75,6 +85,7 @@ def certify(
     if not todo:
         return _merge_per_function(count, found)
     lipschitz = evaluator.lipschitz  # per function: the circle's radius at its pose
+    link_radius = float(np.min(evaluator.radii))
     edges = np.linspace(-math.pi, math.pi, INITIAL_SAMPLES + 1)
     if within is None:
         knots = [edges] * len(todo)
@@ -100,8 +111,15 @@ def certify(
     budget = MAX_EVALUATIONS * evaluator.poses
     while fid.size:
         width = b - a
-        swing = lipschitz[fid] * width
-        clear = 0.5 * (va + vb - swing) >= margin
+        rate = lipschitz[fid]
+        swing = rate * width
+        floor = 0.5 * (va + vb - swing)  # the Lipschitz bound of the clearance inside
+        clear = floor >= margin
+        # The semiconcave bound, decisive near a transition (see the module docstring).
+        reach = floor + link_radius
+        with np.errstate(divide="ignore"):
+            bend = np.where(reach > 0.0, rate * rate / reach + rate, np.inf)
+        clear |= np.minimum(va, vb) - 0.125 * bend * width * width >= margin
         close = 0.5 * (va + vb + swing) < margin
         colliding_end = (va < margin) | (vb < margin)
         close |= colliding_end & (width <= ARC_TOL) & ~clear

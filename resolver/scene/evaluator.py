@@ -60,6 +60,7 @@ class BatchEvaluator:
         pose: per function, the index of its pose.
         lipschitz: per function, the rate (m/rad) at which its clearance can change with α:
             the circle's radius, since no point of the moving links moves faster.
+        radii: (2,) the radii of the moving links (upper arm, forearm), m.
         poses: how many poses the functions belong to.
     """
 
@@ -332,6 +333,7 @@ class LowerEnvelope:
     Attributes:
         names: the one function's name, ``"scene"``.
         lipschitz: (1,) the largest rate of the functions, m/rad.
+        radii: the moving links' radii, m, as the inner evaluator's.
         poses: 1.
         queries: the inner evaluator's counts of link distances.
         blockers: names of the functions found below ``margin`` at some evaluated α (exact
@@ -343,6 +345,7 @@ class LowerEnvelope:
         self.margin = margin
         self.names = ["scene"]
         self.lipschitz = np.array([float(inner.lipschitz.max())])
+        self.radii = inner.radii
         self.poses = 1
         self.queries = inner.queries
         self.blockers: set[str] = set()

@@ -92,6 +92,7 @@ class _ExactEverywhere:
     def __init__(self, inner: BatchEvaluator) -> None:
         self.inner = inner
         self.names, self.lipschitz, self.poses = inner.names, inner.lipschitz, inner.poses
+        self.radii = inner.radii
 
     def closed_arcs(self, margin):
         return self.inner.closed_arcs(margin)
@@ -118,3 +119,53 @@ def test_certificates_with_per_sample_cutoffs_match_exact_samples_and_dense_samp
             # Every α left free is clear: no dense sample below the margin outside the arcs.
             assert not ((values < MARGIN) & ~got_set.contains(dense)).any(), f
     assert transitions > 10
+
+
+def test_clearance_never_dips_below_the_semiconcave_bound():
+    """On [a, b], the clearance stays above min(d_a, d_b) − K·w²/8, K = R²/δ + R (the bound
+    certify uses on the clear side), checked densely; and it is worth having: on some
+    intervals it is above the Lipschitz bound (d_a + d_b − R·w)/2."""
+    checked = better = 0
+    for rng, make in _evaluators(10, 11):
+        evaluator = make()
+        R, r = float(evaluator.lipschitz[0]), float(evaluator.radii.min())
+        for f in range(len(evaluator.names)):
+            a = rng.uniform(-np.pi, np.pi, 40)
+            w = rng.uniform(1e-3, 0.8, 40)
+            for lo, width in zip(a, w, strict=True):
+                alphas = np.linspace(lo, lo + width, 401)
+                d = evaluator.lower_bounds(np.full(alphas.size, f), alphas, None)
+                delta = d.min() + r
+                if delta <= 0.0:
+                    continue
+                bound = min(d[0], d[-1]) - (R * R / delta + R) * width * width / 8.0
+                assert d.min() >= bound - 1e-12, (f, lo, width)
+                checked += 1
+                better += int(bound > 0.5 * (d[0] + d[-1] - R * width))
+    assert checked > 300
+    assert better > 100
+
+
+def test_a_grazing_corner_is_not_cleared_between_samples():
+    """A small cube just within the margin of the elbow at one α: its clearance dips below
+    the margin over a narrow arc between the first samples, whose chord lies above it."""
+    arm = rs.Arm.iiwa14()
+    T = arm.fk(np.radians([10.0, 50.0, 0.0, -70.0, 0.0, 40.0, 0.0]))
+    circle = arm.circle(T)
+    alpha0 = 0.1  # between the first round's samples (every 15°)
+    out = circle.elbow(alpha0) - circle.center
+    out /= np.linalg.norm(out)
+    reach = max(arm.collision.radius(link) for link in ("upper_arm", "forearm"))
+    side = 0.002
+    pose = np.eye(4)
+    pose[:3, 3] = circle.elbow(alpha0) + out * (reach + MARGIN - 0.0005 + side / 2)
+    scene = rs.Scene([rs.Box([side, side, side], pose, name="corner")])
+    near = PoseContext(scene, arm, T).near(MARGIN)
+    evaluator = BatchEvaluator(
+        scene, arm.collision, CircleBatch.of(circle), np.zeros(len(near), int), near
+    )
+    forbidden = ArcSet(certify(evaluator, MARGIN)[0])
+    dense = alpha0 + np.linspace(-0.3, 0.3, 60_001)
+    values = evaluator.lower_bounds(np.zeros(dense.size, int), dense, None)
+    assert (values < MARGIN).any()  # the cube does come too close
+    assert forbidden.contains(dense[values < MARGIN]).all()
