@@ -78,9 +78,10 @@ def certify(
     found: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
     # Functions with exact forbidden arcs in closed form (spheres, clouds) skip the sampling.
     closed = evaluator.closed_arcs(margin)
-    for f, arcs in closed.items():
-        pieces = np.array(arcs, dtype=float).reshape(-1, 2)
-        found.append((np.full(len(pieces), f), pieces[:, 0], pieces[:, 1]))
+    pieces = [(f, lo, hi) for f, arcs in closed.items() for lo, hi in arcs]
+    if pieces:
+        table = np.array(pieces, dtype=float)  # one conversion, not one per function
+        found.append((table[:, 0].astype(np.int64), table[:, 1], table[:, 2]))
     todo = [f for f in range(count) if f not in closed and (within is None or within[f])]
     if not todo:
         return _merge_per_function(count, found)
