@@ -144,29 +144,29 @@ def certify(
                     inner = aa[:, None] + (bb - aa)[:, None] * steps
                 else:
                     inner = _graded_points(aa, bb, vaa - inner_of, vbb - inner_of)
-                groups.append((fa, aa, bb, vaa, vbb, inner))
+                knots = np.empty((aa.size, inner.shape[1] + 2))  # column_stack costs more
+                knots[:, 0], knots[:, 1:-1], knots[:, -1] = aa, inner, bb
+                groups.append((fa, vaa, vbb, knots))
         beside = []
-        for g in groups:
-            widths = np.diff(np.column_stack([g[1], g[5], g[2]]), axis=1)
+        for _, _, _, knots in groups:
+            widths = np.diff(knots, axis=1)
             beside.append(np.maximum(widths[:, :-1], widths[:, 1:]).ravel())
-        news_fid = np.concatenate([np.repeat(g[0], g[5].shape[1]) for g in groups])
+        news_fid = np.concatenate([np.repeat(g[0], g[3].shape[1] - 2) for g in groups])
         news = evaluator.lower_bounds(
             news_fid,
-            np.concatenate([g[5].ravel() for g in groups]),
+            np.concatenate([g[3][:, 1:-1].ravel() for g in groups]),
             _cutoff(margin, lipschitz[news_fid], np.concatenate(beside)),
         )
         parts, start = [], 0
-        for fa, aa, bb, vaa, vbb, inner in groups:
-            new = news[start : start + inner.size].reshape(inner.shape)
-            start += inner.size
-            pieces = inner.shape[1] + 1
-            knots = np.empty((aa.size, pieces + 1))  # column_stack costs more at this size
-            knots[:, 0], knots[:, 1:-1], knots[:, -1] = aa, inner, bb
+        for fa, vaa, vbb, knots in groups:
+            inner = knots.shape[1] - 2
+            new = news[start : start + fa.size * inner].reshape(fa.size, inner)
+            start += fa.size * inner
             vals = np.empty_like(knots)
             vals[:, 0], vals[:, 1:-1], vals[:, -1] = vaa, new, vbb
             parts.append(
                 (
-                    np.repeat(fa, pieces),
+                    np.repeat(fa, inner + 1),
                     knots[:, :-1].ravel(),
                     knots[:, 1:].ravel(),
                     vals[:, :-1].ravel(),

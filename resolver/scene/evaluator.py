@@ -205,8 +205,7 @@ class BatchEvaluator:
         link = np.zeros(2 * K, dtype=np.int64)
         link[K:] = 1
         fid2 = np.concatenate([fid, fid])
-        # Backends take one cutoff per call; boxes one per row, for both links.
-        widest = None if cutoff is None else float(np.max(cutoff))
+        # One cutoff per row, for both links (backends take the largest: one per call).
         per_row = None if cutoff is None else np.broadcast_to(cutoff, (2, K)).ravel()
         out = np.empty(2 * K)
         kinds = self.kind_of[fid2]
@@ -219,13 +218,13 @@ class BatchEvaluator:
                         alphas[rows],
                         (p0[rows], p1[rows]),
                         (E[rows], p1[K + rows]),
-                        widest,
+                        None if cutoff is None else float(np.max(cutoff)),
                     )
                     out[rows] = both[:, 0] + self.radii[0]
                     out[K + rows] = both[:, 1] + self.radii[1]
                 continue
             if len(self.kind_names) == 1:
-                out = self._kind_distances(kind, fid2, p0, p1, link, widest, per_row)
+                out = self._kind_distances(kind, fid2, p0, p1, link, per_row)
                 break
             rows = np.flatnonzero(kinds == code)
             if rows.size:
@@ -235,7 +234,6 @@ class BatchEvaluator:
                     p0[rows],
                     p1[rows],
                     link[rows],
-                    widest,
                     None if per_row is None else per_row[rows],
                 )
         out -= self.radii[link]
@@ -287,9 +285,9 @@ class BatchEvaluator:
                         p0[pick], p1[pick], float(self.radii[li]), cutoff, name
                     )
 
-    def _kind_distances(self, kind, fid, p0, p1, link, cutoff=None, per_row=None):
+    def _kind_distances(self, kind, fid, p0, p1, link, cutoff=None):
         """Distances from the link axes (not yet less the link radius) to each row's function;
-        ``cutoff`` (m) for backends, ``per_row`` (m, per row) for boxes."""
+        ``cutoff`` (m) per row, or None."""
         if kind == "segment":
             ends = self.ends[fid]
             d = dist.segment_segment_distance(p0, p1, ends[:, 0], ends[:, 1]) - self.reach[fid]
@@ -307,15 +305,16 @@ class BatchEvaluator:
                     if pick.size:
                         # The capsule carries the link radius; add it back here.
                         r = float(self.radii[li])
+                        limit = None if cutoff is None else float(np.max(cutoff[pick]))
                         d[pick] = obstacle.capsule_distances(
-                            p0[pick], p1[pick], r, cutoff, MOVING_LINKS[li]
+                            p0[pick], p1[pick], r, limit, MOVING_LINKS[li]
                         )
                         d[pick] += r
             return d
         # Inside a box only "≤ 0" matters for the certificates, so the depth is skipped; above
         # the cutoff (less the link radius: these are axis distances) a bound will do.
         rows = self.global_index[fid]
-        exact_below = None if per_row is None else per_row + self.radii[link]
+        exact_below = None if cutoff is None else cutoff + self.radii[link]
         return stacked_distances(
             kind, self.params[kind], rows, p0, p1, signed=False, exact_below=exact_below
         )

@@ -66,7 +66,7 @@ def test_a_stretch_that_the_verdict_names_makes_the_path_solve():
     assert again.ok, again.report
 
 
-def test_a_re_solve_from_the_first_state_is_as_smooth_though_its_tie_break_differs():
+def test_a_re_solve_from_the_first_state_stays_as_smooth_on_a_walls_sweep():
     # A sweep along walls (seed 2, path 38): from r.q[0] the trajectory is within 0.006 rad of
     # r's and as smooth to 2e-4, yet its centering pull, measured from the middle of its own
     # corridor, was 9× r's (its cost 1.065× r's): costs compare across calls by smoothness.
