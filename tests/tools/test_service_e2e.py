@@ -92,15 +92,16 @@ def test_every_curated_problem_through_http_equals_in_process(client, path):
 
 
 def test_wait_mode_runs_a_job_and_reports_progress(client):
-    doc = line_document(samples=1500)
-    # Certifying the obstacle arcs makes the feasibility stage the long one (hundreds of ms):
-    # the job keeps only its latest report, so polling sees a stage only if it lasts.
+    doc = line_document(samples=8000)
+    # The job keeps only its latest report, so polling sees a stage only if it lasts: at 8,000
+    # waypoints beside the table the feasibility stage takes about 0.17 s here (at 1,500 it
+    # took 17 ms, under one polling interval, since lazy certification got faster).
     doc["scene"] = [
         {"type": "box", "name": "table", "size": [0.8, 1.4, 0.05],
          "pose": {"position": [0.6, 0.0, 0.2], "rpy_deg": [0, 0, 0]}},
     ]  # fmt: skip
     stages = []
-    remote = client.resolve(doc, wait=True, progress=lambda *s: stages.append(s), poll=0.02)
+    remote = client.resolve(doc, wait=True, progress=lambda *s: stages.append(s), poll=0.01)
     res = rs.parse_problem(doc).solve()
     assert same(remote.q, res.q) and remote.status is res.status
     # Polled, so some reports are missed; the long stage is seen.
