@@ -72,19 +72,19 @@ def find_corridor(
         raise CorridorBreak(0, "no feasible α at waypoint 0")
     # Scores are (hops, bottleneck): fewest transitions between arcs that do not overlap
     # (each forces α across forbidden values within one step), then the widest bottleneck.
-    unreachable = (math.inf, -1.0)
-    score = [(0, min(2 * h, TWO_PI)) for _, h in nodes[0]]
+    hops = [0] * len(nodes[0])
+    widths = [min(2 * h, TWO_PI) for _, h in nodes[0]]
     if alpha_start is not None:
-        score = [
-            s if abs(_wrap(alpha_start - c)) <= h + 1e-9 else unreachable
-            for s, (c, h) in zip(score, nodes[0], strict=True)
-        ]
-        if all(s == unreachable for s in score):
+        for j, (c, h) in enumerate(nodes[0]):
+            if not abs(_wrap(alpha_start - c)) <= h + 1e-9:
+                hops[j], widths[j] = math.inf, -1.0
+        if all(h == math.inf for h in hops):
             raise CorridorBreak(
                 0, f"the start α = {math.degrees(alpha_start):.2f}° is not feasible"
             )
     back: list[list[int]] = [[-1] * len(nodes[0])]
     single = np.array([len(n) == 1 for n in nodes])
+    step_list = steps.tolist()
     k = 1
     while k < len(nodes):
         if single[k] and single[k - 1]:
@@ -93,29 +93,17 @@ def find_corridor(
             end = k
             while end + 1 < len(nodes) and single[end + 1]:
                 end += 1
-            score = [_run_score(nodes, steps, k, end, score[0])]
+            score = _run_score(nodes, steps, k, end, (hops[0], widths[0]))
+            hops, widths = [score[0]], [score[1]]
             back += [[0]] * (end - k + 1)
             k = end + 1
             continue
-        new_score, new_back = [], []
-        for c, h in nodes[k]:
-            best, arg = unreachable, -1
-            for j, (cp, hp) in enumerate(nodes[k - 1]):
-                hops, width = score[j]
-                if hops == math.inf:
-                    continue
-                gap = abs(_wrap(c - cp)) - h - hp
-                if gap > steps[k - 1]:
-                    continue
-                value = (hops + (gap > 0.0), min(width, min(2 * h, TWO_PI)))
-                if value[0] < best[0] or (value[0] == best[0] and value[1] > best[1]):
-                    best, arg = value, j
-            new_score.append(best)
-            new_back.append(arg)
-        if not nodes[k] or all(s == unreachable for s in new_score):
+        hops, widths, chosen_back = _advance(nodes[k - 1], nodes[k], hops, widths, step_list[k - 1])
+        if chosen_back is None:
             raise CorridorBreak(k, f"no feasible arc at waypoint {k} connects to waypoint {k - 1}")
-        score, back = new_score, [*back, new_back]
+        back.append(chosen_back)
         k += 1
+    score = list(zip(hops, widths, strict=True))
     # Backtrack from the best final arc, then unwrap the intervals along the channel.
     j = min(range(len(score)), key=lambda i: (score[i][0], -score[i][1]))
     bottleneck = score[j][1]
@@ -133,6 +121,43 @@ def find_corridor(
         lo[k], hi[k] = c - h, c + h
         previous = c
     return Corridor(lo, hi, float(bottleneck))
+
+
+def _advance(
+    previous: list[tuple[float, float]],
+    arcs: list[tuple[float, float]],
+    hops: list[float],
+    widths: list[float],
+    step: float,
+) -> tuple[list[float], list[float], list[int] | None]:
+    """One step of the dynamic program of :func:`find_corridor`: each arc's best (hops,
+    bottleneck) over the ``previous`` waypoint's arcs it can be reached from within ``step``
+    (rad), with the first such arc that gives it; None for the arcs when none is reached."""
+    new_hops, new_widths, new_back = [], [], []
+    reached = False
+    inf, pi, tau = math.inf, math.pi, TWO_PI
+    for c, h in arcs:
+        own = min(2 * h, tau)
+        best_hops, best_width, arg = inf, -1.0, -1
+        for j, (cp, hp) in enumerate(previous):
+            count = hops[j]
+            if count == inf:
+                continue
+            gap = abs((c - cp + pi) % tau - pi) - h - hp
+            if gap > step:
+                continue
+            if gap > 0.0:
+                count += 1
+            width = widths[j]
+            if own < width:
+                width = own
+            if count < best_hops or (count == best_hops and width > best_width):
+                best_hops, best_width, arg = count, width, j
+        reached = reached or arg >= 0
+        new_hops.append(best_hops)
+        new_widths.append(best_width)
+        new_back.append(arg)
+    return new_hops, new_widths, (new_back if reached else None)
 
 
 def _run_score(
