@@ -64,5 +64,17 @@ class PathCost:
 
 
 def unwrap_q(q: np.ndarray) -> np.ndarray:
-    """Joint values made continuous along the path (no 2π jumps)."""
-    return np.unwrap(q, axis=0)
+    """Joint values (N, 7), rad, made continuous along the path (no 2π jumps): the values of
+    ``np.unwrap(q, axis=0)``, without its general-purpose overhead (the SQP unwraps at every
+    evaluation of its merit), and ``q`` itself where no step jumps by π or more."""
+    step = np.diff(q, axis=0)
+    if not (np.abs(step) >= np.pi).any():
+        return q
+    wrapped = np.mod(step + np.pi, 2.0 * np.pi) - np.pi
+    # A step of exactly +π stays +π, as np.unwrap keeps it.
+    np.copyto(wrapped, np.pi, where=(wrapped == -np.pi) & (step > 0.0))
+    correction = wrapped - step
+    np.copyto(correction, 0.0, where=np.abs(step) < np.pi)  # not even rounding moves those
+    out = q.copy()
+    out[1:] += np.cumsum(correction, axis=0)
+    return out
