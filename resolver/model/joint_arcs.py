@@ -38,6 +38,7 @@ from .interval_rows import (
 )
 from .joint_functions import (
     JointFunctions,
+    PathFunctions,
     branch_coefficients,
     functions_from_coefficients,
     path_functions,
@@ -344,11 +345,13 @@ def joint_arcs_along(
     cfg: Config | int = 0,
     margin: float = 0.0,
     e1: np.ndarray | None = None,
+    functions: PathFunctions | None = None,
 ) -> list[JointArcs]:
     """:func:`joint_arcs` at each of N TCP poses (N, 4, 4), α measured from ``e1`` (N, 3) or
     the arm's reference: the sinusoids, their arcs and the intersections are computed for all
     poses at once (:mod:`resolver.model.interval_rows`); each pose's per-joint sets are made
-    into ArcSets only when asked for.
+    into ArcSets only when asked for. ``functions``: the poses' q(α) in that reference and
+    configuration, when the caller has them already.
 
     Raises:
         Unreachable: naming the first pose out of reach.
@@ -357,7 +360,8 @@ def joint_arcs_along(
     config = as_config(cfg)
     margin = check_margin(margin)
     windows = arm.limit_windows(margin)
-    functions = path_functions(arm, poses, config, e1)
+    if functions is None:
+        functions = path_functions(arm, poses, config, e1)
     N = functions.q4.size
     sets: list[Rows] = []  # per joint, the interval rows of the N poses
     for j in range(7):

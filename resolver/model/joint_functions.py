@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -148,6 +148,15 @@ class PathFunctions:
     cosine_sign: np.ndarray
     q4: np.ndarray
     config: Config
+
+    def rows(self, start: int, end: int) -> PathFunctions:
+        """The functions of poses ``start``..``end − 1``."""
+        return replace(
+            self,
+            tangent=self.tangent[start:end],
+            cosine=self.cosine[start:end],
+            q4=self.q4[start:end],
+        )
 
     def q(self, alphas: np.ndarray) -> np.ndarray:
         """Joint values (N, 7) in (−π, π], pose k at α_k (rad)."""

@@ -225,10 +225,10 @@ def build_context(
     """
     cfg = as_config(config, "config")
     arm, options = frame.arm, frame.options
-    feasibility = feasibility_map(frame, cfg, progress, partial)
     functions = frame.functions.get(cfg.index)
     if functions is None:
         functions = frame.functions[cfg.index] = path_functions(arm, frame.poses, cfg, frame.e1)
+    feasibility = feasibility_map(frame, cfg, progress, partial)
     corridor = None
     corridor_break = None
     if not any(w.arcs.is_empty for w in feasibility.waypoints):
@@ -256,6 +256,7 @@ def feasibility_map(
     return build_feasibility(
         frame.arm, frame.poses, config, frame.e1, frame.scene, frame.options, frame.offsets,
         progress, frame.obstacle_arcs, reword, partial, frame.joint_arcs,
+        frame.functions.get(config.index),
     )  # fmt: skip
 
 

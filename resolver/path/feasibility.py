@@ -13,6 +13,7 @@ from ..model.arcs import ArcSet
 from ..model.arm import Arm
 from ..model.config import Config
 from ..model.joint_arcs import JointArcs, joint_arcs_along
+from ..model.joint_functions import PathFunctions
 from ..model.pose import as_pose_array
 from ..scene.results import ObstacleArcs
 from ..scene.scene import Scene
@@ -220,6 +221,7 @@ def build_feasibility(
     reword: Callable[[np.ndarray, Config, float], str] | None = None,
     partial: PartialMap | None = None,
     joint_cache: dict[int, list[JointArcs]] | None = None,
+    functions: PathFunctions | None = None,
 ) -> FeasibilityMap:
     """Joint-limit arcs ∩ certified obstacle arcs at every waypoint, in transported α.
 
@@ -231,7 +233,8 @@ def build_feasibility(
     the α of their window); elsewhere the map holds the joint-limit arcs and whatever the cache
     already has. For the lazy rounds of :mod:`resolver.path.lazy_obstacles`.
     ``joint_cache`` keeps each configuration's joint-limit arcs (keyed by its index) for the
-    later rounds and the deferred map of the same path.
+    later rounds and the deferred map of the same path. ``functions``: the path's q(α) in
+    this configuration from ``e1``, when the caller has them already.
 
     ``reword(pose, config, margin)``, when given, words the reason of a waypoint whose joint
     limits leave no α (for an arm solved in its model frame: in the caller's joint values, see
@@ -253,8 +256,9 @@ def build_feasibility(
                 progress(stage, start, total)
             end = start + JOINT_CHUNK
             joints += joint_arcs_along(
-                arm, poses[start:end], config, options.joint_margin, e1[start:end]
-            )
+                arm, poses[start:end], config, options.joint_margin, e1[start:end],
+                None if functions is None else functions.rows(start, end),
+            )  # fmt: skip
         if joint_cache is not None:
             joint_cache[config.index] = joints
     obstacle_arcs: dict[int, ObstacleArcs] = {} if obstacle_cache is None else obstacle_cache
