@@ -10,7 +10,7 @@ of :class:`resolver.qp.PathCost`.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -35,6 +35,20 @@ from .result import (
 )
 
 TWO_PI = 2.0 * math.pi
+SAME_JOINTS = 1e-12
+"""rad: joint values this close (IK's and the closed form's agree to ~1e-15 on the battery)
+share a clearance measured at either: a link moves by about 1e-12 m, far below CHECK_TOL."""
+
+
+@dataclass(frozen=True)
+class Screened:
+    """A clearance measured before the exact check: the joints q (N, 7), rad, it was measured
+    at (from the closed form), the clearance (N,), m, and its largest excess over the obstacle
+    margin, m."""
+
+    q: np.ndarray
+    clearance: np.ndarray
+    excess: float
 
 
 def transported_reference(arm: Arm, poses: np.ndarray) -> np.ndarray:
@@ -169,13 +183,15 @@ def check_alpha(
     iterations: int,
     timings: dict[str, float],
     q_start: np.ndarray | None = None,
+    screened: Screened | None = None,
 ) -> Resolution:
     """The exact check of the closed-form trajectory at α (N,) from e1 (N, 3), in config.
 
     Inputs are trusted (already validated): this is the path of ``resolve`` and of the α-based
     baselines. The joint values come from batch IK, are unwrapped along the path and shifted by
     whole turns into the limits (or, with ``q_start``, onto the start state's winding), then go
-    through :func:`measure`.
+    through :func:`measure`. ``screened``: a clearance already measured at α, taken where its
+    joints are IK's to :data:`SAME_JOINTS` (whole turns aside), instead of measured again.
     """
 
     res = ik_batch(arm, poses, alpha, config, e1=e1)
@@ -186,9 +202,15 @@ def check_alpha(
             arm, poses, times, Status.UNREACHABLE, report, timings, config, feasibility
         )
     q = wind_into_limits(arm, res.q, q_start)
+    clearance = None
+    if screened is not None:
+        turn = np.remainder(res.q - screened.q + math.pi, TWO_PI) - math.pi
+        if float(np.abs(turn).max()) <= SAME_JOINTS:
+            clearance = screened.clearance
     return measure(
-        arm, poses, times, q, config, alpha, scene, options, feasibility, cost, iterations, timings
-    )
+        arm, poses, times, q, config, alpha, scene, options, feasibility, cost, iterations,
+        timings, clearance,
+    )  # fmt: skip
 
 
 def measure(
@@ -204,8 +226,10 @@ def measure(
     cost: PathCost,
     iterations: int,
     timings: dict[str, float],
+    clearance: np.ndarray | None = None,
 ) -> Resolution:
-    """The checks themselves, on validated inputs (see :func:`check_trajectory`)."""
+    """The checks themselves, on validated inputs (see :func:`check_trajectory`);
+    ``clearance`` (N,), m, when already measured at these joints."""
     fk_error = float(np.abs(arm.fk(q) - P).max())
     position = float(np.maximum(np.maximum(arm.lower - q, q - arm.upper), 0.0).max())
     step = np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]
@@ -214,10 +238,11 @@ def measure(
     if arm.acceleration is not None:
         acc = np.abs(cost.accelerations(q))
         acc_violation = float(np.maximum(acc - arm.acceleration, 0.0).max())
-    clearance = np.full(len(P), math.inf)
-    if scene is not None and len(scene):
-        # From the joint values through FK: independent of the α geometry that built the arcs.
-        clearance = scene.clearance_along(arm, q)
+    if clearance is None:
+        clearance = np.full(len(P), math.inf)
+        if scene is not None and len(scene):
+            # From the joint values through FK: independent of the α geometry of the arcs.
+            clearance = scene.clearance_along(arm, q)
     clear_violation = (
         float(np.maximum(options.obstacle_margin - clearance, 0.0).max()) if scene else 0.0
     )

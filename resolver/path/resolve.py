@@ -45,13 +45,13 @@ from ..model.arm import Arm
 from ..model.config import Config, as_config
 from ..scene.scene import Scene
 from ..validate import brief
-from .check import check_alpha
+from .check import Screened, check_alpha
 from .context import PathContext, PathFrame, build_context, path_frame, start_joints
 from .feasibility import PartialMap
 from .grid import grid_alpha
 from .lazy_obstacles import resolve_lazily
 from .options import SOLVERS, Progress, ResolveOptions
-from .result import CHECK_TOL, Resolution, Status, failure_resolution
+from .result import CHECK_TOL, Resolution, Status, Violations, failure_resolution
 from .smoothing import GRID_BINS, Smoothed, smooth_context, speed_ratio
 
 RANK_SAMPLES = 24
@@ -246,11 +246,19 @@ def _resolve_config(
     _add(timings, "smoothing", stage + timings.get("nlp", 0.0) - nlp_before)
 
     stage = time.perf_counter()
+    screened = None
+    if partial is not None and smoothed.within_limits:
+        # A lazy round's trajectory that comes too close needs more obstacle arcs, not the
+        # whole exact check: its clearance alone says where.
+        screened = _screen_clearance(ctx, smoothed.alpha)
+        if screened.excess > CHECK_TOL:
+            _add(timings, "check", stage)
+            return _clearance_miss(ctx, smoothed.alpha, screened, timings), ctx
     if progress is not None:
         progress(f"exact check, {cfg}", 0, 1)
     resolution = check_alpha(
         arm, P, t, smoothed.alpha, frame.e1, cfg, frame.scene, frame.options, feasibility,
-        ctx.cost, smoothed.iterations, timings, q_start=frame.q_start,
+        ctx.cost, smoothed.iterations, timings, q_start=frame.q_start, screened=screened,
     )  # fmt: skip
     _add(timings, "check", stage)
     status_detail = smoothed.status.value + "".join(
@@ -265,6 +273,38 @@ def _resolve_config(
     if not resolution.ok and not smoothed.within_limits:
         return _speed_verdict(ctx, resolution, smoothed), ctx
     return resolution, ctx
+
+
+def _screen_clearance(ctx: PathContext, alpha: np.ndarray) -> Screened:
+    """The clearance (m) of the closed-form joints at α (rad), from FK."""
+    frame = ctx.frame
+    q = ctx.functions.q(alpha)
+    clearance = frame.scene.clearance_along(frame.arm, q)
+    excess = float(np.maximum(frame.options.obstacle_margin - clearance, 0.0).max())
+    return Screened(q, clearance, excess)
+
+
+def _clearance_miss(
+    ctx: PathContext, alpha: np.ndarray, screened: Screened, timings: dict
+) -> Resolution:
+    """A lazy round's failed trajectory, with the clearance that says where it came too close
+    (see :mod:`resolver.path.lazy_obstacles`); never returned to the caller."""
+    frame = ctx.frame
+    report = (
+        f"on the lazy rounds' partial map, the trajectory comes {screened.excess:.3g} m "
+        "inside the obstacle margin"
+    )
+    failed = failure_resolution(
+        frame.arm, frame.poses, frame.times, Status.CHECK_FAILED, report, timings, ctx.config,
+        ctx.feasibility,
+    )  # fmt: skip
+    return replace(
+        failed,
+        q=screened.q,
+        alpha=alpha,
+        clearance=screened.clearance,
+        violations=Violations(clearance=screened.excess),
+    )
 
 
 def _no_config_keeps_the_limits(

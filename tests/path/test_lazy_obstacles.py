@@ -12,6 +12,7 @@ from trajectory_helpers import blind_line
 import resolver as rs
 from resolver.path import lazy_obstacles
 from resolver.path import resolve as resolve_module
+from resolver.path.check import Screened, check_alpha
 from resolver.path.context import build_context, path_frame
 from resolver.path.feasibility import DeferredWaypoints, PartialMap
 from resolver.path.resolve import _resolve_config
@@ -165,6 +166,52 @@ def test_a_wall_is_certified_in_windows_and_the_result_is_the_whole_maps(line, m
     whole = _whole_map_resolution(arm, poses, times, scene)
     assert whole.ok
     assert r.cost <= whole.cost * (1 + 1e-6)
+
+
+def test_a_round_that_comes_too_close_reports_the_clearance_of_its_joints(line, monkeypatch):
+    """The first lazy round, blind to the wall, skips the exact check: its miss carries the
+    clearance measured by FK at its own joints, which is what says where to certify."""
+    arm, poses, times, blind = line
+    scene = _wall_on_elbow(blind, 60)
+    attempts = []
+    original = lazy_obstacles.resolve_lazily
+
+    def spy(frame, solve):
+        def recorded(partial):
+            result = solve(partial)
+            attempts.append(result[0])
+            return result
+
+        return original(frame, recorded)
+
+    monkeypatch.setattr(resolve_module, "resolve_lazily", spy)
+    r = rs.resolve(arm, poses, times, scene=scene, config=0)
+    assert r.ok, r.report
+    miss = attempts[0]
+    assert not miss.ok and miss.status is rs.Status.CHECK_FAILED
+    np.testing.assert_allclose(miss.clearance, scene.clearance_along(arm, miss.q), atol=1e-12)
+    # Its joints reach the poses (FK closure).
+    assert np.abs(arm.fk(miss.q) - poses).max() < 1e-9
+    assert miss.violations.clearance == pytest.approx(MARGIN - miss.clearance.min())
+    assert miss.violations.velocity == miss.violations.fk == 0.0
+
+
+def test_the_check_measures_again_a_clearance_screened_at_other_joints(line):
+    """A clearance screened at joints that are not IK's (here: deliberately wrong values at
+    joints moved by 1e-6 rad) is measured again; at IK's own joints it is taken as it is."""
+    arm, poses, times, blind = line
+    scene = _wall_on_elbow(blind, 60)
+    frame = path_frame(arm, poses, times, scene)
+    ctx = build_context(frame, rs.Config.from_index(0))
+    alpha = 0.5 * (ctx.corridor.lo + ctx.corridor.hi)
+    q = ctx.functions.q(alpha)
+    wrong = np.full(len(poses), -1.0)
+    args = (arm, poses, times, alpha, frame.e1, ctx.config, scene, frame.options,
+            ctx.feasibility, ctx.cost, 0, {})  # fmt: skip
+    moved = check_alpha(*args, screened=Screened(q + 1e-6, wrong, 1.0))
+    np.testing.assert_allclose(moved.clearance, scene.clearance_along(arm, moved.q), atol=1e-12)
+    same = check_alpha(*args, screened=Screened(q, wrong, 1.0))
+    np.testing.assert_array_equal(same.clearance, wrong)
 
 
 def test_widened_windows_fresh_waypoints_and_certifies_the_pressed_ones():
