@@ -168,56 +168,54 @@ class SmoothingQP:
         Returns (δ or None, the backend's status word).
         """
         N, c = self.N, self.cost
-        g = np.clip(
-            np.nan_to_num(g, nan=0.0, posinf=MAX_SLOPE, neginf=-MAX_SLOPE), -MAX_SLOPE, MAX_SLOPE
-        )
+        g = _clipped(g, MAX_SLOPE)
         s = c.scale
         w = c.w
-        # Acceleration residuals r_k = s² a_k and their Jacobian blocks on (k-1, k, k+1).
+        # Acceleration residuals r_k = s² a_k, whose Jacobian blocks on (k-1, k, k+1) are
+        # s² c_k g (c = cm, c0, cp), and velocity residuals u_k = s v_k, whose blocks on
+        # (k, k+1) are ∓(s/dt_k) g. Their products in P reduce to the weighted inner
+        # products of g's rows with each other (lags 0, 1, 2) and with the residuals: one
+        # einsum each, instead of a product array per pair of blocks.
         acc0 = c.accelerations(q) * s * s
-        B = [
-            s * s * c.cm[:, None] * g[:-2],
-            s * s * c.c0[:, None] * g[1:-1],
-            s * s * c.cp[:, None] * g[2:],
-        ]
-        # Velocity residuals u_k = s v_k on (k, k+1).
         vel0 = c.velocities(q) * s
-        V = [-(s / c.dt)[:, None] * g[:-1], (s / c.dt)[:, None] * g[1:]]
+        gw = g * w
+        lag0 = _rows_dot(gw, g)
+        lag1 = _rows_dot(gw[:-1], g[1:])
+        lag2 = _rows_dot(gw[:-2], g[2:])
+        s4 = 2.0 * s**4
+        cm, c0, cp = c.cm, c.c0, c.cp
+        u2 = 2.0 * c.eps * (s / c.dt) ** 2
         diag = np.zeros(N)
-        off1 = np.zeros(N - 1)
-        off2 = np.zeros(N - 2)
+        diag[:-2] += s4 * cm * cm * lag0[:-2]
+        diag[1:-1] += s4 * c0 * c0 * lag0[1:-1]
+        diag[2:] += s4 * cp * cp * lag0[2:]
+        diag[:-1] += u2 * lag0[:-1]
+        diag[1:] += u2 * lag0[1:]
+        off1 = -u2 * lag1
+        off1[:-1] += s4 * cm * c0 * lag1[:-1]
+        off1[1:] += s4 * c0 * cp * lag1[1:]
+        off2 = s4 * cm * cp * lag2
+        s2 = 2.0 * s * s
+        u1 = 2.0 * c.eps * (s / c.dt)
         lin = np.zeros(N)
-        for a in range(3):
-            lin[a : N - 2 + a] += 2.0 * (B[a] * w * acc0).sum(1)
-            for b in range(a, 3):
-                prod = 2.0 * (B[a] * w * B[b]).sum(1)
-                if a == b:
-                    diag[a : N - 2 + a] += prod
-                elif b - a == 1:
-                    off1[a : N - 2 + a] += prod
-                else:
-                    off2[a : N - 2 + a] += prod
-        e = c.eps
-        diag[:-1] += 2.0 * e * (V[0] * w * V[0]).sum(1)
-        diag[1:] += 2.0 * e * (V[1] * w * V[1]).sum(1)
-        off1 += 2.0 * e * (V[0] * w * V[1]).sum(1)
-        lin[:-1] += 2.0 * e * (V[0] * w * vel0).sum(1)
-        lin[1:] += 2.0 * e * (V[1] * w * vel0).sum(1)
+        lin[:-2] += s2 * cm * _rows_dot(gw[:-2], acc0)
+        lin[1:-1] += s2 * c0 * _rows_dot(gw[1:-1], acc0)
+        lin[2:] += s2 * cp * _rows_dot(gw[2:], acc0)
+        lin[:-1] -= u1 * _rows_dot(gw[:-1], vel0)
+        lin[1:] += u1 * _rows_dot(gw[1:], vel0)
         if h is not None:
             # Newton's term Σ_i ∂F/∂q_ki · q''_ki: each q_k depends on α_k alone, so it is
             # diagonal. Gauss-Newton alone models the nearly flat directions of the
             # smoothness cost (a shift of the whole profile) so poorly that the SQP crawls
             # along them. Only its positive part is kept, so P stays positive semi-definite.
-            h = np.clip(np.nan_to_num(h, nan=0.0), -(MAX_SLOPE**2), MAX_SLOPE**2)
-            grad_q = np.zeros((N, 7))
-            wr = 2.0 * s * s * w * acc0
-            grad_q[:-2] += c.cm[:, None] * wr
-            grad_q[1:-1] += c.c0[:, None] * wr
-            grad_q[2:] += c.cp[:, None] * wr
-            wu = 2.0 * e * w * vel0 * (s / c.dt)[:, None]
-            grad_q[:-1] -= wu
-            grad_q[1:] += wu
-            curvature = (grad_q * h).sum(1)
+            h = _clipped(h, MAX_SLOPE**2)
+            hw = h * w
+            curvature = np.zeros(N)
+            curvature[:-2] += s2 * cm * _rows_dot(hw[:-2], acc0)
+            curvature[1:-1] += s2 * c0 * _rows_dot(hw[1:-1], acc0)
+            curvature[2:] += s2 * cp * _rows_dot(hw[2:], acc0)
+            curvature[:-1] -= u1 * _rows_dot(hw[:-1], vel0)
+            curvature[1:] += u1 * _rows_dot(hw[1:], vel0)
         if c.lam:
             diag += 2.0 * c.lam
             lin += 2.0 * c.lam * (alpha - c.targets)
@@ -310,6 +308,19 @@ class SmoothingQP:
         out = np.zeros(self.m)
         np.add.at(out, self._a_rows, values * x[self._a_cols])
         return out
+
+
+def _clipped(x: np.ndarray, limit: float) -> np.ndarray:
+    """x clipped to [−limit, limit], NaN as 0: np.nan_to_num's values, at a fraction of its
+    cost."""
+    out = np.clip(x, -limit, limit)
+    out[np.isnan(out)] = 0.0
+    return out
+
+
+def _rows_dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise inner products of two (K, 7) arrays."""
+    return np.einsum("ij,ij->i", a, b)
 
 
 def _csc_permutation(rows: np.ndarray, cols: np.ndarray, shape) -> np.ndarray:
