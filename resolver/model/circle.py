@@ -214,8 +214,9 @@ def transport_reference(axes: np.ndarray, e1_start: np.ndarray) -> np.ndarray:
     # The recursion is sequential, so it runs on plain floats: numpy costs microseconds per
     # call on 3-vectors, which adds up over thousands of waypoints.
     ex, ey, ez = out[0].tolist()
-    for k, (c, (vx, vy, vz), (bx, by, bz)) in enumerate(
-        zip(cosines.tolist(), crosses.tolist(), axes[1:].tolist(), strict=True), start=1
+    rows = []
+    for c, (vx, vy, vz), (bx, by, bz) in zip(
+        cosines.tolist(), crosses.tolist(), axes[1:].tolist(), strict=True
     ):
         # Rodrigues for the rotation taking a to b, written without normalising v.
         ve = (vx * ex + vy * ey + vz * ez) / (1.0 + c)
@@ -228,7 +229,9 @@ def transport_reference(axes: np.ndarray, e1_start: np.ndarray) -> np.ndarray:
         ex, ey, ez = ex - eb * bx, ey - eb * by, ez - eb * bz
         norm = math.sqrt(ex * ex + ey * ey + ez * ez)
         ex, ey, ez = ex / norm, ey / norm, ez / norm
-        out[k] = (ex, ey, ez)
+        rows.append((ex, ey, ez))
+    if rows:
+        out[1:] = rows  # one conversion: assigning each row costs more than its arithmetic
     return out
 
 
