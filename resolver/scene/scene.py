@@ -248,8 +248,18 @@ class Scene:
         )
         ends = (p0.reshape(len(links), N, 3), p1.reshape(len(links), N, 3))
         link_radii = np.array([r for _, _, r in links.values()])
+        # The other closed forms of one kind in one call for all their obstacles.
+        for kind in sorted({o.kind for o in self.obstacles if _stackable(o)}):
+            indices = [i for i in order if self.obstacles[i].kind == kind]
+            count = len(indices)
+            fid = np.repeat(indices, p0.shape[0])
+            a, b = np.tile(p0, (count, 1)), np.tile(p1, (count, 1))
+            d = stacked_distances(kind, params[kind], fid, a, b) - np.tile(radii, count)
+            best = np.minimum(best, d.reshape(-1, N).min(axis=0))
         for index in order:
             obstacle = self.obstacles[index]
+            if _stackable(obstacle):
+                continue
             fid = np.full(p0.shape[0], index)
             if obstacle.kind == "cylinder":
                 cylinders = params["cylinder"]
@@ -257,8 +267,6 @@ class Scene:
                 rows = np.flatnonzero(d < best[waypoint])
                 d[rows] = stacked_distances("cylinder", cylinders, fid[rows], p0[rows], p1[rows])
                 d[rows] -= radii[rows]
-            elif obstacle.closed_form:
-                d = stacked_distances(obstacle.kind, params[obstacle.kind], fid, p0, p1) - radii
             else:
                 # Exact minima over the links, skipping the queries that cannot be one.
                 sphere = (self.table.centers[index], float(self.table.radii[index]))
@@ -287,6 +295,12 @@ class Scene:
         if obj is None:
             obj = self._fcl_objects[index] = fcl_object(self.obstacles[index])
         return obj
+
+
+def _stackable(obstacle) -> bool:
+    """Whether an obstacle's exact distance is a closed form evaluated alongside the others of
+    its kind (cylinders take a bound first, meshes and clouds their backends)."""
+    return obstacle.closed_form and obstacle.kind != "cylinder"
 
 
 def _rows_query(obstacle, p0: np.ndarray, p1: np.ndarray, radii: np.ndarray, N: int, name: str):
