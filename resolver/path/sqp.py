@@ -397,8 +397,7 @@ def _iterate(
         if stuck:  # the limits stay broken and the excess has stopped shrinking
             status = "infeasible"
             break
-        g = functions.dq(alpha)
-        h = functions.ddq(alpha)
+        g, h = functions.derivatives(alpha)
         step, qp_status = qp.solve(q, g, alpha, lo, hi, radius, tighten, h)
         for relax in RELAXATION:
             if step is not None or qp_status != "infeasible":
