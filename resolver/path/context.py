@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import InvalidInput
 from ..model.arm import Arm
-from ..model.circle import circle_axes, transport_reference
+from ..model.circle import transport_reference
 from ..model.config import Config, as_config
 from ..model.joint_functions import PathFunctions, path_functions
 from ..model.joint_values import joint_floats
@@ -25,6 +25,7 @@ from .corridor import (
     CorridorBreak,
     find_corridor,
     max_alpha_steps,
+    path_geometry,
     preference_targets,
     reference_offsets,
 )
@@ -118,13 +119,13 @@ def path_frame(
     mount = Mount.of(arm)
     arm, P, scene = mount.model, mount.poses(P), mount.scene(scene)
     q0 = None if q0 is None else mount.joints(q0)
-    axes = circle_axes(arm, P, check=True)  # Unreachable names the first pose out of reach
-    e1 = transport_reference(axes, arm.circle(P[0]).e1)
-    offsets = reference_offsets(arm, P, e1)
+    geometry = path_geometry(arm, P, check=True)  # Unreachable names the first pose out of reach
+    e1 = transport_reference(geometry[0], arm.circle(P[0]).e1)
+    offsets = reference_offsets(arm, P, e1, geometry)
     alpha_start = None
     if q0 is not None:
         alpha_start = _wrap(float(arm.arm_angle(q0)) - float(offsets[0]))
-    steps = max_alpha_steps(arm, P, t)
+    steps = max_alpha_steps(arm, P, t, geometry)
     return PathFrame(arm, P, t, scene, options, e1, offsets, steps, mount, q0, alpha_start)
 
 

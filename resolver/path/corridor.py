@@ -14,7 +14,7 @@ import numpy as np
 
 from ..model.arcs import ArcSet
 from ..model.arm import Arm
-from ..model.circle import flange_arrays
+from ..model.circle import check_reach_along, flange_arrays
 from ..model.kinematics import ARRAY_OPS, circle_geometry, reference_basis
 from .feasibility import FeasibilityMap
 
@@ -187,27 +187,39 @@ def _run_score(
     return hops + int((gap > 0.0).sum()), min(width, narrowest)
 
 
-def path_geometry(arm: Arm, P: np.ndarray):
-    """Per waypoint: the axis n (N, 3), the fixed-reference basis e1, e2 (N, 3) and R (N,)."""
+PathGeometry = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+"""Per waypoint: the axis n (N, 3), the fixed-reference basis e1, e2 (N, 3) and R (N,), m."""
 
+
+def path_geometry(arm: Arm, P: np.ndarray, check: bool = False) -> PathGeometry:
+    """The :data:`PathGeometry` of N poses (model frame); with ``check``,
+    :class:`~resolver.errors.Unreachable` naming the first pose out of reach."""
     geometry = circle_geometry(ARRAY_OPS, arm.geometry.lengths, flange_arrays(arm, P))
+    if check:
+        check_reach_along(arm, geometry)
     e1, e2 = reference_basis(ARRAY_OPS, geometry[0], arm.geometry.reference, arm.geometry.fallback)
     return np.stack(geometry[0], -1), np.stack(e1, -1), np.stack(e2, -1), geometry[3]
 
 
-def reference_offsets(arm: Arm, P: np.ndarray, e1: np.ndarray) -> np.ndarray:
-    """Per waypoint, the angle of the transported e1 in the fixed reference basis, rad."""
-    _, f1, f2, _ = path_geometry(arm, P)
+def reference_offsets(
+    arm: Arm, P: np.ndarray, e1: np.ndarray, geometry: PathGeometry | None = None
+) -> np.ndarray:
+    """Per waypoint, the angle of the transported e1 in the fixed reference basis, rad
+    (``geometry``: the poses' own, when the caller has it)."""
+    _, f1, f2, _ = path_geometry(arm, P) if geometry is None else geometry
     return np.arctan2((e1 * f2).sum(1), (e1 * f1).sum(1))
 
 
-def max_alpha_steps(arm: Arm, P: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """An upper bound on how far α can move between waypoints within the joint speed limits.
+def max_alpha_steps(
+    arm: Arm, P: np.ndarray, t: np.ndarray, geometry: PathGeometry | None = None
+) -> np.ndarray:
+    """An upper bound on how far α can move between waypoints within the joint speed limits
+    (``geometry``: the poses' own, when the caller has it).
 
     The elbow moves R per radian of α and E = S + d_se u(q1, q2), so |du/dt| = R α̇ / d_se is
     at most |q̇1| + |q̇2|: α̇ ≤ (v1 + v2) d_se / R.
     """
-    radii = path_geometry(arm, P)[3]
+    radii = (path_geometry(arm, P) if geometry is None else geometry)[3]
     R = np.maximum(np.minimum(radii[:-1], radii[1:]), 1e-9)
     return np.minimum(np.diff(t) * (arm.velocity[0] + arm.velocity[1]) * arm.d_se / R, math.pi)
 
