@@ -196,24 +196,7 @@ class PathFunctions:
         since n'' = n₂ − n (n₂ the constant term) and likewise for d, the numerator's
         derivative is n''d − nd''. For q = σ·acos(c): q'' = −σ (c''(1 − c²) + c c'²)/(1 − c²)^{3/2}.
         """
-        s, c = np.sin(alphas)[:, None], np.cos(alphas)[:, None]
-        t = self.tangent
-        tan = t[..., 0] * s + t[..., 1] * c + t[..., 2]
-        dtan = t[..., 0] * c - t[..., 1] * s
-        d2tan = t[..., 2] - tan
-        n, d, dn, dd = tan[:, 0::2], tan[:, 1::2], dtan[:, 0::2], dtan[:, 1::2]
-        d2n, d2d = d2tan[:, 0::2], d2tan[:, 1::2]
-        k = self.cosine
-        cos = k[..., 0] * s + k[..., 1] * c + k[..., 2]
-        dcos = k[..., 0] * c - k[..., 1] * s
-        d2cos = k[..., 2] - cos
-        out = np.zeros((alphas.size, 7))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            num, den = dn * d - n * dd, n * n + d * d
-            out[:, 0::2] = ((d2n * d - n * d2d) * den - num * 2.0 * (n * dn + d * dd)) / den**2
-            sine2 = 1.0 - np.minimum(cos**2, 1.0)
-            out[:, 1::4] = -self.cosine_sign * (d2cos * sine2 + cos * dcos**2) / sine2**1.5
-        return out
+        return self.derivatives(alphas)[1]
 
     def derivatives(self, alphas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(:meth:`dq`, :meth:`ddq`) at once, (N, 7) each: the same values, from one

@@ -195,27 +195,13 @@ class SmoothingQP:
         off1[:-1] += s4 * cm * c0 * lag1[:-1]
         off1[1:] += s4 * c0 * cp * lag1[1:]
         off2 = s4 * cm * cp * lag2
-        s2 = 2.0 * s * s
-        u1 = 2.0 * c.eps * (s / c.dt)
-        lin = np.zeros(N)
-        lin[:-2] += s2 * cm * _rows_dot(gw[:-2], acc0)
-        lin[1:-1] += s2 * c0 * _rows_dot(gw[1:-1], acc0)
-        lin[2:] += s2 * cp * _rows_dot(gw[2:], acc0)
-        lin[:-1] -= u1 * _rows_dot(gw[:-1], vel0)
-        lin[1:] += u1 * _rows_dot(gw[1:], vel0)
+        lin = _against_residuals(c, gw, acc0, vel0)
         if h is not None:
             # Newton's term Σ_i ∂F/∂q_ki · q''_ki: each q_k depends on α_k alone, so it is
             # diagonal. Gauss-Newton alone models the nearly flat directions of the
             # smoothness cost (a shift of the whole profile) so poorly that the SQP crawls
             # along them. Only its positive part is kept, so P stays positive semi-definite.
-            h = _clipped(h, MAX_SLOPE**2)
-            hw = h * w
-            curvature = np.zeros(N)
-            curvature[:-2] += s2 * cm * _rows_dot(hw[:-2], acc0)
-            curvature[1:-1] += s2 * c0 * _rows_dot(hw[1:-1], acc0)
-            curvature[2:] += s2 * cp * _rows_dot(hw[2:], acc0)
-            curvature[:-1] -= u1 * _rows_dot(hw[:-1], vel0)
-            curvature[1:] += u1 * _rows_dot(hw[1:], vel0)
+            curvature = _against_residuals(c, _clipped(h, MAX_SLOPE**2) * w, acc0, vel0)
         if c.lam:
             diag += 2.0 * c.lam
             lin += 2.0 * c.lam * (alpha - c.targets)
@@ -315,6 +301,24 @@ def _clipped(x: np.ndarray, limit: float) -> np.ndarray:
     cost."""
     out = np.clip(x, -limit, limit)
     out[np.isnan(out)] = 0.0
+    return out
+
+
+def _against_residuals(
+    cost: PathCost, x: np.ndarray, acc0: np.ndarray, vel0: np.ndarray
+) -> np.ndarray:
+    """(N,) Σ_i ∂F/∂q_ki · x_ki for per-joint rows x (N, 7), F the smoothness cost at the
+    residuals acc0 = s² a (N − 2, 7) and vel0 = s v (N − 1, 7): with x = W·dq/dα the gradient
+    in α, with x = W·d²q/dα² the curvature of q(α) that Newton's model adds."""
+    s = cost.scale
+    s2 = 2.0 * s * s
+    u1 = 2.0 * cost.eps * (s / cost.dt)
+    out = np.zeros(x.shape[0])
+    out[:-2] += s2 * cost.cm * _rows_dot(x[:-2], acc0)
+    out[1:-1] += s2 * cost.c0 * _rows_dot(x[1:-1], acc0)
+    out[2:] += s2 * cost.cp * _rows_dot(x[2:], acc0)
+    out[:-1] -= u1 * _rows_dot(x[:-1], vel0)
+    out[1:] += u1 * _rows_dot(x[1:], vel0)
     return out
 
 
