@@ -7,8 +7,10 @@ moves little once they are certified. So a configuration is first solved on a pa
 and, where certified so far, their obstacle arcs too, on the whole circle or inside a window
 of α (such a waypoint then holds only the α of its window).
 
-1. Solve on the partial map (no obstacle arcs at first) and run the exact check, which
-   measures the clearance at every waypoint from the joint values.
+1. Solve on the partial map (no obstacle arcs at first) and measure the clearance at every
+   waypoint, by FK of the joints; only a trajectory that keeps the margin (and the speed
+   limits) goes on to the exact check, which reuses that clearance where its IK gives the
+   same joints.
 2. If it passed and no α lies on the edge of its window, the trajectory is valid for the
    whole problem (the check is the same) and a local optimum of it too: near it, the whole
    map differs from the partial one only where no obstacle arcs were certified, and there it
