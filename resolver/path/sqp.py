@@ -413,14 +413,15 @@ def _iterate(
             break
         trial_alpha = np.clip(alpha + step, lo, hi)
         trial, trial_q, trial_excess = merit(trial_alpha)
-        small = float(np.abs(step).max()) < tolerance
+        longest = float(np.abs(step).max())
+        small = longest < tolerance
         before = current
         stalled = settled = False
-        inside = float(np.abs(step).max()) < 0.5 * radius
+        inside = longest < 0.5 * radius
         if trial <= current + 1e-12 * abs(current) or small:
             start = alpha
             alpha, current, q, excess = trial_alpha, trial, trial_q, trial_excess
-            if float(np.abs(step).max()) >= 0.9 * radius:
+            if longest >= 0.9 * radius:
                 radius = min(2.0 * radius, 2.0)
             if not small and qp_status == BANDED:
                 # Where q(α) curves the model the wrong way the QP must be made convex, which
@@ -428,7 +429,7 @@ def _iterate(
                 # accepted direction while the exact merit keeps falling. Not when speed or
                 # acceleration rows shaped the step (OSQP's steps): they bind along it.
                 for factor in EXTRAPOLATION:
-                    if factor * float(np.abs(step).max()) > radius:
+                    if factor * longest > radius:
                         break
                     far = np.clip(start + factor * step, lo, hi)
                     value, far_q, far_excess = merit(far)
